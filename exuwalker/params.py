@@ -1,0 +1,364 @@
+"""Parameter record of the walker (paper Fig. 2) and its YAML model files.
+
+A model file (YAML, SI units, angles in degrees) becomes an immutable, validated
+:class:`WalkerParams` (SI units, radians). Validation is done with pydantic; every error is
+reported as one line naming the field and the value, raised as :class:`ModelError`.
+
+Conventions (docs/model.md): the walker walks in +x; angles are counter-clockwise positive;
+``theta_i`` is the absolute angle of thigh i (hip -> knee) from the downward vertical of the
+world; ``psi_i`` = shank angle - theta_i (0 = straight leg, flexed < 0); the kneecap engages for
+psi >= psi0 (eq. 2); ``slope`` (the paper's alpha) < 0 means the ground descends along +x.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, Literal, Optional, Union
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+__all__ = ["ModelError", "WalkerParams", "load_model", "model_from_dict", "format_validation_error",
+           "STATE_NAMES"]
+
+#: names of the minimal state x of eq. (6), in order
+STATE_NAMES = ("theta1", "psi1", "theta2", "psi2", "theta1_dot", "psi1_dot", "theta2_dot", "psi2_dot")
+
+
+class ModelError(ValueError):
+    """Invalid model or study input; ``str()`` is one line naming the field and the value."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=False)
+
+
+Pos = Field(gt=0)
+NonNeg = Field(ge=0)
+
+
+class Hip(_Strict):
+    """Hip mass M [kg] and moment of inertia I [kg m^2] (I decouples: frictionless hip axis)."""
+    mass: float = Pos
+    inertia: float = NonNeg
+
+
+class Thigh(_Strict):
+    """Upper leg: mass m_a [kg], inertia I_a about its COM [kg m^2], length L_a [m],
+    COM distance l_a from the hip along the thigh [m]."""
+    mass: float = Pos
+    inertia: float = NonNeg
+    length: float = Pos
+    com: float = NonNeg
+
+
+class Shank(_Strict):
+    """Lower leg: mass m_b, inertia I_b, length L_b, COM distance l_b from the knee along the
+    shank, and perpendicular COM offset l_bx (+ forward, toward the toes) [SI]."""
+    mass: float = Pos
+    inertia: float = NonNeg
+    length: float = Pos
+    com: float = NonNeg
+    com_offset: float = 0.0
+
+
+class Knee(_Strict):
+    """Viscoelastic kneecap of eq. (2): stiffness k [N m/rad], damping c [N m s/rad], cap angle
+    psi0 [deg in YAML]. ``locked`` makes the knee rigid at psi0 (compass-gait limit).
+    ``cap_in_impact``: how an engaged cap acts in the heel-strike impulse: ``stop`` = rigid
+    one-sided stop (takes a compressive impulse, released if it would pull), ``free`` = passes
+    no impulse (the finite-force cap taken literally)."""
+    stiffness: float = NonNeg
+    damping: float = NonNeg
+    psi0_deg: float = 0.0
+    locked: bool = False
+    cap_in_impact: Literal["stop", "free"] = "stop"
+
+
+class RolloverFoot(_Strict):
+    """The shipped human roll-over shape (models/feet/rollover.csv), scaled by leg length."""
+    type: Literal["rollover"]
+    scale: float = Field(default=1.0, gt=0)
+
+
+class PointsFoot(_Strict):
+    """Any convex foot curve through points [[x, y], ...] in the shank frame [m] (or a CSV)."""
+    type: Literal["points"]
+    file: Optional[str] = None
+    points: Optional[list[list[float]]] = None
+
+
+class ArcFoot(_Strict):
+    """Circular-arc foot: radius [m], centre [x, y] in the shank frame [m], and the sole from
+    heel_deg to toe_deg, angles of the contact normal about the centre (0 = straight down)."""
+    type: Literal["arc"]
+    radius: float = Pos
+    center: list[float]
+    heel_deg: float = -60.0
+    toe_deg: float = 60.0
+
+
+class PointFoot(_Strict):
+    """Point foot at ``position`` in the shank frame (default: the shank end [0, -L_b])."""
+    type: Literal["point"]
+    position: Optional[list[float]] = None
+
+
+FootSpec = Union[RolloverFoot, PointsFoot, ArcFoot, PointFoot]
+
+
+class Contact(_Strict):
+    """Ground contact options. ``scuffing``: fail or ignore a swing foot that touches the ground
+    before it is ahead of the stance foot; ``friction``: Coulomb coefficient, or null for
+    unlimited friction (no slip check)."""
+    scuffing: Literal["fail", "ignore"] = "fail"
+    friction: Optional[float] = Field(default=None, gt=0)
+
+
+class InitialState(_Strict):
+    """Section state just after heel strike of leg 1 (leg 1 = stance): angles in degrees,
+    rates in rad/s."""
+    theta1_deg: float
+    psi1_deg: float
+    theta2_deg: float
+    psi2_deg: float
+    theta1_dot: float
+    psi1_dot: float
+    theta2_dot: float
+    psi2_dot: float
+
+
+class Solver(_Strict):
+    """Numerical settings. step_size [s] of Exudyn's generalized-alpha integrator (spectral
+    radius rho_inf); event times located to event_tolerance [s]; a walking step longer than
+    max_step_time [s] fails; heel strike needs the swing foot at least hs_min_distance [m] ahead
+    of the stance foot; a fall is the hip below fall_height [fraction of leg length]; a stance
+    knee flexed beyond knee_collapse_deg below its cap is a collapse."""
+    step_size: float = Field(default=1e-3, gt=0)
+    rho_inf: float = Field(default=0.85, gt=0, le=1)
+    newton_tolerance: float = Field(default=1e-10, gt=0)
+    event_tolerance: float = Field(default=1e-10, gt=0)
+    max_step_time: float = Field(default=4.0, gt=0)
+    hs_min_distance: float = Field(default=0.02, ge=0)
+    fall_height: float = Field(default=0.5, gt=0, lt=1)
+    knee_collapse_deg: float = Field(default=10.0, gt=0)
+    kneecap_function: Literal["symbolic", "python"] = "symbolic"
+
+
+class ModelFile(_Strict):
+    name: str = "walker"
+    gravity: float = Field(default=9.81, gt=0)
+    slope_deg: float = 0.0
+    hip: Hip
+    thigh: Thigh
+    shank: Shank
+    knee: Knee
+    foot: FootSpec = Field(discriminator="type")
+    contact: Contact = Contact()
+    initial_state: Optional[InitialState] = None
+    solver: Solver = Solver()
+
+    @field_validator("slope_deg")
+    @classmethod
+    def _slope(cls, v):
+        if not -45.0 < v < 45.0:
+            raise ValueError("must be between -45 and 45 degrees")
+        return v
+
+
+class WalkerParams:
+    """Immutable, validated parameter record in SI units and radians.
+
+    Attributes mirror the paper: ``M, I, m_a, I_a, L_a, l_a, m_b, I_b, L_b, l_b, l_bx, k, c,
+    psi0, g, slope`` (rad), plus ``knee_locked``, ``cap_in_impact``, ``foot`` (the spec),
+    ``contact``, ``solver``, ``x0`` (initial section state, eq. 6, rad and rad/s or None),
+    ``source`` (file path or None) and ``name``. ``replace(**changes)`` makes a modified copy
+    (dotted model-file names or paper names)."""
+
+    def __init__(self, spec: ModelFile, source: Optional[str] = None, base_dir: Optional[Path] = None):
+        object.__setattr__(self, "_spec", spec)
+        object.__setattr__(self, "source", source)
+        object.__setattr__(self, "base_dir", Path(base_dir) if base_dir else Path.cwd())
+        s = spec
+        vals = dict(name=s.name, g=s.gravity, slope=math.radians(s.slope_deg),
+                    M=s.hip.mass, I=s.hip.inertia,
+                    m_a=s.thigh.mass, I_a=s.thigh.inertia, L_a=s.thigh.length, l_a=s.thigh.com,
+                    m_b=s.shank.mass, I_b=s.shank.inertia, L_b=s.shank.length, l_b=s.shank.com,
+                    l_bx=s.shank.com_offset, k=s.knee.stiffness, c=s.knee.damping,
+                    psi0=math.radians(s.knee.psi0_deg), knee_locked=s.knee.locked,
+                    cap_in_impact=s.knee.cap_in_impact, foot=s.foot, contact=s.contact,
+                    solver=s.solver)
+        if s.initial_state is not None:
+            i = s.initial_state
+            x0 = np.array([math.radians(i.theta1_deg), math.radians(i.psi1_deg),
+                           math.radians(i.theta2_deg), math.radians(i.psi2_deg),
+                           i.theta1_dot, i.psi1_dot, i.theta2_dot, i.psi2_dot])
+            x0.setflags(write=False)
+        else:
+            x0 = None
+        vals["x0"] = x0
+        for k, v in vals.items():
+            object.__setattr__(self, k, v)
+
+    def __setattr__(self, key, value):
+        raise AttributeError("WalkerParams is immutable; use replace()")
+
+    def __reduce__(self):
+        return (_rebuild, (self._spec.model_dump(), self.source, str(self.base_dir)))
+
+    @property
+    def leg_length(self) -> float:
+        """L = L_a + L_b [m]."""
+        return self.L_a + self.L_b
+
+    def to_dict(self) -> dict:
+        """The model file content (YAML units) as a plain dict."""
+        return self._spec.model_dump(exclude_none=True)
+
+    def replace(self, **changes) -> "WalkerParams":
+        """Copy with changes given by dotted model-file names (``thigh.inertia=0.01``,
+        ``slope_deg=-3``) or by the paper's names (``I_a=0.01``, ``slope=-0.05`` in rad,
+        ``psi0`` in rad, ``x0=array``)."""
+        d = self._spec.model_dump()
+        for key, val in changes.items():
+            path = _PAPER_NAMES.get(key, key)
+            if key in ("slope", "psi0"):
+                val = math.degrees(val)
+            if key == "x0":
+                if val is None:
+                    d["initial_state"] = None
+                    continue
+                val = np.asarray(val, float)
+                d["initial_state"] = {n + ("_deg" if i < 4 else ""): float(math.degrees(v) if i < 4 else v)
+                                      for i, (n, v) in enumerate(zip(STATE_NAMES, val))}
+                continue
+            node = d
+            parts = path.split(".")
+            for p in parts[:-1]:
+                if not isinstance(node.get(p), dict):
+                    raise ModelError(f"{path}: unknown parameter")
+                node = node[p]
+            if parts[-1] not in node and parts[-1] not in _optional_keys(parts):
+                raise ModelError(f"{path}: unknown parameter")
+            node[parts[-1]] = val
+        return model_from_dict(d, source=self.source, base_dir=self.base_dir)
+
+    def get(self, dotted: str) -> Any:
+        """Value of a dotted model-file name (YAML units), e.g. ``thigh.inertia``."""
+        node = self._spec.model_dump()
+        for p in _PAPER_NAMES.get(dotted, dotted).split("."):
+            if not isinstance(node, dict) or p not in node:
+                raise ModelError(f"{dotted}: unknown parameter")
+            node = node[p]
+        return node
+
+    def __repr__(self):
+        return f"WalkerParams(name={self.name!r}, slope={math.degrees(self.slope):.4g} deg)"
+
+    def __eq__(self, other):
+        return isinstance(other, WalkerParams) and self._spec == other._spec
+
+    def __hash__(self):
+        return hash(yaml.safe_dump(self._spec.model_dump(), sort_keys=True))
+
+
+def _optional_keys(parts):
+    return {"friction", "position", "file", "points", "scale", "heel_deg", "toe_deg"}
+
+
+#: paper symbols -> dotted model-file names
+_PAPER_NAMES = {"M": "hip.mass", "I": "hip.inertia", "m_a": "thigh.mass", "I_a": "thigh.inertia",
+                "L_a": "thigh.length", "l_a": "thigh.com", "m_b": "shank.mass", "I_b": "shank.inertia",
+                "L_b": "shank.length", "l_b": "shank.com", "l_bx": "shank.com_offset",
+                "k": "knee.stiffness", "c": "knee.damping", "psi0": "knee.psi0_deg",
+                "psi0_deg": "knee.psi0_deg", "g": "gravity", "slope": "slope_deg"}
+
+
+def _rebuild(d, source, base_dir):
+    return model_from_dict(d, source=source, base_dir=base_dir)
+
+
+_MSG = {"greater_than": "must be > {gt}", "greater_than_equal": "must be >= {ge}",
+        "less_than": "must be < {lt}", "less_than_equal": "must be <= {le}",
+        "extra_forbidden": "unknown key", "missing": "is required",
+        "float_parsing": "must be a number", "float_type": "must be a number",
+        "bool_parsing": "must be true or false", "bool_type": "must be true or false",
+        "string_type": "must be a string", "list_type": "must be a list",
+        "literal_error": "must be one of {expected}", "model_type": "must be a mapping",
+        "dict_type": "must be a mapping", "union_tag_invalid": "type must be one of {expected_tags}",
+        "union_tag_not_found": "needs a 'type' key"}
+
+
+def format_validation_error(err: ValidationError) -> str:
+    """First pydantic error as one line: ``thigh.mass must be > 0, got -1``."""
+    e = err.errors()[0]
+    loc = ".".join(str(p) for p in e["loc"] if not (isinstance(p, str) and p in ("rollover", "points", "arc", "point")) or p == e["loc"][-1] and len(e["loc"]) == 1)
+    tmpl = _MSG.get(e["type"])
+    ctx = e.get("ctx", {}) or {}
+    if tmpl:
+        try:
+            msg = tmpl.format(**ctx)
+        except (KeyError, IndexError):
+            msg = tmpl
+    else:
+        msg = e["msg"].lower()
+    if e["type"] == "value_error":
+        msg = str(ctx.get("error", e["msg"]))
+    got = e.get("input")
+    tail = "" if e["type"] in ("missing", "model_type") or isinstance(got, dict) else f", got {got!r}"
+    return f"{loc or 'model'} {msg}{tail}"
+
+
+def model_from_dict(d: dict, source: Optional[str] = None, base_dir: Optional[Path] = None) -> WalkerParams:
+    """Validate a model dict (YAML units) and build the parameter record; the foot curve and the
+    initial state are checked too (convexity, swing foot above ground)."""
+    if not isinstance(d, dict):
+        raise ModelError("model file must be a YAML mapping")
+    try:
+        spec = ModelFile.model_validate(d)
+    except ValidationError as err:
+        raise ModelError(format_validation_error(err)) from None
+    _check_geometry(spec)
+    p = WalkerParams(spec, source=source, base_dir=base_dir)
+    # foot geometry and initial state checks need the foot module (pure geometry)
+    from .feet import make_foot, FootError
+    try:
+        foot = make_foot(p)
+    except FootError as err:
+        raise ModelError(str(err)) from None
+    if p.x0 is not None:
+        from .kinematics import swing_foot_gap
+        gap = swing_foot_gap(p, foot, p.x0[:4])
+        if gap < -1e-6:
+            raise ModelError(f"initial_state: swing foot (leg 2) is {-gap * 1e3:.1f} mm below the ground")
+    return p
+
+
+def _check_geometry(spec: ModelFile) -> None:
+    if spec.thigh.com > spec.thigh.length:
+        raise ModelError(f"thigh.com must be <= thigh.length ({spec.thigh.length}), got {spec.thigh.com}")
+    if spec.shank.com > spec.shank.length:
+        raise ModelError(f"shank.com must be <= shank.length ({spec.shank.length}), got {spec.shank.com}")
+    if spec.knee.locked is False and spec.knee.stiffness <= 0:
+        raise ModelError(f"knee.stiffness must be > 0 for a free knee, got {spec.knee.stiffness}")
+
+
+def load_model(path: Union[str, Path], **overrides) -> WalkerParams:
+    """Read and validate a model YAML file; ``overrides`` as in :meth:`WalkerParams.replace`."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as err:
+        raise ModelError(f"{path}: cannot read ({err.strerror})") from None
+    try:
+        d = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f" line {mark.line + 1}" if mark else ""
+        raise ModelError(f"{path}:{where} invalid YAML ({getattr(err, 'problem', err)})") from None
+    try:
+        p = model_from_dict(d, source=str(path), base_dir=path.parent)
+        return p.replace(**overrides) if overrides else p
+    except ModelError as err:
+        raise ModelError(f"{path}: {err}") from None

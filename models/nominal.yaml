@@ -1,0 +1,21 @@
+# exuwalker nominal walker: robot scale (0.55 m legs, 6 kg), human roll-over feet,
+# viscoelastic kneecaps. Starting point: ../shared/WALKING_CANDIDATE.md (see docs/nominal.md).
+name: nominal
+gravity: 9.8
+slope_deg: -2.6
+hip:   {mass: 1.875, inertia: 0.001}
+thigh: {mass: 1.875, inertia: 0.011816, length: 0.275, com: 0.17875}
+shank: {mass: 0.1875, inertia: 0.001182, length: 0.275, com: 0.06875, com_offset: 0.0}
+knee:  {stiffness: 2000.0, damping: 4.5, psi0_deg: 0.0, locked: false, cap_in_impact: stop}
+foot:  {type: rollover}
+contact: {scuffing: fail}
+initial_state:
+  theta1_deg: 9.228
+  psi1_deg: 0.0016
+  theta2_deg: -22.758
+  psi2_deg: 0.0447
+  theta1_dot: -1.468879
+  psi1_dot: 0.0
+  theta2_dot: 0.015172
+  psi2_dot: -2.844600
+solver: {step_size: 0.001}
