@@ -164,6 +164,8 @@ class PointsFoot(Foot):
 
     def contact(self, phi):
         a = -math.pi / 2 - phi
+        if a != a:                              # NaN from a diverging Newton iteration
+            return a, a, a
         if a <= self.a_heel:
             i, dx = 0, 0.0
         elif a >= self.a_toe:

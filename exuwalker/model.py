@@ -1,0 +1,321 @@
+"""The walker in Exudyn: every Exudyn call of the project lives in this module.
+
+Five planar rigid bodies (NodeRigidBody2D with reference 0, so their ODE2 coordinates are the
+absolute ground-frame [x, y, phi] of each body's centre of mass), in the order hip, thigh1,
+shank1, thigh2, shank2; revolute joints at the hip and the knees (paper Sec. II-A). The ground
+frame has x along the slope and the ground line y = 0; gravity is tilted by the slope.
+
+- Kneecaps, eq. (2): CoordinateSpringDamper on psi = phi_shank - phi_thigh with a one-sided
+  spring-force user function, symbolic (C++) or Python. ``knee.locked``: CoordinateConstraint.
+- Feet, eq. (3)-(5): per foot an ObjectConnectorCoordinateVector on the shank node with
+  constraint and Jacobian user functions (no slip, no sink; see :mod:`exuwalker.feet`),
+  switched on in stance and off in swing (the paper's switching matrix W, eq. 4).
+- Integration: generalized-alpha (index 3), low-level stepping so that the hybrid layer
+  (:mod:`exuwalker.step`) can stop at events, refine, apply impacts and restart.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import exudyn as exu
+from exudyn import itemInterface as ei
+from exudyn.advancedUtilities import CreateSymbolicUserFunction
+
+from .feet import make_foot
+from .kinematics import pose, velocities
+
+__all__ = ["ExudynWalker"]
+
+_esym = exu.symbolic
+HIP, THIGH1, SHANK1, THIGH2, SHANK2 = range(5)
+
+
+def _kneecap_symbolic(mbs, t, itemNumber, u, v, k, d, offset):
+    """Eq. (2) as a symbolic (C++) expression: k (psi - psi0) + c psi_dot for psi >= psi0."""
+    return _esym.IfThenElse(u >= offset, k * (u - offset) + d * v, _esym.Real(0.0))
+
+
+def _kneecap_python(mbs, t, itemNumber, u, v, k, d, offset):
+    """Eq. (2) as a Python user function (slow reference for the symbolic one)."""
+    return k * (u - offset) + d * v if u >= offset else 0.0
+
+
+class ExudynWalker:
+    """Exudyn multibody system of one walker, built once and reused for every step.
+
+    Coordinates: ``q15``/``v15`` the ODE2 coordinates/velocities of the 5 bodies (ground frame).
+    The minimal state x of eq. (6) maps to them through :mod:`exuwalker.kinematics`.
+    """
+
+    def __init__(self, params, kneecap: str | None = None):
+        self.p = p = params
+        self.foot = make_foot(p)
+        self.kneecap_function = kneecap or p.solver.kneecap_function
+        self.g_vec = np.array([-p.g * math.sin(p.slope), -p.g * math.cos(p.slope)])
+        self.masses = np.array([p.M, p.m_a, p.m_b, p.m_a, p.m_b])
+        self.inertias = np.array([p.I, p.I_a, p.I_b, p.I_a, p.I_b])
+        # foot curve about the shank COM: p_com(a) = p_knee(a) - (l_bx, -l_b)
+        self._com = (p.l_bx, -p.l_b)
+        self.X0 = [0.0, 0.0]          # no-slip references of the two feet [m]
+        self.n_foot_calls = 0
+        self._sc = exu.SystemContainer()
+        self.mbs = self._sc.AddSystem()
+        self._keep = []
+        self._build()
+        self.mbs.Assemble()
+        sd = self.mbs.systemData
+        self.n_ode2 = sd.ODE2Size()
+        self.idx = [np.array(sd.GetNodeLTGODE2(n), dtype=int) for n in self.nodes]
+        self.ae_joints = np.concatenate([np.array(sd.GetObjectLTGAE(j), dtype=int) for j in self.joints])
+        self.ae_feet = [np.array(sd.GetObjectLTGAE(f), dtype=int) for f in self.feet]
+        self.settings = self._make_settings()
+        self.solver = exu.MainSolverImplicitSecondOrder()
+        self.settings.timeIntegration.endTime = 0.0
+        self.solver.InitializeSolver(self.mbs, self.settings)
+
+    # ------------------------------------------------------------------ assembly
+    def _build(self):
+        p, mbs = self.p, self.mbs
+        ground = mbs.AddObject(ei.ObjectGround())
+        self.nodes, self.bodies = [], []
+        for i in range(5):
+            n = mbs.AddNode(ei.NodeRigidBody2D(referenceCoordinates=[0, 0, 0]))
+            b = mbs.AddObject(ei.ObjectRigidBody2D(nodeNumber=n, mass=float(self.masses[i]),
+                                                   inertia=float(max(self.inertias[i], 0.0))))
+            mm = mbs.AddMarker(ei.MarkerBodyMass(bodyNumber=b))
+            mbs.AddLoad(ei.LoadMassProportional(markerNumber=mm, loadVector=[*self.g_vec, 0.0]))
+            self.nodes.append(n)
+            self.bodies.append(b)
+        self.joints = []
+        if p.I <= 0.0:   # the hip rotation decouples; pin it so a zero inertia is not singular
+            self.joints.append(mbs.AddObject(ei.CoordinateConstraint(markerNumbers=[
+                mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=mbs.AddNode(ei.NodePointGround()), coordinate=0)),
+                mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=self.nodes[HIP], coordinate=2))])))
+
+        def marker(b, x, y):
+            return mbs.AddMarker(ei.MarkerBodyPosition(bodyNumber=self.bodies[b], localPosition=[x, y, 0.0]))
+
+        # local positions relative to each COM: thigh hip end at (0, l_a), knee at (0, l_a - L_a);
+        # shank knee end at (-l_bx, l_b)
+        self.joints += [
+            mbs.AddObject(ei.RevoluteJoint2D(markerNumbers=[marker(HIP, 0, 0), marker(THIGH1, 0, p.l_a)])),
+            mbs.AddObject(ei.RevoluteJoint2D(markerNumbers=[marker(HIP, 0, 0), marker(THIGH2, 0, p.l_a)])),
+            mbs.AddObject(ei.RevoluteJoint2D(markerNumbers=[marker(THIGH1, 0, p.l_a - p.L_a), marker(SHANK1, -p.l_bx, p.l_b)])),
+            mbs.AddObject(ei.RevoluteJoint2D(markerNumbers=[marker(THIGH2, 0, p.l_a - p.L_a), marker(SHANK2, -p.l_bx, p.l_b)])),
+        ]
+        # knees: kneecap (eq. 2) or lock
+        self.knees = []
+        for t_, s_ in ((THIGH1, SHANK1), (THIGH2, SHANK2)):
+            m0 = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=self.nodes[t_], coordinate=2))
+            m1 = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=self.nodes[s_], coordinate=2))
+            if p.knee_locked:
+                # CoordinateConstraint: q_m1 - q_m0 - offset = 0, i.e. psi = psi0
+                self.joints.append(mbs.AddObject(ei.CoordinateConstraint(markerNumbers=[m0, m1], offset=p.psi0)))
+                self.knees.append(None)
+                continue
+            if self.kneecap_function == "python":
+                co = mbs.AddObject(ei.CoordinateSpringDamper(markerNumbers=[m0, m1], stiffness=p.k, damping=p.c,
+                                                             offset=p.psi0, springForceUserFunction=_kneecap_python))
+            else:
+                co = mbs.AddObject(ei.CoordinateSpringDamper(markerNumbers=[m0, m1], stiffness=p.k, damping=p.c,
+                                                             offset=p.psi0))
+                uf = CreateSymbolicUserFunction(mbs, _kneecap_symbolic, "springForceUserFunction", co)
+                mbs.SetObjectParameter(co, "springForceUserFunction", uf)
+                self._keep.append(uf)
+            self.knees.append(co)
+        # feet: rolling constraints on the shank nodes (ground node contributes no coordinates)
+        mg = mbs.AddMarker(ei.MarkerNodeCoordinates(nodeNumber=mbs.AddNode(ei.NodePointGround())))
+        self.feet = []
+        for leg, s_ in enumerate((SHANK1, SHANK2)):
+            ufs = self._foot_user_functions(leg)
+            self._keep.append(ufs)
+            co = mbs.AddObject(ei.ObjectConnectorCoordinateVector(
+                markerNumbers=[mg, mbs.AddMarker(ei.MarkerNodeCoordinates(nodeNumber=self.nodes[s_]))],
+                scalingMarker0=np.zeros((2, 3)), constraintUserFunction=ufs[0], jacobianUserFunction=ufs[1],
+                activeConnector=False))
+            self.feet.append(co)
+
+    def _foot_user_functions(self, leg):
+        """Constraint g(q) (or J q_t at velocity level) and Jacobian J(q) of foot ``leg`` for
+        shank node coordinates q = [x, y, phi] (COM, ground frame): see :mod:`exuwalker.feet`."""
+        contact, (cx, cy) = self.foot.contact, self._com
+        X0 = self.X0
+        cos, sin = math.cos, math.sin
+
+        def r_and_S(q):
+            px, py, S = contact(q[2])
+            px -= cx
+            py -= cy
+            c, s = cos(q[2]), sin(q[2])
+            return c * px - s * py, s * px + c * py, S
+
+        def g(mbs, t, itemNumber, q, q_t, velocityLevel):
+            self.n_foot_calls += 1
+            rx, ry, S = r_and_S(q)
+            if velocityLevel:
+                return [q_t[0] - ry * q_t[2], q_t[1] + rx * q_t[2]]
+            return [q[0] + rx - S - X0[leg], q[1] + ry]
+
+        def jac(mbs, t, itemNumber, q, q_t, velocityLevel):
+            rx, ry, _ = r_and_S(q)
+            return np.array([[1.0, 0.0, -ry], [0.0, 1.0, rx]])
+
+        return g, jac
+
+    def _make_settings(self):
+        s = self.p.solver
+        ss = exu.SimulationSettings()
+        ti = ss.timeIntegration
+        ti.verboseMode = 0
+        ti.generalizedAlpha.spectralRadius = s.rho_inf
+        ti.generalizedAlpha.useIndex2Constraints = False
+        ti.generalizedAlpha.useNewmark = False
+        ti.newton.useModifiedNewton = False
+        ti.newton.relativeTolerance = s.newton_tolerance
+        ti.newton.absoluteTolerance = 1e-12
+        ti.newton.maxIterations = 25
+        ti.adaptiveStep = True
+        ti.minimumStepSize = 1e-12
+        ti.stepInformation = 0
+        ss.solution.file.write = False
+        ss.show.computationTime = False
+        ss.show.statistics = False
+        ss.linearSolverType = exu.LinearSolverType.EXUdense
+        return ss
+
+    # ------------------------------------------------------------------ state
+    def coordinates_from_state(self, x, stance_contact_x=0.0):
+        """(q15, v15) of the five bodies for the section state x (eq. 6), leg 1 in stance with its
+        lowest foot point at ground x = ``stance_contact_x``."""
+        P = pose(self.p, self.foot, x[:4], 0, stance_contact_x)
+        q = np.array(P.bodies(), dtype=float).ravel()
+        v = np.array(velocities(self.p, self.foot, x, 0, stance_contact_x), dtype=float).ravel()
+        return q, v
+
+    def state_from_coordinates(self, q, v):
+        """Minimal state x of eq. (6) (world angles) from body coordinates (legs as numbered)."""
+        a = self.p.slope
+        ph = q[2::3]
+        w = v[2::3]
+        return np.array([ph[1] + a, ph[2] - ph[1], ph[3] + a, ph[4] - ph[3],
+                         w[1], w[2] - w[1], w[3], w[4] - w[3]])
+
+    def paper_q(self, q, v):
+        """q of eq. (1) = [h_x, h_y, theta1, psi1, theta2, psi2] and its rate from body coordinates."""
+        x = self.state_from_coordinates(q, v)
+        return np.r_[q[0:2], x[:4]], np.r_[v[0:2], x[4:]]
+
+    def set_foot_active(self, leg, active, q=None):
+        """Switch the rolling constraint of foot ``leg`` (0/1) on or off (eq. 4); when switched
+        on at body coordinates q, the no-slip reference X0 is set so that it holds there."""
+        if active and q is not None:
+            self.X0[leg] = 0.0
+            rx, ry, S = self._foot_r(leg, q)
+            i = self.idx[2 + 2 * leg]
+            self.X0[leg] = q[i[0]] + rx - S
+        self.mbs.SetObjectParameter(self.feet[leg], "activeConnector", bool(active))
+
+    def _foot_r(self, leg, q):
+        i = self.idx[2 + 2 * leg]
+        phi = q[i[2]]
+        px, py, S = self.foot.contact(phi)
+        px -= self._com[0]
+        py -= self._com[1]
+        c, s = math.cos(phi), math.sin(phi)
+        return c * px - s * py, s * px + c * py, S
+
+    def foot_point(self, leg, q):
+        """Ground-frame (x, y) of the lowest point of foot ``leg`` for body coordinates q; y is
+        the foot's gap above the ground [m]."""
+        rx, ry, _ = self._foot_r(leg, q)
+        i = self.idx[2 + 2 * leg]
+        return q[i[0]] + rx, q[i[1]] + ry
+
+    def integrate(self, q, v, t0, t_end, h, post_step=None):
+        """Integrate from state (q, v) at time t0 to ``t_end`` with step size h (the last step
+        may be shorter); ``post_step(t)`` is called after every step and stops the integration
+        by returning False. Returns False if the solver failed, else True."""
+        sd = self.mbs.systemData
+        sd.SetODE2Coordinates(q, exu.ConfigurationType.Initial)
+        sd.SetODE2Coordinates_t(v, exu.ConfigurationType.Initial)
+        n = max(1, int(math.ceil((t_end - t0) / h - 1e-9)))
+        ti = self.settings.timeIntegration
+        ti.startTime = t0
+        ti.endTime = t_end
+        ti.numberOfSteps = n
+        ti.initialStepSize = (t_end - t0) / n
+        ti.minimumStepSize = min(1e-12, h * 1e-6)
+        self.mbs.SetPostStepUserFunction((lambda mbs, tt: bool(post_step(tt))) if post_step else 0)
+        self.mbs.SetRenderEngineStopFlag(False)
+        try:
+            self.solver.InitializeSolverInitialConditions(self.mbs, self.settings)
+            ok = self.solver.SolveSteps(self.mbs, self.settings)
+        except Exception:                      # NaN in a user function, singular system, ...
+            ok = False
+        return bool(ok)
+
+    def time(self):
+        return self.mbs.systemData.GetTime()
+
+    def current(self):
+        """(q, v, lam) at the current time."""
+        sd = self.mbs.systemData
+        return (np.array(sd.GetODE2Coordinates()), np.array(sd.GetODE2Coordinates_t()),
+                np.array(sd.GetAECoordinates()))
+
+    def start_of_step(self):
+        """(q, v, lam) at the start of the last step (for event refinement)."""
+        sd = self.mbs.systemData
+        c = exu.ConfigurationType.StartOfStep
+        return (np.array(sd.GetODE2Coordinates(c)), np.array(sd.GetODE2Coordinates_t(c)),
+                np.array(sd.GetAECoordinates(c)))
+
+    def foot_force(self, leg, lam):
+        """Ground force on foot ``leg`` (tangential, normal) [N] from the multipliers; normal > 0
+        pushes the foot up. Zero when the foot is not in contact."""
+        i = self.ae_feet[leg]
+        return -lam[i[0]], -lam[i[1]]
+
+    # ------------------------------------------------------------------ mechanics
+    def energy(self, q, v):
+        """Total mechanical energy [J]: kinetic + gravity + kneecap spring (eq. 2 potential)."""
+        m, J = self.masses, self.inertias
+        vx, vy, w = v[0::3], v[1::3], v[2::3]
+        E = 0.5 * np.sum(m * (vx ** 2 + vy ** 2) + J * w ** 2)
+        E -= np.sum(m * (q[0::3] * self.g_vec[0] + q[1::3] * self.g_vec[1]))
+        if not self.p.knee_locked:
+            for t_, s_ in ((THIGH1, SHANK1), (THIGH2, SHANK2)):
+                d = q[3 * s_ + 2] - q[3 * t_ + 2] - self.p.psi0
+                if d > 0:
+                    E += 0.5 * self.p.k * d * d
+        return float(E)
+
+    def mass_matrix(self):
+        """System mass matrix (15 x 15) at the current state, from Exudyn."""
+        self.solver.ComputeMassMatrix(self.mbs)
+        return np.array(self.solver.GetSystemMassMatrix())
+
+    def constraint_jacobian(self):
+        """Position-level Jacobian of all algebraic equations (rows of inactive connectors are 0),
+        at the current state, from Exudyn: shape (n_AE, 15)."""
+        self.solver.ComputeJacobianODE2RHS(self.mbs, scalarFactor_ODE2=0.0, scalarFactor_ODE2_t=0.0,
+                                           scalarFactor_ODE1=0.0)
+        self.solver.ComputeJacobianAE(self.mbs, scalarFactor_ODE2=1.0, scalarFactor_ODE2_t=0.0,
+                                      scalarFactor_ODE1=1.0, velocityLevel=False)
+        Jsys = np.array(self.solver.GetSystemJacobian())
+        n = self.n_ode2
+        return Jsys[n:, :n]
+
+    def set_current(self, q, v):
+        """Overwrite the current configuration (for mass matrix / Jacobian evaluations)."""
+        sd = self.mbs.systemData
+        sd.SetODE2Coordinates(q, exu.ConfigurationType.Current)
+        sd.SetODE2Coordinates_t(v, exu.ConfigurationType.Current)
+
+    def knee_row(self, leg):
+        """Row d(psi_leg)/dq15 (for a kneecap acting as a rigid stop in an impact)."""
+        r = np.zeros(self.n_ode2)
+        r[self.idx[1 + 2 * leg][2]] = -1.0
+        r[self.idx[2 + 2 * leg][2]] = 1.0
+        return r

@@ -1,0 +1,388 @@
+"""The hybrid step of the walker (paper Sec. II-B): its state machine on the Exudyn model.
+
+Phases: double stance (both rolling constraints on) and single stance (stance foot only).
+Guards, as witness functions of the state with a direction like ``solve_ivp`` events:
+
+=============  ==========================================  =========  ===================
+event          witness                                     direction  action
+=============  ==========================================  =========  ===================
+kneecap i      psi_i - psi0 (eq. 2 switches branch)        both       locate, continue
+knee strike    psi_2 - psi0, first upward crossing         up         report (KS)
+heel strike    swing-foot gap, foot ahead of stance foot   down       locate, impact, end
+toe off        trailing-foot normal force                  down       locate, release foot
+failures       fall, knee collapse, stance lift-off,       -          end with a reason
+               slip, scuffing, no heel strike
+=============  ==========================================  =========  ===================
+
+Events are located by re-integrating the crossing step from its start with a shorter step
+(Illinois regula falsi on the step length) until the bracket is shorter than
+``solver.event_tolerance``; the integration then restarts there, so that the force law of
+eq. (2) and the contact set never switch inside a time step.
+
+The heel-strike impact (plastic, rigid) is computed from Exudyn's mass matrix and constraint
+Jacobian: M (v+ - v-) = J^T Lambda, J v+ = 0, where J holds the joints, the new stance foot,
+and the one-sided rows that are consistent: the trailing foot (kept only if its normal impulse
+pushes), and, with ``knee.cap_in_impact: stop``, every engaged kneecap as a rigid stop (kept
+only if its impulse opposes hyperextension).
+"""
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+
+from .model import ExudynWalker
+from .results import Event, StepResult, Trajectory, FAILURES
+
+__all__ = ["StepMap", "relabel"]
+
+GAP_TOL = 1e-6       # [m] a trailing foot this close to the ground starts in double stance
+VEL_TOL = 1e-6       # [m/s] ... if it is not moving away from it
+
+
+def relabel(x):
+    """Exchange legs 1 and 2 in a state of eq. (6)."""
+    x = np.asarray(x, float)
+    return x[[2, 3, 0, 1, 6, 7, 4, 5]]
+
+
+class _Failure(Exception):
+    def __init__(self, code, reason, t):
+        super().__init__(reason)
+        self.code, self.reason, self.t = code, reason, t
+
+
+class StepMap:
+    """Step map P of the Exudyn walker: section state x (eq. 6) just after a heel strike of
+    leg 1 -> :class:`~exuwalker.results.StepResult` just after the next heel strike (legs
+    relabelled). The Exudyn system is built once and reused for every call."""
+
+    def __init__(self, params, kneecap: str | None = None, step_size: float | None = None):
+        self.p = params
+        self.model = ExudynWalker(params, kneecap=kneecap)
+        self.h = step_size or params.solver.step_size
+        s = params.solver
+        self.L = params.leg_length
+        self.psi_collapse = params.psi0 - math.radians(s.knee_collapse_deg)
+
+    # ------------------------------------------------------------ pieces of the hybrid system
+    def initial_coordinates(self, x):
+        """Body coordinates for x and whether the step starts in double stance (trailing foot on
+        the ground and not moving away: then velocities are projected onto both contacts)."""
+        m = self.model
+        q, v = m.coordinates_from_state(np.asarray(x, float))
+        gx, gy = m.foot_point(1, q)
+        if gy < -GAP_TOL:
+            raise _Failure("invalid_state", f"swing foot {-gy * 1e3:.3f} mm below the ground", 0.0)
+        rx, _, _ = m._foot_r(1, q)
+        vn = v[m.idx[4][1]] + rx * v[m.idx[4][2]]
+        double = gy < GAP_TOL and vn <= VEL_TOL
+        return q, v, double
+
+    def witness(self, q, v, lam, double):
+        """Values of the guard functions at a state (see module table)."""
+        m, p = self.model, self.p
+        fx1, _ = m.foot_point(0, q)
+        fx2, gap2 = m.foot_point(1, q)
+        return dict(psi1=q[8] - q[5] - p.psi0, psi2=q[14] - q[11] - p.psi0, gap=gap2,
+                    ahead=fx2 - fx1, hip_y=q[1], hip_vx=v[0],
+                    F1=m.foot_force(0, lam), F2=m.foot_force(1, lam), double=double)
+
+    def impact(self, q, v):
+        """Heel strike of leg 2 at body coordinates q with pre-impact velocities v: returns
+        (v_plus, info) with info: trailing_foot_stays, caps_in_impulse, impulses, energy_loss."""
+        m, p = self.model, self.p
+        m.set_foot_active(1, True, q)
+        m.set_current(q, v)
+        M = m.mass_matrix()
+        Jall = m.constraint_jacobian()
+        base = [Jall[m.ae_joints], Jall[m.ae_feet[1]]]
+        opt = {"trailing_foot": Jall[m.ae_feet[0]]}
+        if p.cap_in_impact == "stop" and not p.knee_locked:
+            for leg in (0, 1):
+                i_t, i_s = 3 + 6 * leg + 2, 6 + 6 * leg + 2
+                if q[i_s] - q[i_t] - p.psi0 >= -1e-9:
+                    opt[f"cap{leg + 1}"] = m.knee_row(leg)[None, :]
+        names = list(opt)
+        best = None
+        for r in range(len(names), -1, -1):
+            for subset in itertools.combinations(names, r):
+                J = np.vstack(base + [opt[n] for n in subset])
+                sol = _kkt(M, J, M @ v)
+                if sol is None:
+                    continue
+                vp, Lam = sol
+                ok = True
+                k = sum(b.shape[0] for b in base)
+                imp = {}
+                for n in subset:
+                    rows = opt[n].shape[0]
+                    lam_n = Lam[k:k + rows]
+                    k += rows
+                    if n == "trailing_foot":
+                        imp[n] = (-lam_n[0], -lam_n[1])
+                        ok &= -lam_n[1] >= 0.0            # normal impulse pushes up
+                    else:
+                        imp[n] = float(lam_n[0])
+                        ok &= lam_n[0] >= 0.0             # cap impulse opposes hyperextension
+                for n in names:
+                    if n in subset:
+                        continue
+                    if n == "trailing_foot":
+                        ok &= float(opt[n][1] @ vp) >= -1e-9   # released foot does not sink
+                    else:
+                        ok &= float(opt[n][0] @ vp) <= 1e-9    # released cap not hyperextending
+                if ok:
+                    best = (subset, vp, Lam, imp)
+                    break
+            if best:
+                break
+        if best is None:
+            raise _Failure("solver_failure", "no consistent heel-strike impulse", 0.0)
+        subset, vp, Lam, imp = best
+        nb = len(m.ae_joints)
+        new_imp = Lam[nb:nb + 2]
+        info = dict(trailing_foot_stays="trailing_foot" in subset,
+                    caps_in_impulse=[n for n in subset if n.startswith("cap")],
+                    impulse_new_foot=(-float(new_imp[0]), -float(new_imp[1])),
+                    energy_loss=m.energy(q, v) - m.energy(q, vp))
+        if "trailing_foot" not in subset:
+            m.set_foot_active(0, False)
+        return vp, info
+
+    # ------------------------------------------------------------ the step map
+    def __call__(self, x, record: bool = True) -> StepResult:
+        x = np.asarray(x, float).copy()
+        m, p, s = self.model, self.p, self.p.solver
+        events: list[Event] = []
+        samples = []                                     # (t, q, v, lam, double)
+        try:
+            q, v, double = self.initial_coordinates(x)
+            m.set_foot_active(0, True, q)
+            m.set_foot_active(1, double, q)
+            if double:
+                v = self._project(q, v)
+            t = 0.0
+            lam = np.zeros(m.mbs.systemData.AEsize())
+            samples.append((t, q, v, lam, double))
+            flexed = q[14] - q[11] < p.psi0           # swing knee off its cap
+            knee_struck = False
+            while True:
+                ev, q, v, lam, t = self._integrate_phase(q, v, t, double, samples, events)
+                if ev == "cap":
+                    swing_on_cap = q[14] - q[11] >= p.psi0
+                    if swing_on_cap and flexed and not knee_struck:
+                        events.append(Event("knee_strike", t, 2))   # KS: swing knee reaches its cap
+                        knee_struck = True
+                    flexed = flexed or not swing_on_cap
+                    continue
+                if ev == "toe_off":
+                    m.set_foot_active(1, False)
+                    double = False
+                    events.append(Event("toe_off", t, 2))
+                    continue
+                if ev == "heel_strike":
+                    vp, info = self.impact(q, v)
+                    events.append(Event("heel_strike", t, 2, info))
+                    break
+            x_end = relabel(m.state_from_coordinates(q, vp))
+            step_length = m.foot_point(1, q)[0] - 0.0
+            hip_adv = q[0] - samples[0][1][0]
+            res = StepResult(x_start=x, ok=True, x_end=x_end, period=t, step_length=step_length,
+                             speed=hip_adv / t, info=dict(double_stance_start=bool(samples[0][4])))
+        except _Failure as f:
+            res = StepResult(x_start=x, ok=False, failure=f.code, reason=f"{f.reason} at t = {f.t:.4f} s")
+        res.events = events
+        if record:
+            res.trajectory = self._trajectory(samples)
+        return res
+
+    def _project(self, q, v):
+        """Project velocities onto the active constraints (M-orthogonally)."""
+        m = self.model
+        m.set_current(q, v)
+        M = m.mass_matrix()
+        J = m.constraint_jacobian()
+        rows = np.concatenate([m.ae_joints, m.ae_feet[0], m.ae_feet[1]])
+        sol = _kkt(M, J[rows], M @ v)
+        return v if sol is None else sol[0]
+
+    def _check_failures(self, w, t):
+        p, s = self.p, self.p.solver
+        if w["hip_y"] < s.fall_height * self.L:
+            raise _Failure("fall", f"hip height {w['hip_y']:.3f} m below {s.fall_height:g} L", t)
+        if w["hip_vx"] < 0:
+            raise _Failure("fall", "hip moving backwards", t)
+        if not p.knee_locked and w["psi1"] + p.psi0 < self.psi_collapse:
+            raise _Failure("knee_collapse", f"stance knee flexed to {math.degrees(w['psi1'] + p.psi0):.1f} deg", t)
+        # contact-force criteria need two successive steps: index-3 multipliers spike for one
+        # step after a restart at a switching of eq. (2) (measured: -250 N for one step at KS)
+        prev = getattr(self, "_prev_w", None)
+        self._prev_w = w
+        if prev is None:
+            return
+        if w["F1"][1] < 0 and prev["F1"][1] < 0:
+            raise _Failure("stance_liftoff", f"stance foot normal force {w['F1'][1]:.2f} N", t)
+        mu = p.contact.friction
+        if mu is not None:
+            for i in (0, 1):
+                if i == 1 and not w["double"]:
+                    continue
+                F, Fp = (w["F1"], prev["F1"]) if i == 0 else (w["F2"], prev["F2"])
+                if abs(F[0]) > mu * F[1] and abs(Fp[0]) > mu * Fp[1]:
+                    raise _Failure("slip", f"foot {i + 1} needs friction {abs(F[0]) / max(F[1], 1e-12):.3f} > {mu:g}", t)
+
+    def _integrate_phase(self, q, v, t, double, samples, events):
+        """Integrate until the next located event; returns (kind, q, v, lam, t) at the event."""
+        m, p, s = self.model, self.p, self.p.solver
+        state = {"prev": self.witness(q, v, samples[-1][3], double), "hit": None}
+        self._prev_w = None
+        scuff = p.contact.scuffing == "fail"
+
+        def crossing(a, b):
+            """Which guard changed sign between witness values a and b (or None)."""
+            if not p.knee_locked and ((a["psi1"] < 0) != (b["psi1"] < 0) or (a["psi2"] < 0) != (b["psi2"] < 0)):
+                return "cap"
+            if double:
+                if a["F2"][1] > 0 >= b["F2"][1]:
+                    return "toe_off"
+            elif a["gap"] > 0 >= b["gap"]:
+                if b["ahead"] > s.hs_min_distance:
+                    return "heel_strike"
+                if scuff:
+                    return "scuffing"
+            return None
+
+        def post_step(tt):
+            qq, vv, ll = m.current()
+            w = self.witness(qq, vv, ll, double)
+            samples.append((tt, qq, vv, ll, double))
+            try:
+                self._check_failures(w, tt)
+            except _Failure as f:
+                state["hit"] = f
+                return False
+            c = crossing(state["prev"], w)
+            if c is not None:
+                state["hit"] = c
+                state["w"] = w
+                return False
+            state["prev"] = w
+            return True
+
+        ok = m.integrate(q, v, t, s.max_step_time, self.h, post_step)
+        hit = state["hit"]
+        if isinstance(hit, _Failure):
+            raise hit
+        if hit is None:
+            if not ok:
+                raise _Failure("solver_failure", m.solver.GetErrorString().strip() or "integrator failed", m.time())
+            raise _Failure("no_heel_strike", f"no heel strike within {s.max_step_time:g} s", m.time())
+        if hit == "scuffing":
+            raise _Failure("scuffing", f"swing foot touched the ground {1e3 * state['w']['ahead']:.1f} mm "
+                                       "from the stance foot", samples[-1][0])
+        # locate: re-integrate the crossing step from its start with shorter steps
+        t_a, q_a, v_a, l_a, _ = samples[-2]
+        t_b = samples[-1][0]
+        samples.pop()
+        wa = state["prev"]
+        key = {"cap": None, "toe_off": "F2n", "heel_strike": "gap"}[hit]
+
+        def value(w):
+            if key == "gap":
+                return w["gap"]
+            if key == "F2n":
+                return w["F2"][1]
+            # cap: the knee whose sign changed
+            return w[self._cap_key]
+
+        if hit == "cap":
+            wb = state["w"]
+            self._cap_key = "psi1" if (wa["psi1"] < 0) != (wb["psi1"] < 0) else "psi2"
+        ga, gb = value(wa), value(state["w"])
+        lo, hi = 0.0, t_b - t_a
+        f_lo, f_hi = ga, gb
+        side = 0
+        res, res_dt = None, None
+        for _ in range(60):
+            dt = hi - (f_hi * (hi - lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * (hi - lo))
+            if not (lo < dt < hi) or (hi - lo) < 4 * s.event_tolerance:
+                dt = 0.5 * (lo + hi)
+            self._trial(q_a, v_a, t_a, dt)
+            qq, vv, ll = m.current()
+            w = self.witness(qq, vv, ll, double)
+            f = value(w)
+            if (f < 0) == (ga < 0) and f != 0.0:
+                lo, f_lo = dt, f
+                if side == -1:
+                    f_hi *= 0.5
+                side = -1
+            else:
+                hi, f_hi = dt, f
+                res, res_dt = (qq, vv, ll, w), dt
+                if side == 1:
+                    f_lo *= 0.5
+                side = 1
+            if hi - lo <= s.event_tolerance:
+                break
+        if res is None or res_dt != hi:
+            # the returned state is the one at the far end of the bracket
+            self._trial(q_a, v_a, t_a, hi)
+            qq, vv, ll = m.current()
+            res = (qq, vv, ll, self.witness(qq, vv, ll, double))
+        qq, vv, ll, w = res
+        te = t_a + hi
+        samples.append((te, qq, vv, ll, double))
+        try:
+            self._check_failures(w, te)
+        except _Failure:
+            if hit != "toe_off":
+                raise
+        return hit, qq, vv, ll, te
+
+    def _trial(self, q, v, t, dt):
+        """One trial step of length dt from (q, v) at t; if Newton fails on the switching force
+        law, the same interval is retried in 4 and then 16 substeps."""
+        for n in (1, 4, 16):
+            if self.model.integrate(q, v, t, t + dt, dt / n):
+                return
+        raise _Failure("solver_failure", "integrator failed while locating an event", t + dt)
+
+    def _trajectory(self, samples) -> Trajectory:
+        m = self.model
+        n = len(samples)
+        t = np.array([s_[0] for s_ in samples])
+        Q = np.empty((n, 6))
+        QD = np.empty((n, 6))
+        F = np.zeros((n, 4))
+        CX = np.empty((n, 2))
+        E = np.empty(n)
+        for k, (tt, q, v, lam, double) in enumerate(samples):
+            Q[k], QD[k] = m.paper_q(q, v)
+            if k > 0:
+                F[k, :2] = m.foot_force(0, lam)
+                if double:
+                    F[k, 2:] = m.foot_force(1, lam)
+            CX[k] = (m.foot_point(0, q)[0], m.foot_point(1, q)[0])
+            E[k] = m.energy(q, v)
+        if n > 1:
+            F[0] = F[1]
+        return Trajectory(t, Q, QD, F, CX, E)
+
+
+def _kkt(M, J, rhs):
+    """Solve [M J^T; J 0] [v; Lambda] = [rhs; 0]; None if singular."""
+    n, k = M.shape[0], J.shape[0]
+    A = np.zeros((n + k, n + k))
+    A[:n, :n] = M
+    A[:n, n:] = J.T
+    A[n:, :n] = J
+    b = np.concatenate([rhs, np.zeros(k)])
+    try:
+        sol = np.linalg.solve(A, b)
+    except np.linalg.LinAlgError:
+        return None
+    if not np.all(np.isfinite(sol)):
+        return None
+    return sol[:n], sol[n:]
