@@ -31,14 +31,21 @@ _esym = exu.symbolic
 HIP, THIGH1, SHANK1, THIGH2, SHANK2 = range(5)
 
 
-def _kneecap_symbolic(mbs, t, itemNumber, u, v, k, d, offset):
-    """Eq. (2) as a symbolic (C++) expression: k (psi - psi0) + c psi_dot for psi >= psi0."""
-    return _esym.IfThenElse(u >= offset, k * (u - offset) + d * v, _esym.Real(0.0))
+def _kneecap_symbolic(mode_name):
+    """Eq. (2) as a symbolic (C++) expression: k (psi - psi0) + c psi_dot on the engaged branch
+    (psi >= psi0), 0 otherwise. The branch is the hybrid mode held in the symbolic variable
+    ``mode_name``, switched by the step layer at located crossings of psi = psi0, so that the
+    force law never switches inside a time step or a Newton iteration."""
+    def uf(mbs, t, itemNumber, u, v, k, d, offset):
+        return _esym.IfThenElse(_esym.variables.Get(mode_name) > 0.5, k * (u - offset) + d * v, _esym.Real(0.0))
+    return uf
 
 
-def _kneecap_python(mbs, t, itemNumber, u, v, k, d, offset):
-    """Eq. (2) as a Python user function (slow reference for the symbolic one)."""
-    return k * (u - offset) + d * v if u >= offset else 0.0
+def _kneecap_python(mode, leg):
+    """Eq. (2) as a Python user function (same branch logic as the symbolic one)."""
+    def uf(mbs, t, itemNumber, u, v, k, d, offset):
+        return k * (u - offset) + d * v if mode[leg] else 0.0
+    return uf
 
 
 class ExudynWalker:
@@ -106,7 +113,9 @@ class ExudynWalker:
         ]
         # knees: kneecap (eq. 2) or lock
         self.knees = []
-        for t_, s_ in ((THIGH1, SHANK1), (THIGH2, SHANK2)):
+        self.cap_engaged = [True, True]
+        self._mode_names = [f"exuwalker_cap{leg}_{id(self)}" for leg in (0, 1)]
+        for leg, (t_, s_) in enumerate(((THIGH1, SHANK1), (THIGH2, SHANK2))):
             m0 = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=self.nodes[t_], coordinate=2))
             m1 = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=self.nodes[s_], coordinate=2))
             if p.knee_locked:
@@ -116,11 +125,14 @@ class ExudynWalker:
                 continue
             if self.kneecap_function == "python":
                 co = mbs.AddObject(ei.CoordinateSpringDamper(markerNumbers=[m0, m1], stiffness=p.k, damping=p.c,
-                                                             offset=p.psi0, springForceUserFunction=_kneecap_python))
+                                                             offset=p.psi0,
+                                                             springForceUserFunction=_kneecap_python(self.cap_engaged, leg)))
             else:
                 co = mbs.AddObject(ei.CoordinateSpringDamper(markerNumbers=[m0, m1], stiffness=p.k, damping=p.c,
                                                              offset=p.psi0))
-                uf = CreateSymbolicUserFunction(mbs, _kneecap_symbolic, "springForceUserFunction", co)
+                _esym.variables.Set(self._mode_names[leg], 1.0)
+                uf = CreateSymbolicUserFunction(mbs, _kneecap_symbolic(self._mode_names[leg]),
+                                                "springForceUserFunction", co)
                 mbs.SetObjectParameter(co, "springForceUserFunction", uf)
                 self._keep.append(uf)
             self.knees.append(co)
@@ -205,6 +217,12 @@ class ExudynWalker:
         """q of eq. (1) = [h_x, h_y, theta1, psi1, theta2, psi2] and its rate from body coordinates."""
         x = self.state_from_coordinates(q, v)
         return np.r_[q[0:2], x[:4]], np.r_[v[0:2], x[4:]]
+
+    def set_cap_engaged(self, leg, engaged):
+        """Select the branch of eq. (2) for knee ``leg`` (0/1): engaged (psi >= psi0) or free."""
+        self.cap_engaged[leg] = bool(engaged)
+        if self.knees[leg] is not None and self.kneecap_function != "python":
+            _esym.variables.Set(self._mode_names[leg], 1.0 if engaged else 0.0)
 
     def set_foot_active(self, leg, active, q=None):
         """Switch the rolling constraint of foot ``leg`` (0/1) on or off (eq. 4); when switched

@@ -166,11 +166,15 @@ class StepMap:
             t = 0.0
             lam = np.zeros(m.mbs.systemData.AEsize())
             samples.append((t, q, v, lam, double))
+            for leg in (0, 1):
+                m.set_cap_engaged(leg, q[8 + 6 * leg] - q[5 + 6 * leg] >= p.psi0)
             flexed = q[14] - q[11] < p.psi0           # swing knee off its cap
             knee_struck = False
             while True:
                 ev, q, v, lam, t = self._integrate_phase(q, v, t, double, samples, events)
                 if ev == "cap":
+                    leg = 0 if self._cap_key == "psi1" else 1
+                    m.set_cap_engaged(leg, q[8 + 6 * leg] - q[5 + 6 * leg] >= p.psi0)
                     swing_on_cap = q[14] - q[11] >= p.psi0
                     if swing_on_cap and flexed and not knee_struck:
                         events.append(Event("knee_strike", t, 2))   # KS: swing knee reaches its cap
