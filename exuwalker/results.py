@@ -49,31 +49,36 @@ class Trajectory:
     psi2] of eq. (1) (hip in the ground frame [m], angles world [rad]); ``qd`` (n, 6) rates;
     ``force`` (n, 4) = ground forces on foot 1 (tangential, normal) and foot 2 [N] (normal > 0
     pushes the foot up, 0 when off the ground); ``contact_x`` (n, 2) ground-frame x of each
-    foot's lowest point [m]; ``energy`` (n,) total mechanical energy [J]."""
+    foot's lowest point [m]; ``energy`` (n,) total mechanical energy [J]; ``gap`` (n, 2)
+    height of each foot's lowest point above the ground [m]."""
     t: np.ndarray
     q: np.ndarray
     qd: np.ndarray
     force: np.ndarray
     contact_x: np.ndarray
     energy: np.ndarray
+    gap: Optional[np.ndarray] = None
 
     def swapped(self) -> "Trajectory":
         """Same samples with legs 1 and 2 exchanged."""
         sq = [0, 1, 4, 5, 2, 3]
         return Trajectory(self.t, self.q[:, sq], self.qd[:, sq], self.force[:, [2, 3, 0, 1]],
-                          self.contact_x[:, ::-1], self.energy)
+                          self.contact_x[:, ::-1], self.energy,
+                          None if self.gap is None else self.gap[:, ::-1])
 
     def shifted(self, t0: float, x0: float) -> "Trajectory":
         """Same samples with time and ground-frame x offsets added."""
         q = self.q.copy()
         q[:, 0] += x0
-        return Trajectory(self.t + t0, q, self.qd, self.force, self.contact_x + x0, self.energy)
+        return Trajectory(self.t + t0, q, self.qd, self.force, self.contact_x + x0, self.energy, self.gap)
 
     @staticmethod
     def concatenate(parts) -> "Trajectory":
         parts = list(parts)
-        return Trajectory(*(np.concatenate([getattr(p, f) for p in parts])
-                            for f in ("t", "q", "qd", "force", "contact_x", "energy")))
+        fields = ["t", "q", "qd", "force", "contact_x", "energy"]
+        if all(p.gap is not None for p in parts):
+            fields.append("gap")
+        return Trajectory(*(np.concatenate([getattr(p, f) for p in parts]) for f in fields))
 
 
 @dataclass

@@ -361,6 +361,7 @@ class StepMap:
         QD = np.empty((n, 6))
         F = np.zeros((n, 4))
         CX = np.empty((n, 2))
+        G = np.empty((n, 2))
         E = np.empty(n)
         for k, (tt, q, v, lam, double) in enumerate(samples):
             Q[k], QD[k] = m.paper_q(q, v)
@@ -368,11 +369,11 @@ class StepMap:
                 F[k, :2] = m.foot_force(0, lam)
                 if double:
                     F[k, 2:] = m.foot_force(1, lam)
-            CX[k] = (m.foot_point(0, q)[0], m.foot_point(1, q)[0])
+            (CX[k, 0], G[k, 0]), (CX[k, 1], G[k, 1]) = m.foot_point(0, q), m.foot_point(1, q)
             E[k] = m.energy(q, v)
         if n > 1:
             F[0] = F[1]
-        return Trajectory(t, Q, QD, F, CX, E)
+        return Trajectory(t, Q, QD, F, CX, E, G)
 
 
 def _kkt(M, J, rhs):

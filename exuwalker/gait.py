@@ -1,0 +1,271 @@
+"""Periodic gaits on any step map (paper Sec. II-D, eqs. 6-7).
+
+Poincare section: just after heel strike, legs relabelled so that leg 1 is the new stance leg;
+the section state is x of eq. (6). A period-one gait is a fixed point x* = P(x*), found by
+Newton shooting on F(x) = P(x) - x with a finite-difference Jacobian (then Broyden updates);
+its stability follows from the eigenvalues (Floquet multipliers) of DP(x*): stable iff every
+non-trivial |lambda| < 1 (the trivial ones, ~0, come from the impact constraints on the
+post-impact state). Period-k gaits use P^k.
+
+A step map is any callable ``P(x, record=False) -> StepResult``; this module never knows what
+a thigh is. Continuation (:func:`continue_branch`) needs a factory ``value -> step map``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable, Optional, Sequence
+
+import numpy as np
+
+from .results import StepResult, _plain
+
+__all__ = ["GaitResult", "find_fixed_point", "multipliers", "gait_metrics", "continue_branch",
+           "BranchPoint"]
+
+
+@dataclass
+class GaitResult:
+    """A periodic gait (or why none was found). ``fixed_point`` x* (eq. 6, rad, rad/s);
+    ``multipliers`` eigenvalues of DP^k(x*) sorted by modulus; ``stable`` iff all |lambda| < 1;
+    ``metrics`` see :func:`gait_metrics`; ``iterations`` Newton iterations; ``residual``
+    |P(x*) - x*|; ``reason`` why it failed (empty on success); ``period_k`` steps per period."""
+    converged: bool
+    fixed_point: Optional[np.ndarray] = None
+    multipliers: Optional[np.ndarray] = None
+    stable: bool = False
+    residual: float = float("nan")
+    iterations: int = 0
+    reason: str = ""
+    period_k: int = 1
+    metrics: dict = field(default_factory=dict)
+    step: Optional[StepResult] = None
+    jacobian: Optional[np.ndarray] = None
+
+    @property
+    def max_multiplier(self) -> float:
+        return float(np.max(np.abs(self.multipliers))) if self.multipliers is not None else float("nan")
+
+    def to_dict(self, slope_deg=None) -> dict:
+        m = self.metrics
+        d = {"converged": self.converged, "stable": self.stable,
+             "fixed_point": _plain(self.fixed_point),
+             "multipliers": None if self.multipliers is None else
+             [[float(z.real), float(z.imag)] for z in self.multipliers],
+             "max_abs_multiplier": _plain(self.max_multiplier),
+             "period": m.get("period"), "step_length": m.get("step_length"), "speed": m.get("speed"),
+             "cot": m.get("cot"), "slope_deg": slope_deg, "reason": self.reason,
+             "residual": _plain(self.residual), "iterations": self.iterations, "period_k": self.period_k,
+             "metrics": {k: _plain(v) for k, v in m.items()},
+             "events": [e.to_dict() for e in self.step.events] if self.step is not None else []}
+        return d
+
+
+def _iterate(P, x, k, record=False):
+    """P^k(x): returns (x_k, list of StepResults) or (None, results) on failure."""
+    results = []
+    for _ in range(k):
+        r = P(x, record=record)
+        results.append(r)
+        if not r.ok:
+            return None, results
+        x = r.x_end
+    return x, results
+
+
+def jacobian(P, x, k=1, eps=1e-7, central=False, fx=None):
+    """Finite-difference Jacobian of P^k at x (8 x 8); None if a perturbed step fails."""
+    n = len(x)
+    J = np.empty((n, n))
+    if fx is None and not central:
+        fx, _ = _iterate(P, x, k)
+        if fx is None:
+            return None
+    for j in range(n):
+        dx = eps * max(1.0, abs(x[j]))
+        xp = x.copy()
+        xp[j] += dx
+        fp, _ = _iterate(P, xp, k)
+        if fp is None:
+            return None
+        if central:
+            xm = x.copy()
+            xm[j] -= dx
+            fm, _ = _iterate(P, xm, k)
+            if fm is None:
+                return None
+            J[:, j] = (fp - fm) / (2 * dx)
+        else:
+            J[:, j] = (fp - fx) / dx
+    return J
+
+
+def multipliers(J) -> np.ndarray:
+    """Eigenvalues of the step map's Jacobian, sorted by decreasing modulus."""
+    lam = np.linalg.eigvals(J)
+    return lam[np.argsort(-np.abs(lam))]
+
+
+def find_fixed_point(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
+                     eps: float = 1e-7, jacobian0=None, stability: bool = True) -> GaitResult:
+    """Newton shooting for P^k(x) = x from the guess x0. The Jacobian is computed by finite
+    differences at the start (or taken from ``jacobian0``), refreshed when the step grows, and
+    updated by Broyden's rank-one formula in between. Never raises for a failing step: returns
+    a GaitResult with ``converged=False`` and the reason."""
+    x = np.asarray(x0, float).copy()
+    fx, res = _iterate(P, x, k)
+    if fx is None:
+        r = res[-1]
+        return GaitResult(False, reason=f"initial guess: {r.failure}: {r.reason}", period_k=k, step=r)
+    F = fx - x
+    J = jacobian0 if jacobian0 is not None else jacobian(P, x, k, eps, fx=fx)
+    if J is None:
+        return GaitResult(False, reason="a perturbed step failed while computing the Jacobian", period_k=k)
+    A = J - np.eye(len(x))
+    it = 0
+    fresh = True
+    last_fail = ""
+    for it in range(1, max_iter + 1):
+        if np.linalg.norm(F) < tol:
+            break
+        try:
+            dx = -np.linalg.solve(A, F)
+        except np.linalg.LinAlgError:
+            return GaitResult(False, fixed_point=x, reason="singular Newton matrix (fold?)", iterations=it,
+                              period_k=k)
+        lam, accepted = 1.0, False
+        while lam >= 0.1:      # damped Newton: shorten the step until |P(x) - x| decreases
+            xn = x + lam * dx
+            fxn, res = _iterate(P, xn, k)
+            if fxn is not None and np.linalg.norm(fxn - xn) < np.linalg.norm(F):
+                accepted = True
+                break
+            if fxn is None:
+                last_fail = f"{res[-1].failure}: {res[-1].reason}"
+            lam *= 0.5
+        if not accepted:
+            if not fresh:       # Broyden Jacobian gone stale: recompute it at x and retry
+                J = jacobian(P, x, k, eps, fx=x + F)
+                if J is None:
+                    return GaitResult(False, fixed_point=x, reason="a perturbed step failed", iterations=it,
+                                      period_k=k)
+                A, fresh = J - np.eye(len(x)), True
+                continue
+            return GaitResult(False, fixed_point=x, residual=float(np.linalg.norm(F)), iterations=it,
+                              reason=f"Newton step failed ({last_fail or 'no decrease of |P(x) - x|'})",
+                              period_k=k)
+        Fn = fxn - xn
+        s_ = xn - x
+        A = A + np.outer(Fn - F - A @ s_, s_) / (s_ @ s_)      # Broyden update of (DP - I)
+        fresh = False
+        x, F = xn, Fn
+    res_norm = float(np.linalg.norm(F))
+    if res_norm > max(tol, 1e-7):
+        return GaitResult(False, fixed_point=x, residual=res_norm, iterations=it,
+                          reason=f"no convergence after {it} iterations (|P(x)-x| = {res_norm:.2e})", period_k=k)
+    out = GaitResult(True, fixed_point=x, residual=res_norm, iterations=it, period_k=k)
+    r = P(x, record=True)
+    out.step = r
+    out.metrics = gait_metrics(P, r)
+    if stability:
+        Jc = jacobian(P, x, k, eps=1e-6, central=True)
+        if Jc is None:
+            out.reason = "stability unknown: a perturbed step failed"
+        else:
+            out.jacobian = Jc
+            out.multipliers = multipliers(Jc)
+            out.stable = bool(np.all(np.abs(out.multipliers) < 1.0))
+    return out
+
+
+def gait_metrics(P, r: StepResult) -> dict:
+    """Metrics of one step of a gait: period [s], step_length [m], speed [m/s], cot (eq. 7,
+    sin|alpha|), cot_energy (energy lost / (weight x distance)), knee_strike_time [s],
+    double_stance_time [s], min_clearance [m] (swing-foot gap while it passes the stance foot),
+    friction_needed (peak |F_t|/F_n of the stance foot), impact_energy_loss [J]."""
+    p = getattr(P, "p", None)
+    d = dict(period=r.period, step_length=r.step_length, speed=r.speed)
+    if p is not None:
+        d["cot"] = abs(math.sin(p.slope))
+    d["knee_strike_time"] = r.event_time("knee_strike")
+    to = r.event_time("toe_off")
+    d["double_stance_time"] = 0.0 if math.isnan(to) else to
+    hs = [e for e in r.events if e.kind == "heel_strike"]
+    if hs:
+        d["impact_energy_loss"] = hs[-1].info.get("energy_loss", float("nan"))
+    tr = r.trajectory
+    if tr is not None and len(tr.t) > 2:
+        if p is not None:
+            m_tot = p.M + 2 * (p.m_a + p.m_b)
+            E_post = tr.energy[-1] - d.get("impact_energy_loss", 0.0)
+            d["cot_energy"] = (tr.energy[0] - E_post) / (m_tot * p.g * r.step_length)
+            L = p.leg_length
+            if tr.gap is not None:
+                rel = tr.contact_x[:, 1] - tr.contact_x[:, 0]
+                mid = np.abs(rel) < 0.25 * L
+                d["min_clearance"] = float(np.min(tr.gap[mid, 1])) if np.any(mid) else float("nan")
+        Fn, Ft = tr.force[:, 1], tr.force[:, 0]
+        ok = Fn > 1e-9
+        d["friction_needed"] = float(np.max(np.abs(Ft[ok]) / Fn[ok])) if np.any(ok) else float("nan")
+        d["min_normal_force"] = float(np.min(Fn[1:]))
+    return d
+
+
+@dataclass
+class BranchPoint:
+    """One point of a continuation: parameter ``value``, the gait found there, and flags."""
+    value: float
+    gait: GaitResult
+    bifurcation: str = ""       # "", "period_doubling", "fold", "neimark_sacker", "end"
+
+
+def continue_branch(make_map: Callable[[float], Callable], x0, values: Sequence[float],
+                    tol: float = 1e-9, on_point=None) -> list[BranchPoint]:
+    """Follow a gait branch over parameter ``values`` (e.g. slopes), warm-starting each Newton
+    solve from a linear extrapolation of the last two fixed points and reusing the last
+    Jacobian. Flags loss of stability: a real multiplier crossing -1 (period doubling), +1
+    (fold) or a complex pair leaving the unit circle (Neimark-Sacker); ends at the first value
+    where no gait is found (flag "end"). ``on_point(BranchPoint)`` is called as points arrive."""
+    out: list[BranchPoint] = []
+    x_prev, x_prev2, J = np.asarray(x0, float), None, None
+    for v in values:
+        P = make_map(v)
+        guess = x_prev if x_prev2 is None else x_prev + (x_prev - x_prev2) * _ratio(out, v)
+        g = find_fixed_point(P, guess, tol=tol, jacobian0=J)
+        if not g.converged and x_prev2 is not None:
+            g = find_fixed_point(P, x_prev, tol=tol)
+        flag = ""
+        if not g.converged:
+            bp = BranchPoint(v, g, "end")
+            out.append(bp)
+            if on_point:
+                on_point(bp)
+            break
+        if out and out[-1].gait.multipliers is not None and g.multipliers is not None:
+            flag = _classify(out[-1].gait.multipliers, g.multipliers)
+        bp = BranchPoint(v, g, flag)
+        out.append(bp)
+        if on_point:
+            on_point(bp)
+        x_prev2, x_prev = x_prev, g.fixed_point
+        if g.jacobian is not None:
+            J = g.jacobian
+    return out
+
+
+def _ratio(out, v):
+    if len(out) < 2:
+        return 1.0
+    d1 = out[-1].value - out[-2].value
+    return (v - out[-1].value) / d1 if d1 else 1.0
+
+
+def _classify(lam_a, lam_b) -> str:
+    """Kind of stability change between two multiplier sets (sorted by modulus)."""
+    a, b = np.max(np.abs(lam_a)), np.max(np.abs(lam_b))
+    if (a < 1) == (b < 1):
+        return ""
+    z = lam_b[0] if b >= 1 else lam_a[0]
+    if abs(z.imag) > 1e-6:
+        return "neimark_sacker"
+    return "period_doubling" if z.real < 0 else "fold"
