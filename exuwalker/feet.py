@@ -134,7 +134,7 @@ class PointsFoot(Foot):
             bad = int(np.argmax(cross <= 0)) + 1
             raise FootError(f"{field} is not convex at point {bad} ({P[bad, 0]:g}, {P[bad, 1]:g})")
         u = np.concatenate([[0.0], np.cumsum(seg)])
-        sp = CubicSpline(u, P, axis=0, bc_type="natural")
+        sp = CubicSpline(u, P, axis=0, bc_type="not-a-knot")
         uu = np.linspace(0, u[-1], 20 * len(P) + 2000)
         dP = sp(uu, 1)
         ang = np.unwrap(np.arctan2(dP[:, 1], dP[:, 0]))   # tangent angle; normal = tangent - pi/2

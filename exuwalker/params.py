@@ -286,16 +286,23 @@ _MSG = {"greater_than": "must be > {gt}", "greater_than_equal": "must be >= {ge}
         "bool_parsing": "must be true or false", "bool_type": "must be true or false",
         "string_type": "must be a string", "list_type": "must be a list",
         "literal_error": "must be one of {expected}", "model_type": "must be a mapping",
-        "dict_type": "must be a mapping", "union_tag_invalid": "type must be one of {expected_tags}",
+        "dict_type": "must be a mapping", "union_tag_invalid": "must be one of {expected_tags}",
         "union_tag_not_found": "needs a 'type' key"}
 
 
 def format_validation_error(err: ValidationError) -> str:
     """First pydantic error as one line: ``thigh.mass must be > 0, got -1``."""
     e = err.errors()[0]
-    loc = ".".join(str(p) for p in e["loc"] if not (isinstance(p, str) and p in ("rollover", "points", "arc", "point")) or p == e["loc"][-1] and len(e["loc"]) == 1)
+    parts = list(e["loc"])
+    if len(parts) >= 2 and parts[0] == "foot" and parts[1] in ("rollover", "points", "arc", "point"):
+        del parts[1]                  # pydantic's union tag is not part of the YAML path
+    if e["type"] in ("union_tag_invalid", "union_tag_not_found"):
+        parts.append("type")
+        e = dict(e, input=(e.get("input") or {}).get("type") if isinstance(e.get("input"), dict) else e.get("input"))
+    loc = ".".join(str(p) for p in parts)
     tmpl = _MSG.get(e["type"])
     ctx = e.get("ctx", {}) or {}
+    ctx = {k: (f"{v:g}" if isinstance(v, float) else v) for k, v in ctx.items()}
     if tmpl:
         try:
             msg = tmpl.format(**ctx)

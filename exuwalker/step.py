@@ -391,3 +391,49 @@ def _kkt(M, J, rhs):
     if not np.all(np.isfinite(sol)):
         return None
     return sol[:n], sol[n:]
+
+
+class Walk:
+    """Several successive steps: ``steps`` (StepResults, the last one possibly failed),
+    ``trajectory`` with physical leg identity (leg 1 = the stance leg of the first step) and
+    time/position continued across steps, ``hs_times`` and ``ks_times`` per physical leg."""
+
+    def __init__(self, steps, trajectory, events):
+        self.steps, self.trajectory, self.events = steps, trajectory, events
+
+    @property
+    def completed(self):
+        return [s for s in self.steps if s.ok]
+
+    @property
+    def outcome(self) -> dict:
+        last = self.steps[-1] if self.steps else None
+        if last is None or last.ok:
+            return {"ok": True, "failure": None, "reason": f"walked {len(self.completed)} steps"}
+        return {"ok": False, "failure": last.failure, "reason": last.reason, "step": len(self.steps)}
+
+
+def walk(P, x0, n_steps: int, record: bool = True) -> Walk:
+    """Apply the step map n_steps times from x0 (stopping at a failure). Events are returned as
+    (time [s], label) with labels like 'HS1', 'KS2' for the physical legs."""
+    x = np.asarray(x0, float)
+    steps, parts, events = [], [], []
+    t0, x_off = 0.0, 0.0
+    for k in range(n_steps):
+        r = P(x, record=record)
+        steps.append(r)
+        stance_leg = 1 + (k % 2)                 # physical leg in stance during step k
+        swing_leg = 3 - stance_leg
+        if record and r.trajectory is not None:
+            tr = r.trajectory if stance_leg == 1 else r.trajectory.swapped()
+            parts.append(tr.shifted(t0, x_off))
+        for e in r.events:
+            leg = stance_leg if e.leg == 1 else swing_leg
+            events.append((t0 + e.time, {"heel_strike": "HS", "knee_strike": "KS", "toe_off": "TO"}[e.kind] + str(leg)))
+        if not r.ok:
+            break
+        t0 += r.period
+        x_off += r.step_length
+        x = r.x_end
+    traj = Trajectory.concatenate(parts) if parts else None
+    return Walk(steps, traj, events)

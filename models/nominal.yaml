@@ -9,13 +9,13 @@ shank: {mass: 0.1875, inertia: 0.001182, length: 0.275, com: 0.06875, com_offset
 knee:  {stiffness: 2000.0, damping: 4.5, psi0_deg: 0.0, locked: false, cap_in_impact: stop}
 foot:  {type: rollover}
 contact: {scuffing: fail}
-initial_state:
-  theta1_deg: 9.228
-  psi1_deg: 0.0016
-  theta2_deg: -22.758
-  psi2_deg: 0.0447
-  theta1_dot: -1.468879
-  psi1_dot: 0.0
-  theta2_dot: 0.015172
-  psi2_dot: -2.844600
+initial_state:   # the stable period-one gait at -2.6 deg (exuwalker gait models/nominal.yaml)
+  theta1_deg: 9.226888039
+  psi1_deg: 0.001564232
+  theta2_deg: -22.756853444
+  psi2_deg: 0.044549474
+  theta1_dot: -1.468909907
+  psi1_dot: 0.000000000
+  theta2_dot: 0.014688405
+  psi2_dot: -2.843503849
 solver: {step_size: 0.001}

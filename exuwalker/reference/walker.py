@@ -82,6 +82,28 @@ def _down1(phi):
     return np.array([math.cos(phi), math.sin(phi)])
 
 
+def _solve_spd(A, b):
+    """Solve a small symmetric positive definite system (lists) by Cholesky, pure Python."""
+    n = len(b)
+    L = [[0.0] * n for _ in range(n)]
+    for i in range(n):
+        for j in range(i + 1):
+            s = A[i][j] - sum(L[i][k] * L[j][k] for k in range(j))
+            if i == j:
+                if s <= 0.0:
+                    raise np.linalg.LinAlgError("mass matrix not positive definite")
+                L[i][i] = math.sqrt(s)
+            else:
+                L[i][j] = s / L[j][j]
+    y = [0.0] * n
+    for i in range(n):
+        y[i] = (b[i] - sum(L[i][k] * y[k] for k in range(i))) / L[i][i]
+    x = [0.0] * n
+    for i in reversed(range(n)):
+        x[i] = (y[i] - sum(L[k][i] * x[k] for k in range(i + 1, n))) / L[i][i]
+    return x
+
+
 class _FootCurve:
     """p(a), S(a) and their first and second derivatives w.r.t. the normal angle a, exactly as
     the project's foot curve implements them (clamped at heel and toe: pivot, derivatives 0)."""
@@ -158,6 +180,9 @@ class ReferenceWalker:
         self.m_total = p.M + 2 * p.m_a + 2 * p.m_b
         self.s_b = np.array([p.l_bx, -p.l_b])          # shank COM in the shank frame
         self.rtol, self.atol, self.beta = rtol, atol, baumgarte
+        #: first trial step after every restart [s]: scipy's automatic initial step can be
+        #: accepted with a large error when a stiff cap has just engaged
+        self.first_step = 1e-5
         self.locked = bool(p.knee_locked)
         self.free = [0, 2] if self.locked else [0, 1, 2, 3]
 
@@ -504,7 +529,8 @@ class ReferenceWalker:
             evs, names = self._events(mode, X, fall_h, collapse, mu)
             try:
                 sol = solve_ivp(lambda tt, yy: self._rhs(yy, mode, X), (t, t_end), y, method="DOP853",
-                                rtol=self.rtol, atol=self.atol, events=evs)
+                                rtol=self.rtol, atol=self.atol, events=evs,
+                                first_step=min(self.first_step, t_end - t))
             except (np.linalg.LinAlgError, ValueError, FloatingPointError) as err:
                 traj = self._traj(parts, mode, X) if record else None
                 return self._fail(x, "solver_failure", f"integrator failed ({err})", events, traj, info, t)
@@ -623,13 +649,137 @@ class ReferenceWalker:
         c = getattr(self, "_cache", None)
         if c is not None and c[0] == key:
             return c[1]
-        z, zd = y[:4], y[4:]
-        zdd, lam1, lam2, q, qd = self.dynamics(z, zd, tuple(mode["eng"]), mode["ds"], X)
-        c2, S2 = self.contact_point(q, 2)
-        ev = {"zdd": zdd, "lam1": lam1, "lam2": lam2, "q": q, "qd": qd, "c2": c2,
-              "S1": self.curve(z[0] + z[1] - self.p.slope)[3]}
+        ev = self._fast(y, mode["eng"], mode["ds"], X)
         self._cache = (key, ev)
         return ev
+
+    def _u_s(self, phi):
+        """Scalar version of :meth:`_u`: (ux, uy, u1x, u1y, u2x, u2y, rx, ry, S)."""
+        (px, py), (dpx, dpy), (ddpx, ddpy), S, dS, ddS = self._curve_s(phi)
+        c, s = math.cos(phi), math.sin(phi)
+        rx, ry = c * px - s * py, s * px + c * py
+        rdx, rdy = c * dpx - s * dpy, s * dpx + c * dpy
+        rddx, rddy = c * ddpx - s * ddpy, s * ddpx + c * ddpy
+        return (S - rx, -ry, -dS + ry + rdx, -rx + rdy,
+                ddS + rx - 2 * rdy - rddx, ry + 2 * rdx - rddy, rx, ry, S)
+
+    def _curve_s(self, phi):
+        cv = self.curve
+        if cv.kind != "spline":
+            pp, dp, ddp, S, dS, ddS = cv(phi)
+            return (pp[0], pp[1]), (dp[0], dp[1]), (ddp[0], ddp[1]), S, dS, ddS
+        f = cv.foot
+        if not hasattr(self, "_coef"):
+            self._coef = [tuple(float(v) for v in f._c[:, i, :].reshape(-1)) for i in range(f._n)]
+        a = -math.pi / 2 - phi
+        clamped = a <= f.a_heel or a >= f.a_toe
+        if a <= f.a_heel:
+            i, dx = 0, 0.0
+        elif a >= f.a_toe:
+            i, dx = f._n - 1, f._da
+        else:
+            i = min(int((a - f._a0) / f._da), f._n - 1)
+            dx = a - (f._a0 + i * f._da)
+        c0x, c0y, c0s, c1x, c1y, c1s, c2x, c2y, c2s, c3x, c3y, c3s = self._coef[i]
+        px = ((c0x * dx + c1x) * dx + c2x) * dx + c3x
+        py = ((c0y * dx + c1y) * dx + c2y) * dx + c3y
+        S = ((c0s * dx + c1s) * dx + c2s) * dx + c3s
+        if clamped:
+            return (px, py), (0.0, 0.0), (0.0, 0.0), S, 0.0, 0.0
+        return ((px, py), ((3 * c0x * dx + 2 * c1x) * dx + c2x, (3 * c0y * dx + 2 * c1y) * dx + c2y),
+                (6 * c0x * dx + 2 * c1x, 6 * c0y * dx + 2 * c1y), S,
+                (3 * c0s * dx + 2 * c1s) * dx + c2s, 6 * c0s * dx + 2 * c1s)
+
+    def _fast(self, y, eng, ds, X):
+        """Scalar implementation of :meth:`dynamics` (same equations, written out for speed;
+        checked against the matrix form in the tests). Returns the witness dictionary."""
+        p = self.p
+        sl, La, la, ma, mb, mt = p.slope, p.L_a, p.l_a, p.m_a, p.m_b, self.m_total
+        gx, gy = self.g_vec
+        z0, z1, z2, z3, w0, w1, w2, w3 = (float(v) for v in y)
+        pt1, ps1, pt2, ps2 = z0 - sl, z0 + z1 - sl, z2 - sl, z2 + z3 - sl
+        ux, uy, u1x, u1y, u2x, u2y, r1x, r1y, S1 = self._u_s(ps1)
+        st1, ct1 = math.sin(pt1), math.cos(pt1)
+        hx, hy = X[0] + ux - La * st1, uy + La * ct1
+        T0x, T0y, T1x, T1y = u1x - La * ct1, u1y - La * st1, u1x, u1y
+        vhx, vhy = T0x * w0 + T1x * w1, T0y * w0 + T1y * w1
+        wt1, ws1, wt2, ws2 = w0, w0 + w1, w2, w2 + w3
+        ghx = u2x * ws1 * ws1 + La * st1 * wt1 * wt1
+        ghy = u2y * ws1 * ws1 - La * ct1 * wt1 * wt1
+        hhx = hhy = 0.0
+        B, D, rang = [], [], []
+        lbx, lb = p.l_bx, p.l_b
+        for pt, ps, wt, ws, psi, psid, e_ in ((pt1, ps1, wt1, ws1, z1, w1, eng[0]),
+                                             (pt2, ps2, wt2, ws2, z3, w3, eng[1])):
+            st, ct = math.sin(pt), math.cos(pt)
+            cs, ss = math.cos(ps), math.sin(ps)
+            Rsx, Rsy = cs * lbx + ss * lb, ss * lbx - cs * lb
+            ex, ey = -Rsy, Rsx
+            jsx, jsy = La * ct + ex, La * st + ey
+            btx, bty = ma * la * ct + mb * jsx, ma * la * st + mb * jsy
+            bpx, bpy = mb * ex, mb * ey
+            Dtt = ma * la * la + p.I_a + mb * (jsx * jsx + jsy * jsy) + p.I_b
+            Dtp = mb * (jsx * ex + jsy * ey) + p.I_b
+            Dpp = mb * (ex * ex + ey * ey) + p.I_b
+            wt2_ = wt * wt
+            atx, aty = -la * wt2_ * st, la * wt2_ * ct
+            asx, asy = -La * wt2_ * st - ws * ws * Rsx, La * wt2_ * ct - ws * ws * Rsy
+            hhx += ma * atx + mb * asx
+            hhy += ma * aty + mb * asy
+            ht = ma * la * (ct * atx + st * aty) + mb * (jsx * asx + jsy * asy)
+            hp = mb * (ex * asx + ey * asy)
+            Qt = ma * la * (ct * gx + st * gy) + mb * (jsx * gx + jsy * gy)
+            Qp = mb * (ex * gx + ey * gy)
+            if not self.locked and e_:
+                Qp -= p.k * (psi - p.psi0) + p.c * psid
+            B += [(btx, bty), (bpx, bpy)]
+            D.append((Dtt, Dtp, Dpp))
+            rang += [Qt - ht - (btx * ghx + bty * ghy), Qp - hp - (bpx * ghx + bpy * ghy)]
+        rhx, rhy = mt * gx - hhx - mt * ghx, mt * gy - hhy - mt * ghy
+        A = [(T0x, T0y), (T1x, T1y), (0.0, 0.0), (0.0, 0.0)]
+        Dm = [[D[0][0], D[0][1], 0.0, 0.0], [D[0][1], D[0][2], 0.0, 0.0],
+              [0.0, 0.0, D[1][0], D[1][1]], [0.0, 0.0, D[1][1], D[1][2]]]
+        f = self.free
+        n = len(f)
+        Mz = [[mt * (A[j][0] * A[k][0] + A[j][1] * A[k][1]) + A[j][0] * B[k][0] + A[j][1] * B[k][1]
+               + B[j][0] * A[k][0] + B[j][1] * A[k][1] + Dm[j][k] for k in f] for j in f]
+        fz = [A[j][0] * rhx + A[j][1] * rhy + rang[j] for j in f]
+        vx2, vy2, v1x2, v1y2, v2x2, v2y2, r2x, r2y, S2 = self._u_s(ps2)
+        st2, ct2 = math.sin(pt2), math.cos(pt2)
+        k2x, k2y = hx + La * st2, hy - La * ct2
+        zdd = [0.0, 0.0, 0.0, 0.0]
+        lam2 = (0.0, 0.0)
+        if ds:
+            C = [(T0x, T0y), (T1x, T1y), (La * ct2 - v1x2, La * st2 - v1y2), (-v1x2, -v1y2)]
+            W = (w0, w1, w2, w3)
+            gdx = sum(C[j][0] * W[j] for j in range(4))
+            gdy = sum(C[j][1] * W[j] for j in range(4))
+            g2x, g2y = k2x - vx2 - X[1], k2y - vy2
+            kx = -La * wt2 * wt2 * st2 - v2x2 * ws2 * ws2
+            ky = La * wt2 * wt2 * ct2 - v2y2 * ws2 * ws2
+            bet = self.beta
+            bx = -(ghx + kx) - 2 * bet * gdx - bet * bet * g2x
+            by = -(ghy + ky) - 2 * bet * gdy - bet * bet * g2y
+            K = np.zeros((n + 2, n + 2))
+            K[:n, :n] = Mz
+            for jj, j in enumerate(f):
+                K[jj, n], K[jj, n + 1] = -C[j][0], -C[j][1]
+                K[n, jj], K[n + 1, jj] = C[j][0], C[j][1]
+            sol = np.linalg.solve(K, np.array(fz + [bx, by]))
+            for jj, j in enumerate(f):
+                zdd[j] = float(sol[jj])
+            lam2 = (float(sol[n]), float(sol[n + 1]))
+        else:
+            sol = _solve_spd(Mz, fz)
+            for jj, j in enumerate(f):
+                zdd[j] = sol[jj]
+        ahx = T0x * zdd[0] + T1x * zdd[1] + ghx
+        ahy = T0y * zdd[0] + T1y * zdd[1] + ghy
+        l1x = mt * ahx + sum(B[j][0] * zdd[j] for j in range(4)) + hhx - mt * gx - lam2[0]
+        l1y = mt * ahy + sum(B[j][1] * zdd[j] for j in range(4)) + hhy - mt * gy - lam2[1]
+        return {"zdd": np.array(zdd), "lam1": np.array([l1x, l1y]), "lam2": np.array(lam2),
+                "q": np.array([hx, hy, z0, z1, z2, z3]), "qd": np.array([vhx, vhy, w0, w1, w2, w3]),
+                "c2": np.array([k2x + r2x, k2y + r2y]), "S1": S1}
 
     def _check_state(self, ev, mode, fall_h, collapse, mu):
         q, qd = ev["q"], ev["qd"]
@@ -702,7 +852,7 @@ class ReferenceWalker:
                           speed=step_length / t, events=events, trajectory=traj, info=info)
 
     def _traj(self, parts, mode, X):
-        ts, qs, qds, fs, cxs, es = [], [], [], [], [], []
+        ts, qs, qds, fs, cxs, es, gs = [], [], [], [], [], [], []
         for tt, yy, m in parts:
             mm = {"ds": m["ds"], "eng": m["eng"]}
             for k in range(tt.size):
@@ -716,8 +866,10 @@ class ReferenceWalker:
                 fs.append([ev["lam1"][0], ev["lam1"][1], lam2[0], lam2[1]])
                 cxs.append([X[0] + ev["S1"], ev["c2"][0]])
                 es.append(self.energy(q, qd))
+                gs.append([self.contact_point(q, 1)[0][1], ev["c2"][1]])
         if not ts:
             z6 = np.zeros((0, 6))
-            return Trajectory(np.zeros(0), z6, z6, np.zeros((0, 4)), np.zeros((0, 2)), np.zeros(0))
+            return Trajectory(np.zeros(0), z6, z6, np.zeros((0, 4)), np.zeros((0, 2)), np.zeros(0),
+                              np.zeros((0, 2)))
         return Trajectory(np.array(ts), np.array(qs), np.array(qds), np.array(fs), np.array(cxs),
-                          np.array(es))
+                          np.array(es), np.array(gs))

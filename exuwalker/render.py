@@ -1,0 +1,555 @@
+"""Figures and animations of walker results (paper Figs. 3, 4, 6, 7), matplotlib Agg only.
+
+Nothing here runs a simulation: every function takes recorded results (a
+:class:`~exuwalker.results.Trajectory`, arrays, or a list of map panels), writes one file and
+returns its path. Output directories are created as needed and files are written atomically
+(saved to a temporary file with the same extension in the same directory, then
+``os.replace``), so a reader never sees a half-written figure.
+
+Geometry (see :mod:`exuwalker.kinematics`): ``Trajectory.q`` rows are [h_x, h_y, theta1,
+psi1, theta2, psi2], the hip in the ground frame (x along the slope, y along its normal) and
+world angles. Ground-frame angles are world angles minus ``params.slope``; a thigh at
+ground-frame angle phi runs from the hip to the knee along L_a (sin phi, -cos phi), the shank
+(angle phi_s = theta + psi - slope) from the knee to the ankle along R(phi_s) (0, -L_b), and a
+foot point p of the shank frame (origin at the knee) lies at knee + R(phi_s) p. World
+coordinates are the ground frame rotated by the slope, so for slope < 0 the ground line
+descends to the right.
+"""
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib import animation as _mpl_animation  # noqa: E402
+from matplotlib.colors import ListedColormap  # noqa: E402
+
+from .feet import make_foot  # noqa: E402
+
+__all__ = ["leg_points", "walker_points", "stance_leg", "gait_frames", "phase_planes", "animation",
+           "validation_overlay", "design_maps", "map_2d", "STANCE_COLOR", "SWING_COLOR",
+           "STABLE_COLOR", "UNSTABLE_COLOR"]
+
+STANCE_COLOR = "#1f4e9c"      # stance leg (dark blue)
+SWING_COLOR = "#e07b00"       # swing leg (orange)
+HIP_COLOR = "#333333"
+GROUND_COLOR = "#6b6b6b"
+STABLE_COLOR = "#fde725"      # viridis yellow: stable gait exists
+UNSTABLE_COLOR = "#440154"    # viridis purple: no stable gait
+NOMINAL_COLOR = "#1f77ff"     # nominal parameter marker (blue square)
+MODEL_A_COLOR = "#ff7f0e"     # Fig. 6: model A solid orange
+MODEL_B_COLOR = "black"       # Fig. 6: model B dashed black
+
+
+# --------------------------------------------------------------------------- file handling
+def _publish(tmp, out):
+    """Give the temp file ordinary permissions (mkstemp makes it 0600) and move it in place."""
+    mask = os.umask(0)
+    os.umask(mask)
+    os.chmod(tmp, 0o666 & ~mask)
+    os.replace(tmp, out)
+
+
+def _save(fig, out, **kw) -> Path:
+    """Save ``fig`` atomically to ``out`` (temp file in the same directory, then os.replace),
+    close it and return the path."""
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.stem}-", suffix=out.suffix)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, **kw)
+        _publish(tmp, out)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    finally:
+        plt.close(fig)
+    return out
+
+
+# --------------------------------------------------------------------------- geometry
+def _rot(phi):
+    c, s = math.cos(phi), math.sin(phi)
+    return np.array([[c, -s], [s, c]])
+
+
+def _to_world(params, pts):
+    """Ground-frame points (..., 2) -> world points (rotation by the slope)."""
+    return np.asarray(pts, float) @ _rot(params.slope).T
+
+
+def leg_points(params, foot, q_row, leg: int = 0, world: bool = True) -> dict:
+    """Points of one leg for a row ``q_row`` = [h_x, h_y, theta1, psi1, theta2, psi2] of
+    :attr:`Trajectory.q`; ``leg`` 0 = leg 1, 1 = leg 2.
+
+    Returns a dict of arrays [m]: ``hip``, ``knee``, ``ankle`` (2,), ``foot`` (k, 2) the sole
+    from heel to toe (``foot.outline()`` with the exact lowest point inserted), ``low`` (2,) the
+    lowest point of the foot along the ground normal (the contact point when the foot is on
+    the ground) and ``gap`` its height above the ground line [m]. World coordinates if
+    ``world`` (ground frame rotated by ``params.slope``), else ground frame."""
+    q = np.asarray(q_row, float)
+    hip = q[:2].copy()
+    phi_t = q[2 + 2 * leg] - params.slope
+    phi_s = q[2 + 2 * leg] + q[3 + 2 * leg] - params.slope
+    knee = hip + params.L_a * np.array([math.sin(phi_t), -math.cos(phi_t)])
+    R = _rot(phi_s)
+    ankle = knee + R @ np.array([0.0, -params.L_b])
+    low = knee + np.array(foot.lowest(phi_s))
+    sole = foot.outline()
+    if len(sole) > 1:
+        # the sole is tabulated over the normal angle from heel to toe (Foot.outline); add the
+        # contact angle so that the drawn sole touches the ground line exactly
+        a_c = foot.contact_angle(phi_s)
+        grid = np.unique(np.r_[np.linspace(foot.a_heel, foot.a_toe, len(sole)), a_c])
+        sole = np.array([foot.contact(-math.pi / 2 - a)[:2] for a in grid])
+    pts = knee + sole @ R.T
+    out = dict(hip=hip, knee=knee, ankle=ankle, foot=pts, low=low)
+    if world:
+        out = {key: _to_world(params, v) for key, v in out.items()}
+    out["gap"] = float(low[1])
+    return out
+
+
+def walker_points(params, foot, q_row, world: bool = True):
+    """(leg 1 points, leg 2 points) of :func:`leg_points` for one row of Trajectory.q."""
+    return (leg_points(params, foot, q_row, 0, world), leg_points(params, foot, q_row, 1, world))
+
+
+def stance_leg(params, foot, q_row, force_row=None) -> int:
+    """Index (0 = leg 1, 1 = leg 2) of the stance leg: the leg whose foot is lower; in double
+    stance (both within 1e-6 m of the ground) the one with the larger normal force if given."""
+    g = [leg_points(params, foot, q_row, i, world=False)["gap"] for i in (0, 1)]
+    if abs(g[0]) < 1e-6 and abs(g[1]) < 1e-6 and force_row is not None:
+        return 0 if force_row[1] >= force_row[3] else 1
+    return int(np.argmin(g))
+
+
+def _unique_times(t, *arrays):
+    """Drop samples with repeated times (events store the pre- and post-switch states at the
+    same time); keeps the last of each run. Returns t and the arrays filtered alike."""
+    t = np.asarray(t, float)
+    keep = np.ones(len(t), bool)
+    keep[:-1] = np.diff(t) > 0
+    return (t[keep],) + tuple(np.asarray(a)[keep] for a in arrays)
+
+
+def _interp_rows(t, Y, tq):
+    """Linear interpolation of each column of Y (n, k) at the times tq."""
+    t, Y = _unique_times(t, Y)
+    return np.column_stack([np.interp(tq, t, Y[:, j]) for j in range(Y.shape[1])])
+
+
+def _draw_walker(ax, params, foot, q_row, stance=0, lw=2.0, alpha=1.0, zorder=3, hip_size=7):
+    """Stick figure of the walker (world coordinates); returns the artists."""
+    arts = []
+    for leg in (1 - stance, stance):           # swing leg behind, stance leg in front
+        P = leg_points(params, foot, q_row, leg)
+        col = STANCE_COLOR if leg == stance else SWING_COLOR
+        chain = np.array([P["hip"], P["knee"], P["ankle"]])
+        arts += ax.plot(chain[:, 0], chain[:, 1], "-", color=col, lw=lw, alpha=alpha,
+                        solid_capstyle="round", zorder=zorder)
+        f = P["foot"]
+        if len(f) > 1:
+            # sole curve, closed to the ankle so the foot reads as a solid piece
+            arts += ax.fill(np.r_[P["ankle"][0], f[:, 0]], np.r_[P["ankle"][1], f[:, 1]],
+                            color=col, alpha=0.25 * alpha, lw=0, zorder=zorder - 0.5)
+            arts += ax.plot(f[:, 0], f[:, 1], "-", color=col, lw=lw, alpha=alpha, zorder=zorder)
+        else:
+            arts += ax.plot(f[:, 0], f[:, 1], "o", color=col, ms=3, alpha=alpha, zorder=zorder)
+        arts += ax.plot(*P["knee"], "o", color=col, ms=0.55 * hip_size, alpha=alpha, zorder=zorder + 0.5)
+    hip = _to_world(params, np.asarray(q_row[:2], float))
+    arts += ax.plot(*hip, "o", color=HIP_COLOR, ms=hip_size, alpha=alpha, zorder=zorder + 1)
+    return arts
+
+
+def _slope_line(ax, params, x0, x1, depth=None, **kw):
+    """The ground line y = 0 from ground-frame x0 to x1, drawn in world coordinates, with a
+    light grey band of ``depth`` [m] (default 0.06 leg lengths) below it."""
+    g = _to_world(params, np.array([[x0, 0.0], [x1, 0.0]]))
+    kw = {"color": GROUND_COLOR, "lw": 1.5, "zorder": 1, **kw}
+    line, = ax.plot(g[:, 0], g[:, 1], **kw)
+    depth = 0.06 * params.leg_length if depth is None else depth
+    below = _to_world(params, np.array([[x0, 0.0], [x1, 0.0], [x1, -depth], [x0, -depth]]))
+    ax.fill(below[:, 0], below[:, 1], color="#d9d9d9", lw=0, zorder=0.5)
+    return line
+
+
+# --------------------------------------------------------------------------- Fig. 3
+def gait_frames(params, trajectory, out_png, n_frames: int = 8, spread=None, stance=None,
+                title=None, dpi=150) -> Path:
+    """Fig. 3: stick figures of the walker at ``n_frames`` equally spaced times of
+    ``trajectory`` (first and last sample included), side by side along the slope.
+
+    Each frame is drawn at its true position in world coordinates plus ``k * spread`` along
+    the slope (frame k), so the stance foot stays on the drawn slope line; ``spread`` [m]
+    defaults to 0.75 leg lengths (0 gives a stroboscopic overlay). The stance leg (blue) is
+    ``stance`` (0 = leg 1, 1 = leg 2) or, if None, found per frame as the lower foot; the swing
+    leg is orange. Equal aspect, lengths in m."""
+    foot = make_foot(params)
+    tr = trajectory
+    n_frames = max(int(n_frames), 1)
+    if spread is None:
+        spread = 0.75 * params.leg_length
+    tq = np.linspace(tr.t[0], tr.t[-1], n_frames)
+    Q = _interp_rows(tr.t, tr.q, tq)
+    F = _interp_rows(tr.t, tr.force, tq)
+    L = params.leg_length
+    width = max(6.0, min(16.0, 1.1 * n_frames + 2.0))
+    fig, ax = plt.subplots(figsize=(width, 3.4))
+    xs = []
+    for k, (qk, fk) in enumerate(zip(Q, F)):
+        q = qk.copy()
+        q[0] += k * spread
+        s = stance if stance is not None else stance_leg(params, foot, q, fk)
+        _draw_walker(ax, params, foot, q, stance=s)
+        xs.append(q[0])
+        # time label under the frame, just below the ground line
+        lab = _to_world(params, np.array([q[0], -0.09 * L]))
+        ax.text(lab[0], lab[1], f"{tq[k] - tq[0]:.2f} s", ha="center", va="top", fontsize=8,
+                color="#444444")
+    _slope_line(ax, params, min(xs) - 0.45 * L, max(xs) + 0.45 * L)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.plot([], [], "-", color=STANCE_COLOR, lw=2, label="stance leg")
+    ax.plot([], [], "-", color=SWING_COLOR, lw=2, label="swing leg")
+    ax.legend(loc="upper right", fontsize=8, frameon=False)
+    ax.set_title(title or f"Gait progression over {tq[-1] - tq[0]:.3f} s "
+                          f"(slope {math.degrees(params.slope):.2f}°)", fontsize=10)
+    ax.margins(x=0.02, y=0.08)
+    fig.tight_layout()
+    return _save(fig, out_png, dpi=dpi)
+
+
+# --------------------------------------------------------------------------- Fig. 4
+_EVENT_STYLE = {"HS1": dict(marker="o", color="#d62728"), "KS1": dict(marker="s", color="#2ca02c"),
+                "HS2": dict(marker="^", color="#9467bd"), "KS2": dict(marker="D", color="#8c564b"),
+                "TO1": dict(marker="v", color="#17becf"), "TO2": dict(marker="P", color="#bcbd22")}
+_EXTRA_MARKERS = ["X", "*", "h", "p", "<", ">", "d"]
+
+
+def _event_index(t, te):
+    """Index of the sample at event time te: the first sample at or after te (for an impact
+    stored twice at the same time, the pre-impact state)."""
+    i = int(np.searchsorted(t, te - 1e-9, side="left"))
+    return min(max(i, 0), len(t) - 1)
+
+
+def phase_planes(params, trajectory, events, out_png, degrees: bool = True, leg: int = 0,
+                 title=None, dpi=150) -> Path:
+    """Fig. 4: phase planes of one physical leg, (a) theta vs theta_dot and (b) psi vs psi_dot,
+    as a dashed line over the whole (multi-step) ``trajectory``; ``leg`` 0 = leg 1 (columns
+    theta1, psi1). ``events`` is a list of (time [s], label), e.g. ``(0.54, "HS2")``; each label
+    gets its own marker and legend entry, placed at the sample at the event time (the
+    pre-impact state for heel strikes). Angles in deg and deg/s if ``degrees`` else rad and
+    rad/s. Read clockwise, as in the paper. ``params`` is accepted for a uniform signature."""
+    tr = trajectory
+    c = 1.0 if not degrees else 180.0 / math.pi
+    ua, ur = ("deg", "deg/s") if degrees else ("rad", "rad/s")
+    n = leg + 1
+    cols = [(2 + 2 * leg, rf"$\theta_{n}$", rf"$\dot\theta_{n}$", "(a) leg angle"),
+            (3 + 2 * leg, rf"$\psi_{n}$", rf"$\dot\psi_{n}$", "(b) knee angle")]
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.2))
+    labels = []
+    for lab in (lab for _, lab in events):
+        if lab not in labels:
+            labels.append(lab)
+    order = list(_EVENT_STYLE)
+    labels.sort(key=lambda l_: order.index(l_) if l_ in order else len(order))
+    style = {}
+    extra = iter(_EXTRA_MARKERS)
+    for i, lab in enumerate(labels):
+        style[lab] = _EVENT_STYLE.get(lab) or dict(marker=next(extra, "o"), color=f"C{i % 10}")
+    for ax, (j, name, dname, panel) in zip(axes, cols):
+        ax.plot(c * tr.q[:, j], c * tr.qd[:, j], "--", color="#1a1a1a", lw=0.9, dashes=(4, 2.5),
+                label=f"leg {n}", zorder=2)
+        for lab in labels:
+            idx = [_event_index(tr.t, te) for te, l_ in events if l_ == lab]
+            ax.plot(c * tr.q[idx, j], c * tr.qd[idx, j], ls="none", ms=7, mec="black", mew=0.6,
+                    label=lab, zorder=4, **style[lab])
+        ax.set_xlabel(f"{name} [{ua}]")
+        ax.set_ylabel(f"{dname} [{ur}]")
+        ax.set_title(panel, fontsize=10)
+        ax.grid(True, lw=0.4, alpha=0.5)
+        ax.axhline(0, color="#999999", lw=0.6, zorder=1)
+    axes[0].legend(fontsize=8, loc="best", framealpha=0.9)
+    if title:
+        fig.suptitle(title, fontsize=11)
+    fig.tight_layout()
+    return _save(fig, out_png, dpi=dpi)
+
+
+# --------------------------------------------------------------------------- animation
+def animation(params, trajectory, out_gif, fps: int = 25, window=None, stance=None,
+              dpi=80, speed: float = 1.0) -> Path:
+    """GIF of the walker (matplotlib PillowWriter): one frame every ``speed / fps`` seconds of
+    simulated time (``speed`` = 1: real time), camera following the hip along the slope,
+    slope line, time text. ``window`` [m] is the visible width (default 2.2 leg lengths);
+    the stance leg is coloured as in :func:`gait_frames`."""
+    foot = make_foot(params)
+    tr = trajectory
+    L = params.leg_length
+    window = window or 2.2 * L
+    dt = speed / fps
+    tq = np.arange(tr.t[0], tr.t[-1] + 1e-12, dt)
+    if len(tq) == 0:
+        tq = np.array([tr.t[0]])
+    Q = _interp_rows(tr.t, tr.q, tq)
+    F = _interp_rows(tr.t, tr.force, tq)
+    fig, ax = plt.subplots(figsize=(5.6, 4.0))
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    x_all = Q[:, 0]
+    _slope_line(ax, params, x_all.min() - window, x_all.max() + window, depth=window)
+    # tick marks along the ground every 0.1 m make the motion visible against a moving camera
+    ticks = np.arange(math.floor((x_all.min() - window) * 10) / 10, x_all.max() + window, 0.1)
+    tk = _to_world(params, np.column_stack([ticks, np.zeros_like(ticks)]))
+    tk2 = _to_world(params, np.column_stack([ticks, -0.025 * L * np.ones_like(ticks)]))
+    for a, b in zip(tk, tk2):
+        ax.plot([a[0], b[0]], [a[1], b[1]], color=GROUND_COLOR, lw=0.8, zorder=1)
+    txt = ax.text(0.02, 0.96, "", transform=ax.transAxes, va="top", fontsize=10, family="monospace")
+    ax.set_title(f"exuwalker, slope {math.degrees(params.slope):.2f}°", fontsize=10)
+    artists = []
+
+    def draw(k):
+        for a in artists:
+            a.remove()
+        artists.clear()
+        q = Q[k]
+        s = stance if stance is not None else stance_leg(params, foot, q, F[k])
+        artists.extend(_draw_walker(ax, params, foot, q, stance=s))
+        c = _to_world(params, np.array([q[0], 0.5 * L]))
+        ax.set_xlim(c[0] - 0.5 * window, c[0] + 0.5 * window)
+        ax.set_ylim(c[1] - 0.45 * window * 0.7, c[1] + 0.45 * window * 0.7)
+        txt.set_text(f"t = {tq[k] - tq[0]:6.3f} s")
+        return artists + [txt]
+
+    fig.tight_layout()
+    anim = _mpl_animation.FuncAnimation(fig, draw, frames=len(tq), interval=1000 / fps, blit=False)
+    out = Path(out_gif)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.stem}-", suffix=out.suffix or ".gif")
+    os.close(fd)
+    try:
+        anim.save(tmp, writer=_mpl_animation.PillowWriter(fps=fps), dpi=dpi)
+        _publish(tmp, out)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    finally:
+        plt.close(fig)
+    return out
+
+
+# --------------------------------------------------------------------------- Fig. 6
+def _two_cols(y):
+    """theta1, psi1 columns [rad] from (n, 2) or a Trajectory.q-like (n, 6) array."""
+    y = np.asarray(y, float)
+    if y.ndim != 2 or y.shape[1] not in (2, 6):
+        raise ValueError(f"expected (n, 2) [theta1, psi1] or (n, 6) Trajectory.q, got shape {y.shape}")
+    return y[:, :2] if y.shape[1] == 2 else y[:, 2:4]
+
+
+def validation_overlay(t_a, y_a, t_b, y_b, labels=("model A", "model B"), out_png="overlay.png",
+                       degrees_in: bool = False, zoom=None, title=None, dpi=150) -> Path:
+    """Fig. 6: theta1 (a) and psi1 (b) vs time [s] in degrees, model A solid (orange), model B
+    dashed (black). ``y_a``, ``y_b``: (n, 2) columns [theta1, psi1] or (n, 6) rows of
+    Trajectory.q, in rad (in deg if ``degrees_in``). B is interpolated onto A's times over the
+    common interval; each panel gets an inset zoomed at its largest |A - B| (half width
+    ``zoom`` [s], default 3 % of the time span) and the title gives the max |diff|."""
+    ta, ya = _unique_times(t_a, _two_cols(y_a))
+    tb, yb = _unique_times(t_b, _two_cols(y_b))
+    c = 1.0 if degrees_in else 180.0 / math.pi
+    ya, yb = c * ya, c * yb
+    lo, hi = max(ta[0], tb[0]), min(ta[-1], tb[-1])
+    m = (ta >= lo) & (ta <= hi)
+    if not m.any():
+        raise ValueError("the two time series do not overlap")
+    diff = np.column_stack([ya[m, j] - np.interp(ta[m], tb, yb[:, j]) for j in (0, 1)])
+    span = max(ta[-1], tb[-1]) - min(ta[0], tb[0])
+    zoom = zoom or 0.01 * span
+    fig = plt.figure(figsize=(11, 6.2))
+    gs = fig.add_gridspec(2, 2, width_ratios=(3.2, 1), wspace=0.18, hspace=0.3)
+    axes = [fig.add_subplot(gs[0, 0])]
+    axes.append(fig.add_subplot(gs[1, 0], sharex=axes[0]))
+    maxd = []
+    for j, (ax, name, panel) in enumerate(zip(axes, (r"$\theta_1$", r"$\psi_1$"), ("(a)", "(b)"))):
+        ax.plot(ta, ya[:, j], "-", color=MODEL_A_COLOR, lw=1.6, label=labels[0])
+        ax.plot(tb, yb[:, j], "--", color=MODEL_B_COLOR, lw=1.1, label=labels[1])
+        ax.set_ylabel(f"{name} [deg]")
+        ax.grid(True, lw=0.4, alpha=0.5)
+        k = int(np.argmax(np.abs(diff[:, j])))
+        d, tk = float(abs(diff[k, j])), float(ta[m][k])
+        maxd.append(d)
+        ax.set_title(f"{panel} {name}: max |diff| = {d:.3g} deg at t = {tk:.3f} s", fontsize=10,
+                     loc="left")
+        # detailed view of the largest difference, right of the panel
+        ins = fig.add_subplot(gs[j, 1])
+        w = (ta >= tk - zoom) & (ta <= tk + zoom)
+        wb = (tb >= tk - zoom) & (tb <= tk + zoom)
+        ins.plot(ta[w], ya[w, j], "-", color=MODEL_A_COLOR, lw=1.8)
+        ins.plot(tb[wb], yb[wb, j], "--", color=MODEL_B_COLOR, lw=1.2)
+        ins.axvline(tk, color="#888888", lw=0.6, ls=":")
+        ins.set_xlim(tk - zoom, tk + zoom)
+        vals = np.r_[ya[w, j], yb[wb, j]]
+        if len(vals):
+            pad = 0.1 * max(np.ptp(vals), 1e-9)
+            ins.set_ylim(vals.min() - pad, vals.max() + pad)
+        ins.tick_params(labelsize=7)
+        ins.grid(True, lw=0.4, alpha=0.5)
+        ins.set_title(f"detail: |diff| = {d:.3g} deg", fontsize=9)
+        ins.set_xlabel("time [s]", fontsize=8)
+        y0, y1 = ins.get_ylim()
+        ax.indicate_inset((tk - zoom, y0, 2 * zoom, y1 - y0), inset_ax=ins, edgecolor="#555555",
+                          alpha=0.8)
+    axes[1].set_xlabel("time [s]")
+    fig.suptitle(title or f"{labels[0]} vs {labels[1]}: max |diff| = {max(maxd):.3g} deg "
+                          f"(θ1 {maxd[0]:.3g}, ψ1 {maxd[1]:.3g})", fontsize=11)
+    fig.subplots_adjust(left=0.07, right=0.98, top=0.9, bottom=0.09)
+    return _save(fig, out_png, dpi=dpi)
+
+
+# --------------------------------------------------------------------------- Fig. 7
+def _edges(v, log=False):
+    """Cell edges around sample values v (sorted), midpoints in linear or log space."""
+    v = np.asarray(v, float)
+    if len(v) == 1:
+        return np.array([v[0] / 1.1, v[0] * 1.1]) if log else np.array([v[0] - 0.5, v[0] + 0.5])
+    u = np.log(v) if log else v
+    e = np.r_[u[0] - 0.5 * (u[1] - u[0]), 0.5 * (u[1:] + u[:-1]), u[-1] + 0.5 * (u[-1] - u[-2])]
+    return np.exp(e) if log else e
+
+
+def _log_axis(axis, v):
+    """Log scale with readable plain-number ticks at 1, 2, 5 x 10^k (minor labels off)."""
+    from matplotlib import ticker
+    axis.axes.set_xscale("log") if axis is axis.axes.xaxis else axis.axes.set_yscale("log")
+    v = np.asarray(v, float)
+    decades = math.log10(v.max() / v.min()) if v.min() > 0 else 3
+    subs = (1.0,) if decades > 3.5 else (1.0, 2.0, 5.0) if decades > 0.7 else (1.0, 1.5, 2.0, 3.0, 5.0, 7.0)
+    axis.set_major_locator(ticker.LogLocator(base=10, subs=subs))
+    axis.set_major_formatter(ticker.FuncFormatter(lambda t, _: f"{t:g}"))
+    axis.set_minor_formatter(ticker.NullFormatter())
+
+
+_SYMBOL = __import__("re").compile(r"^([A-Za-z]+)_([A-Za-z0-9]+)(?=\s|$)")
+
+
+def _math(text):
+    """Render a leading paper symbol with a subscript (``I_a [kg m^2]``) as mathtext."""
+    if not text or "$" in text:
+        return text
+    return _SYMBOL.sub(lambda m: f"${m.group(1)}_{{{m.group(2)}}}$", text)
+
+
+def _fmt(v):
+    return f"{v:.4g}"
+
+
+def design_maps(panels, out_png, ncols: int = 4, title=None, dpi=150) -> Path:
+    """Fig. 7: grid of stability maps, one panel per swept parameter.
+
+    Each panel is a dict: ``name`` (panel title, e.g. "m_a"), ``label`` (x-axis label with
+    units), ``values`` (m,) parameter values, ``slopes_deg`` (n,) slopes [deg], ``stable``
+    (m, n) bool (stable[i, j]: a stable gait exists for values[i] on slopes_deg[j]; NaN in a
+    float array = not computed, drawn grey), ``nominal_value``, ``nominal_slope_deg`` and
+    ``log`` (log x axis). Yellow = stable, purple = no stable gait; the nominal design is a
+    blue square with a tag of its value (x-axis units). Panels are lettered (a), (b), ..."""
+    panels = list(panels)
+    n = len(panels)
+    ncols = max(1, min(int(ncols), n)) if n else 1
+    nrows = max(1, math.ceil(n / ncols))
+    fig, axes = plt.subplots(nrows, ncols, figsize=(3.3 * ncols, 2.8 * nrows), squeeze=False)
+    cmap = ListedColormap([UNSTABLE_COLOR, STABLE_COLOR])
+    cmap.set_bad("#bdbdbd")
+    for k, ax in enumerate(axes.flat):
+        if k >= n:
+            ax.set_visible(False)
+            continue
+        P = panels[k]
+        x = np.asarray(P["values"], float)
+        y = np.asarray(P["slopes_deg"], float)
+        S = np.asarray(P["stable"], float)
+        if S.shape != (len(x), len(y)):
+            raise ValueError(f"panel {P.get('name', k)}: stable has shape {S.shape}, "
+                             f"expected ({len(x)}, {len(y)}) = (values, slopes_deg)")
+        log = bool(P.get("log", False))
+        ix, iy = np.argsort(x), np.argsort(y)
+        x, y, S = x[ix], y[iy], S[np.ix_(ix, iy)]
+        ax.pcolormesh(_edges(x, log), _edges(y), np.ma.masked_invalid(S.T), cmap=cmap, vmin=0,
+                      vmax=1, shading="flat", rasterized=True)
+        if log:
+            _log_axis(ax.xaxis, x)
+        nv, ns = P.get("nominal_value"), P.get("nominal_slope_deg")
+        if nv is not None and ns is not None:
+            ax.plot([nv], [ns], "s", color=NOMINAL_COLOR, ms=7, mec="white", mew=0.8, zorder=5)
+            ax.annotate(_fmt(nv), (nv, ns), xytext=(6, 6), textcoords="offset points", fontsize=8,
+                        color="black", zorder=6,
+                        bbox=dict(boxstyle="round,pad=0.2", fc="white", ec=NOMINAL_COLOR, lw=0.8))
+        ax.set_xlabel(_math(P.get("label", P.get("name", ""))), fontsize=9)
+        if k % ncols == 0:
+            ax.set_ylabel(r"slope $\alpha$ [deg]", fontsize=9)
+        ax.set_title(f"({chr(ord('a') + k)}) {_math(P.get('name', ''))}", fontsize=10)
+        ax.tick_params(labelsize=8)
+    from matplotlib.patches import Patch
+    handles = [Patch(color=STABLE_COLOR, label="stable gait"), Patch(color=UNSTABLE_COLOR, label="no stable gait"),
+               plt.Line2D([], [], marker="s", ls="none", color=NOMINAL_COLOR, label="nominal")]
+    fig.legend(handles=handles, loc="lower center", ncol=3, fontsize=9, frameon=False)
+    if title:
+        fig.suptitle(title, fontsize=11)
+    fig.tight_layout(rect=(0, 0.05 if nrows < 3 else 0.03, 1, 0.97 if title else 1))
+    return _save(fig, out_png, dpi=dpi)
+
+
+def map_2d(x, y, z, xlabel, ylabel, zlabel, out_png, title=None, xlog=False, ylog=False,
+           mark=None, cmap="viridis", dpi=150) -> Path:
+    """Colour map of a 2-D sweep: ``z`` (len(x), len(y)) with z[i, j] the value at (x[i],
+    y[j]) (same layout as ``stable`` of :func:`design_maps`); NaN = no stable gait, drawn
+    light grey and named in the legend. ``mark`` = (x, y) draws the nominal point (blue
+    square). Labels should carry units."""
+    x = np.asarray(x, float)
+    y = np.asarray(y, float)
+    Z = np.asarray(z, float)
+    if Z.shape != (len(x), len(y)):
+        raise ValueError(f"z has shape {Z.shape}, expected (len(x), len(y)) = ({len(x)}, {len(y)})")
+    ix, iy = np.argsort(x), np.argsort(y)
+    x, y, Z = x[ix], y[iy], Z[np.ix_(ix, iy)]
+    fig, ax = plt.subplots(figsize=(6.2, 4.6))
+    cm = plt.get_cmap(cmap).copy()
+    cm.set_bad("#d0d0d0")
+    Zm = np.ma.masked_invalid(Z.T)
+    if Zm.count():
+        im = ax.pcolormesh(_edges(x, xlog), _edges(y, ylog), Zm, cmap=cm, shading="flat",
+                           rasterized=True)
+        cb = fig.colorbar(im, ax=ax)
+        cb.set_label(zlabel)
+    else:
+        ax.pcolormesh(_edges(x, xlog), _edges(y, ylog), Zm, cmap=cm, shading="flat", vmin=0, vmax=1)
+    if xlog:
+        _log_axis(ax.xaxis, x)
+    if ylog:
+        _log_axis(ax.yaxis, y)
+    if mark is not None:
+        ax.plot([mark[0]], [mark[1]], "s", color=NOMINAL_COLOR, ms=8, mec="white", mew=0.8, label="nominal")
+    if np.isnan(Z).any():
+        from matplotlib.patches import Patch
+        ax.legend(handles=[Patch(color="#d0d0d0", label="no stable gait")]
+                  + ([plt.Line2D([], [], marker="s", ls="none", color=NOMINAL_COLOR, label="nominal")]
+                     if mark is not None else []), fontsize=8, loc="best", framealpha=0.9)
+    elif mark is not None:
+        ax.legend(fontsize=8, loc="best")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title or zlabel, fontsize=10)
+    fig.tight_layout()
+    return _save(fig, out_png, dpi=dpi)
