@@ -193,7 +193,7 @@ class ExudynWalker:
         ss.solution.file.write = False
         ss.show.computationTime = False
         ss.show.statistics = False
-        ss.linearSolverType = exu.LinearSolverType.EXUdense
+        ss.linearSolver.solverType = exu.LinearSolverType.EXUdense
         return ss
 
     # ------------------------------------------------------------------ state

@@ -221,12 +221,12 @@ def gait_frames(params, trajectory, out_png, n_frames: int = 8, spread=None, sta
     ax.set_ylabel("y [m]")
     ax.plot([], [], "-", color=STANCE_COLOR, lw=2, label="stance leg")
     ax.plot([], [], "-", color=SWING_COLOR, lw=2, label="swing leg")
-    ax.legend(loc="upper right", fontsize=8, frameon=False)
+    ax.legend(loc="best", fontsize=8, frameon=False)
     ax.set_title(title or f"Gait progression over {tq[-1] - tq[0]:.3f} s "
                           f"(slope {math.degrees(params.slope):.2f}°)", fontsize=10)
     ax.margins(x=0.02, y=0.08)
     fig.tight_layout()
-    return _save(fig, out_png, dpi=dpi)
+    return _save(fig, out_png, dpi=dpi, bbox_inches="tight", pad_inches=0.08)
 
 
 # --------------------------------------------------------------------------- Fig. 4
@@ -466,12 +466,16 @@ def design_maps(panels, out_png, ncols: int = 4, title=None, dpi=150) -> Path:
     ``log`` (log x axis). Yellow = stable, purple = no stable gait; the nominal design is a
     blue square with a tag of its value (x-axis units). Panels are lettered (a), (b), ..."""
     panels = list(panels)
+    for k, P in enumerate(panels):
+        shape = np.shape(P["stable"])
+        if shape != (len(P["values"]), len(P["slopes_deg"])):
+            raise ValueError(f"panel {P.get('name', k)}: stable has shape {shape}, expected "
+                             f"({len(P['values'])}, {len(P['slopes_deg'])}) = (values, slopes_deg)")
     n = len(panels)
     ncols = max(1, min(int(ncols), n)) if n else 1
     nrows = max(1, math.ceil(n / ncols))
     fig, axes = plt.subplots(nrows, ncols, figsize=(3.3 * ncols, 2.8 * nrows), squeeze=False)
-    cmap = ListedColormap([UNSTABLE_COLOR, STABLE_COLOR])
-    cmap.set_bad("#bdbdbd")
+    cmap = ListedColormap([UNSTABLE_COLOR, STABLE_COLOR]).with_extremes(bad="#bdbdbd")
     for k, ax in enumerate(axes.flat):
         if k >= n:
             ax.set_visible(False)
@@ -480,9 +484,6 @@ def design_maps(panels, out_png, ncols: int = 4, title=None, dpi=150) -> Path:
         x = np.asarray(P["values"], float)
         y = np.asarray(P["slopes_deg"], float)
         S = np.asarray(P["stable"], float)
-        if S.shape != (len(x), len(y)):
-            raise ValueError(f"panel {P.get('name', k)}: stable has shape {S.shape}, "
-                             f"expected ({len(x)}, {len(y)}) = (values, slopes_deg)")
         log = bool(P.get("log", False))
         ix, iy = np.argsort(x), np.argsort(y)
         x, y, S = x[ix], y[iy], S[np.ix_(ix, iy)]
@@ -525,8 +526,7 @@ def map_2d(x, y, z, xlabel, ylabel, zlabel, out_png, title=None, xlog=False, ylo
     ix, iy = np.argsort(x), np.argsort(y)
     x, y, Z = x[ix], y[iy], Z[np.ix_(ix, iy)]
     fig, ax = plt.subplots(figsize=(6.2, 4.6))
-    cm = plt.get_cmap(cmap).copy()
-    cm.set_bad("#d0d0d0")
+    cm = plt.get_cmap(cmap).with_extremes(bad="#d0d0d0")
     Zm = np.ma.masked_invalid(Z.T)
     if Zm.count():
         im = ax.pcolormesh(_edges(x, xlog), _edges(y, ylog), Zm, cmap=cm, shading="flat",

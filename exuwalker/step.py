@@ -174,8 +174,8 @@ class StepMap:
                 ev, q, v, lam, t = self._integrate_phase(q, v, t, double, samples, events)
                 if ev == "cap":
                     leg = 0 if self._cap_key == "psi1" else 1
-                    m.set_cap_engaged(leg, q[8 + 6 * leg] - q[5 + 6 * leg] >= p.psi0)
-                    swing_on_cap = q[14] - q[11] >= p.psi0
+                    m.set_cap_engaged(leg, not m.cap_engaged[leg])   # the located branch switch
+                    swing_on_cap = m.cap_engaged[1]
                     if swing_on_cap and flexed and not knee_struck:
                         events.append(Event("knee_strike", t, 2))   # KS: swing knee reaches its cap
                         knee_struck = True
@@ -246,8 +246,11 @@ class StepMap:
 
         def crossing(a, b):
             """Which guard changed sign between witness values a and b (or None)."""
-            if not p.knee_locked and ((a["psi1"] < 0) != (b["psi1"] < 0) or (a["psi2"] < 0) != (b["psi2"] < 0)):
-                return "cap"
+            if not p.knee_locked:
+                for key in ("psi1", "psi2"):
+                    if self._cap_crossed(key, b):
+                        self._cap_key = key
+                        return "cap"
             if double:
                 if a["F2"][1] > 0 >= b["F2"][1]:
                     return "toe_off"
@@ -291,19 +294,16 @@ class StepMap:
         t_b = samples[-1][0]
         samples.pop()
         wa = state["prev"]
-        key = {"cap": None, "toe_off": "F2n", "heel_strike": "gap"}[hit]
-
-        def value(w):
-            if key == "gap":
-                return w["gap"]
-            if key == "F2n":
-                return w["F2"][1]
-            # cap: the knee whose sign changed
-            return w[self._cap_key]
-
         if hit == "cap":
-            wb = state["w"]
-            self._cap_key = "psi1" if (wa["psi1"] < 0) != (wb["psi1"] < 0) else "psi2"
+            key = self._cap_key
+            value = lambda w: w[key]                                   # noqa: E731
+            crossed = lambda w: self._cap_crossed(key, w)              # noqa: E731
+        elif hit == "toe_off":
+            value = lambda w: w["F2"][1]                               # noqa: E731
+            crossed = lambda w: w["F2"][1] <= 0                        # noqa: E731
+        else:
+            value = lambda w: w["gap"]                                 # noqa: E731
+            crossed = lambda w: w["gap"] <= 0                          # noqa: E731
         ga, gb = value(wa), value(state["w"])
         lo, hi = 0.0, t_b - t_a
         f_lo, f_hi = ga, gb
@@ -317,7 +317,7 @@ class StepMap:
             qq, vv, ll = m.current()
             w = self.witness(qq, vv, ll, double)
             f = value(w)
-            if (f < 0) == (ga < 0) and f != 0.0:
+            if not crossed(w):
                 lo, f_lo = dt, f
                 if side == -1:
                     f_hi *= 0.5
@@ -344,6 +344,13 @@ class StepMap:
             if hit != "toe_off":
                 raise
         return hit, qq, vv, ll, te
+
+    def _cap_crossed(self, key, w):
+        """Has knee ``key`` ('psi1'/'psi2') left the current branch of eq. (2)? Engaged ends
+        when psi < psi0, free ends when psi > psi0 (strict, so a restart exactly at psi0 on the
+        new branch does not trigger again)."""
+        leg = 0 if key == "psi1" else 1
+        return w[key] < 0 if self.model.cap_engaged[leg] else w[key] > 0
 
     def _trial(self, q, v, t, dt):
         """One trial step of length dt from (q, v) at t; if Newton fails on the switching force

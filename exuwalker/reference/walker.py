@@ -504,7 +504,7 @@ class ReferenceWalker:
             z, zd, X2 = self._project_double_stance(z, zd, X1)
         info["double_stance_start"] = ds
         mode = {"ds": ds, "eng": [bool(z[1] >= p.psi0), bool(z[3] >= p.psi0)],
-                "dir": [0, 0], "hs": "armed", "ks_armed": bool(z[3] < p.psi0), "ks_done": False}
+                "dir": [-1 if z[1] >= p.psi0 else 1, -1 if z[3] >= p.psi0 else 1], "hs": "armed", "ks_armed": bool(z[3] < p.psi0), "ks_done": False}
         X = (X1, X2)
         events: list = []
         parts: list = []
@@ -560,7 +560,10 @@ class ReferenceWalker:
             t, y = float(te), ye
             if name in ("cap1", "cap2"):
                 i = 0 if name == "cap1" else 1
-                up = bool(y[5 + 2 * i] > 0.0)
+                rate = y[5 + 2 * i]
+                if abs(rate) < 1e-12:        # grazing: the side is decided by the acceleration
+                    rate = self._evaluate(y, mode, X)["zdd"][1 + 2 * i]
+                up = bool(rate > 0.0)
                 mode["eng"][i] = up
                 mode["dir"][i] = -1 if up else 1
                 if i == 1:

@@ -1,0 +1,82 @@
+"""The nominal gait (regression values measured with `exuwalker gait models/nominal.yaml`)."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from exuwalker.params import load_model
+from exuwalker.step import StepMap, walk
+from exuwalker.gait import find_fixed_point
+from exuwalker.cli import main
+from conftest import NOMINAL
+
+# measured 2026-12-13, h = 1 ms, event tolerance 1e-10 s (see docs/nominal.md)
+X_STAR = np.array([0.161039646717, 2.73006881534e-05, -0.397181463166, 0.000777516331463, -1.468907384, 0, 0.0146895797078, -2.8435010024])
+MULT = [-0.78976, 0.34693, -0.14165]
+
+
+@pytest.fixture(scope="module")
+def nominal_gait():
+    p = load_model(NOMINAL)
+    P = StepMap(p)
+    guess = X_STAR.copy()
+    guess[4] *= 1.02                   # start off the orbit: Newton has to work
+    return p, P, find_fixed_point(P, guess)
+
+
+def test_nominal_gait_is_stable_and_periodic(nominal_gait):
+    p, P, g = nominal_gait
+    assert g.converged and g.residual < 1e-9
+    assert np.allclose(g.fixed_point, X_STAR, atol=2e-8)
+    lam = np.abs(g.multipliers)
+    assert g.stable and lam[0] < 1
+    assert np.allclose(np.sort(np.real(g.multipliers[:3])), np.sort(MULT), atol=2e-4)
+    assert np.all(lam[3:] < 1e-4)                 # trivial multipliers of the impact constraints
+
+
+def test_nominal_gait_metrics(nominal_gait):
+    p, P, g = nominal_gait
+    m = g.metrics
+    assert m["period"] == pytest.approx(0.54146, abs=1e-4)
+    assert m["step_length"] == pytest.approx(0.30428, abs=1e-4)
+    # eq. (7): energy lost per step / (weight x distance) = sin|alpha| for a periodic gait
+    assert m["cot_energy"] == pytest.approx(math.sin(abs(p.slope)), rel=1e-5)
+    assert m["knee_strike_time"] < m["period"]                  # KS before HS
+    assert m["min_clearance"] > 0                                # no scuffing
+    kinds = [e.kind for e in g.step.events]
+    assert kinds == ["knee_strike", "heel_strike"]
+    hs = g.step.events[-1].info
+    assert "cap2" in hs["caps_in_impulse"] and not hs["trailing_foot_stays"]
+
+
+def test_off_orbit_initial_conditions_converge(nominal_gait):
+    """Fig. 4: from 5 % off the orbit the walker converges (|lambda| = 0.79 per step)."""
+    p, P, g = nominal_gait
+    x = g.fixed_point.copy()
+    x[4] *= 1.05
+    w = walk(P, x, 10, record=False)
+    assert w.outcome["ok"]
+    d0 = np.linalg.norm(x - g.fixed_point)
+    d10 = np.linalg.norm(w.steps[-1].x_end - g.fixed_point)
+    assert d10 < 0.2 * d0
+
+
+def test_gait_cli_json(capsys):
+    assert main(["gait", str(NOMINAL), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    for k in ("converged", "stable", "fixed_point", "multipliers", "period", "step_length", "speed", "cot",
+              "slope_deg", "reason"):
+        assert k in d
+    assert d["converged"] and d["stable"] and d["slope_deg"] == pytest.approx(-2.6)
+    assert len(d["fixed_point"]) == 8 and len(d["multipliers"][0]) == 2
+
+
+def test_simulate_cli_json_and_out(tmp_path, capsys):
+    assert main(["simulate", str(NOMINAL), "--steps", "3", "--json", "--out", str(tmp_path)]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert len(d["steps"]) == 3 and d["outcome"]["ok"]
+    assert [e["kind"] for e in d["steps"][0]["events"]] == ["knee_strike", "heel_strike"]
+    z = np.load(tmp_path / "trajectory.npz")
+    assert z["q"].shape[1] == 6 and z["t"][-1] == pytest.approx(3 * 0.5415, abs=2e-3)
+    assert not list(tmp_path.glob(".*tmp"))          # atomic writes leave no temporaries
