@@ -280,10 +280,11 @@ def phase_planes(params, trajectory, events, out_png, degrees: bool = True, leg:
         ax.set_title(panel, fontsize=10)
         ax.grid(True, lw=0.4, alpha=0.5)
         ax.axhline(0, color="#999999", lw=0.6, zorder=1)
-    axes[0].legend(fontsize=8, loc="best", framealpha=0.9)
+    h, l_ = axes[0].get_legend_handles_labels()
+    fig.legend(h, l_, loc="lower center", ncol=len(l_), fontsize=9, frameon=False)
     if title:
         fig.suptitle(title, fontsize=11)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.07, 1, 0.95 if title else 1))
     return _save(fig, out_png, dpi=dpi)
 
 
