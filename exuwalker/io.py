@@ -20,6 +20,7 @@ def _atomic(path, write, suffix=""):
             write(f)
             f.flush()
             os.fsync(f.fileno())
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException:
         try:
