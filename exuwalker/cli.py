@@ -5,6 +5,8 @@
     exuwalker render MODEL.yaml (--frames PNG | --phase PNG | --gif GIF) [--steps N]
     exuwalker validate MODEL.yaml [--steps N] [--json] [--out DIR]
     exuwalker demo [--out DIR]
+    exuwalker study STUDY.yaml [--workers N] [--scheduler ADDRESS] [--out DIR] [--resume]
+    exuwalker render-study OUT_DIR
 
 Bad input ends with one line ``exuwalker: <file>: <field> <problem>, got <value>`` and exit
 status 2, never a traceback.
@@ -208,6 +210,35 @@ def cmd_demo(args):
     return 0
 
 
+# ----------------------------------------------------------------------------- study
+def cmd_study(args):
+    from .study import load_study, run_study
+    st = load_study(args.study)
+    out = Path(args.out) if args.out else st.output
+    n = args.workers
+    where = f"Dask scheduler {args.scheduler}" if args.scheduler else f"{n or 'all'} worker process(es)"
+    print(f"study {st.spec.name}: {len(st.tasks)} tasks x {len(st.slopes)} slopes -> {out} ({where})",
+          file=sys.stderr)
+    s = run_study(st, out=out, workers=n, scheduler=args.scheduler, resume=args.resume,
+                  retry_failed=args.retry_failed, progress=not args.no_progress)
+    rate = 60 * s["points"] / s["wall_s"] if s["wall_s"] > 0 else float("nan")
+    print(f"{len(s['computed'])} tasks computed, {len(s['skipped'])} already done, {len(s['failed'])} failed; "
+          f"{s['points']} gait points ({s['stable_points']} stable) in {s['wall_s']:.1f} s ({rate:.0f} points/min)")
+    for tid in s["failed"]:
+        import json as _json
+        rec = _json.loads((out / "tasks" / f"{tid}.json").read_text())
+        print(f"  failed {tid}: {rec['reason']}")
+    print(f"results in {out}/ (exuwalker render-study {out})")
+    return 0
+
+
+def cmd_render_study(args):
+    from .study import render_study
+    for f in render_study(args.out_dir, png=args.png):
+        print(f"wrote {f}")
+    return 0
+
+
 # ----------------------------------------------------------------------------- main
 def build_parser():
     ap = argparse.ArgumentParser(prog="exuwalker", description=__doc__.split("\n\n")[0])
@@ -249,6 +280,21 @@ def build_parser():
     s.add_argument("--model", help="model file (default: the shipped models/nominal.yaml)")
     s.add_argument("--out", default="exuwalker-demo")
     s.set_defaults(func=cmd_demo)
+
+    s = sub.add_parser("study", help="run a YAML design study (Fig. 7 maps) on all cores or a Dask cluster")
+    s.add_argument("study", help="study file (docs/studies.md)")
+    s.add_argument("--workers", type=int, help="worker processes (default: all cores; 1 = in this process)")
+    s.add_argument("--scheduler", help="Dask scheduler address (host:port), or 'local' for a local cluster")
+    s.add_argument("--out", help="results folder (default: the study file's output)")
+    s.add_argument("--resume", action="store_true", help="continue a study: skip the tasks already done")
+    s.add_argument("--retry-failed", action="store_true", help="with --resume: run failed tasks again")
+    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.set_defaults(func=cmd_study)
+
+    s = sub.add_parser("render-study", help="design maps (PNG) of a study results folder")
+    s.add_argument("out_dir")
+    s.add_argument("--png", help="file for the Fig. 7 grid (default OUT_DIR/design_maps.png)")
+    s.set_defaults(func=cmd_render_study)
     return ap
 
 

@@ -56,6 +56,10 @@ class Foot(ABC):
         a = -math.pi / 2 - phi
         return self.a_heel <= a <= self.a_toe
 
+    def as_arc(self):
+        """(centre, radius) if this foot is a circular arc (radius 0: a point), else None."""
+        return None
+
     def outline(self, n: int = 60) -> np.ndarray:
         """(n, 2) points of the sole from heel to toe, shank frame [m], for drawing."""
         out = []
@@ -81,6 +85,9 @@ class PointFoot(Foot):
     def contact(self, phi):
         return self.p[0], self.p[1], 0.0
 
+    def as_arc(self):
+        return self.p, 0.0
+
     def outline(self, n=2):
         return np.array([self.p])
 
@@ -96,6 +103,9 @@ class ArcFoot(Foot):
         self.c = (float(center[0]), float(center[1]))
         self.a_heel = -math.pi / 2 + heel
         self.a_toe = -math.pi / 2 + toe
+
+    def as_arc(self):
+        return self.c, self.r
 
     def contact(self, phi):
         a = min(max(-math.pi / 2 - phi, self.a_heel), self.a_toe)
@@ -161,6 +171,11 @@ class PointsFoot(Foot):
         self._a0, self._da, self._n = float(ag[0]), float(ag[1] - ag[0]), self.n_table
         self._c = np.ascontiguousarray(tab.c)      # (4, n, 3)
         self.points = P
+        self._arc = _fit_circle(P)
+
+    def as_arc(self):
+        """The points lie on a circle (to 1e-7 of its radius, e.g. 8-digit CSV rounding): use it."""
+        return self._arc
 
     def contact(self, phi):
         a = -math.pi / 2 - phi
@@ -176,6 +191,19 @@ class PointsFoot(Foot):
         c = self._c[:, i, :]
         v = ((c[0] * dx + c[1]) * dx + c[2]) * dx + c[3]
         return float(v[0]), float(v[1]), float(v[2])
+
+
+def _fit_circle(P, rtol=1e-7):
+    """Least-squares circle through points; (centre, radius) if every point is within
+    rtol * radius of it, else None."""
+    A = np.column_stack([2 * P, np.ones(len(P))])
+    b = (P ** 2).sum(axis=1)
+    sol, *_ = np.linalg.lstsq(A, b, rcond=None)
+    c = sol[:2]
+    r = math.sqrt(max(sol[2] + c @ c, 0.0))
+    if r <= 0 or np.max(np.abs(np.hypot(*(P - c).T) - r)) > rtol * r:
+        return None
+    return (float(c[0]), float(c[1])), r
 
 
 def load_points_csv(path, field="foot.file") -> np.ndarray:

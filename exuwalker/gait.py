@@ -107,11 +107,15 @@ def multipliers(J) -> np.ndarray:
 
 
 def find_fixed_point(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
-                     eps: float = 1e-7, jacobian0=None, stability: bool = True) -> GaitResult:
+                     eps: float = 1e-7, jacobian0=None, stability: bool = True,
+                     stability_eps: float = 1e-5) -> GaitResult:
     """Newton shooting for P^k(x) = x from the guess x0. The Jacobian is computed by finite
     differences at the start (or taken from ``jacobian0``), refreshed when the step grows, and
     updated by Broyden's rank-one formula in between. Never raises for a failing step: returns
-    a GaitResult with ``converged=False`` and the reason."""
+    a GaitResult with ``converged=False`` and the reason. The multipliers come from a central-
+    difference Jacobian with the relative step ``stability_eps``: large against the map's
+    tiny jumps when an event crosses a point of the fixed time grid (~1e-10 for the nominal
+    walker, ~1e-7 for Garcia's at h = 0.01), small against its curvature."""
     x = np.asarray(x0, float).copy()
     fx, res = _iterate(P, x, k)
     if fx is None:
@@ -168,7 +172,7 @@ def find_fixed_point(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
     out.step = r
     out.metrics = gait_metrics(P, r)
     if stability:
-        Jc = jacobian(P, x, k, eps=1e-6, central=True)
+        Jc = jacobian(P, x, k, eps=stability_eps, central=True)
         if Jc is None:
             out.reason = "stability unknown: a perturbed step failed"
         else:

@@ -55,9 +55,10 @@ class ExudynWalker:
     The minimal state x of eq. (6) maps to them through :mod:`exuwalker.kinematics`.
     """
 
-    def __init__(self, params, kneecap: str | None = None):
+    def __init__(self, params, kneecap: str | None = None, foot_constraint: str | None = None):
         self.p = p = params
         self.foot = make_foot(p)
+        self.foot_constraint = foot_constraint or p.solver.foot_constraint
         self.kneecap_function = kneecap or p.solver.kneecap_function
         self.g_vec = np.array([-p.g * math.sin(p.slope), -p.g * math.cos(p.slope)])
         self.masses = np.array([p.M, p.m_a, p.m_b, p.m_a, p.m_b])
@@ -75,7 +76,12 @@ class ExudynWalker:
         self.n_ode2 = sd.ODE2Size()
         self.idx = [np.array(sd.GetNodeLTGODE2(n), dtype=int) for n in self.nodes]
         self.ae_joints = np.concatenate([np.array(sd.GetObjectLTGAE(j), dtype=int) for j in self.joints])
-        self.ae_feet = [np.array(sd.GetObjectLTGAE(f), dtype=int) for f in self.feet]
+        if self.foot_kind == "arc":     # rows (tangential, normal) = (no-slip, no-sink)
+            self.ae_feet = [np.array([sd.GetObjectLTGAE(fx)[0], sd.GetObjectLTGAE(fy)[0]], dtype=int)
+                            for fx, fy in zip(self.feet_x, self.feet)]
+            self.hub_idx = [np.array(sd.GetNodeLTGODE2(n), dtype=int) for n in self.hubs]
+        else:
+            self.ae_feet = [np.array(sd.GetObjectLTGAE(f), dtype=int) for f in self.feet]
         self.settings = self._make_settings()
         self.solver = exu.MainSolverImplicitSecondOrder()
         self.settings.timeIntegration.endTime = 0.0
@@ -136,6 +142,11 @@ class ExudynWalker:
                 mbs.SetObjectParameter(co, "springForceUserFunction", uf)
                 self._keep.append(uf)
             self.knees.append(co)
+        arc = self.foot.as_arc() if self.foot_constraint != "general" else None
+        if arc is not None:
+            self._build_arc_feet(*arc)
+            return
+        self.foot_kind = "general"
         # feet: rolling constraints on the shank nodes (ground node contributes no coordinates)
         mg = mbs.AddMarker(ei.MarkerNodeCoordinates(nodeNumber=mbs.AddNode(ei.NodePointGround())))
         self.feet = []
@@ -147,6 +158,37 @@ class ExudynWalker:
                 scalingMarker0=np.zeros((2, 3)), constraintUserFunction=ufs[0], jacobianUserFunction=ufs[1],
                 activeConnector=False))
             self.feet.append(co)
+
+    def _build_arc_feet(self, center, radius):
+        """Circular-arc (or point, radius 0) feet from Exudyn's own C++ items, no Python in the
+        Newton loop: a massless hub node at the arc centre on a revolute joint to the shank,
+        a CoordinateConstraint hub_y = radius (no sink) and a linear CoordinateVectorConstraint
+        x_hub + radius * phi_shank = X0 (no slip), both switched with the stance (eq. 4)."""
+        mbs, p = self.mbs, self.p
+        self.foot_kind = "arc"
+        self.arc_center = (center[0] - self._com[0], center[1] - self._com[1])   # about the shank COM
+        self.arc_radius = r = float(radius)
+        ng = mbs.AddNode(ei.NodePointGround())
+        mgy = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=ng, coordinate=1))
+        self.hubs, self.feet, self.feet_x = [], [], []
+        for leg, s_ in enumerate((SHANK1, SHANK2)):
+            nh = mbs.AddNode(ei.NodePoint2D(referenceCoordinates=[0.0, 0.0]))
+            mbs.AddObject(ei.MassPoint2D(nodeNumber=nh, mass=0.0))
+            mk = mbs.AddMarker(ei.MarkerBodyPosition(bodyNumber=self.bodies[s_],
+                                                     localPosition=[*self.arc_center, 0.0]))
+            self.joints.append(mbs.AddObject(ei.RevoluteJoint2D(
+                markerNumbers=[mk, mbs.AddMarker(ei.MarkerNodePosition(nodeNumber=nh))])))
+            cy = mbs.AddObject(ei.CoordinateConstraint(markerNumbers=[
+                mgy, mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=nh, coordinate=1))], offset=r,
+                activeConnector=False))
+            cx = mbs.AddObject(ei.CoordinateVectorConstraint(markerNumbers=[
+                mbs.AddMarker(ei.MarkerNodeCoordinates(nodeNumber=nh)),
+                mbs.AddMarker(ei.MarkerNodeCoordinates(nodeNumber=self.nodes[s_]))],
+                scalingMarker0=[[-1.0, 0.0]], scalingMarker1=[[0.0, 0.0, r]], offset=[0.0],
+                activeConnector=False))
+            self.hubs.append(nh)
+            self.feet.append(cy)
+            self.feet_x.append(cx)
 
     def _foot_user_functions(self, leg):
         """Constraint g(q) (or J q_t at velocity level) and Jacobian J(q) of foot ``leg`` for
@@ -203,13 +245,24 @@ class ExudynWalker:
         P = pose(self.p, self.foot, x[:4], 0, stance_contact_x)
         q = np.array(P.bodies(), dtype=float).ravel()
         v = np.array(velocities(self.p, self.foot, x, 0, stance_contact_x), dtype=float).ravel()
+        if self.foot_kind == "arc":
+            qh, vh = [], []
+            for s_ in (SHANK1, SHANK2):
+                xs, ys, ph = q[3 * s_:3 * s_ + 3]
+                vx, vy, w = v[3 * s_:3 * s_ + 3]
+                c, sn = math.cos(ph), math.sin(ph)
+                rx = c * self.arc_center[0] - sn * self.arc_center[1]
+                ry = sn * self.arc_center[0] + c * self.arc_center[1]
+                qh += [xs + rx, ys + ry]
+                vh += [vx - w * ry, vy + w * rx]
+            q, v = np.r_[q, qh], np.r_[v, vh]
         return q, v
 
     def state_from_coordinates(self, q, v):
         """Minimal state x of eq. (6) (world angles) from body coordinates (legs as numbered)."""
         a = self.p.slope
-        ph = q[2::3]
-        w = v[2::3]
+        ph = q[2:15:3]
+        w = v[2:15:3]
         return np.array([ph[1] + a, ph[2] - ph[1], ph[3] + a, ph[4] - ph[3],
                          w[1], w[2] - w[1], w[3], w[4] - w[3]])
 
@@ -227,6 +280,14 @@ class ExudynWalker:
     def set_foot_active(self, leg, active, q=None):
         """Switch the rolling constraint of foot ``leg`` (0/1) on or off (eq. 4); when switched
         on at body coordinates q, the no-slip reference X0 is set so that it holds there."""
+        if self.foot_kind == "arc":
+            if active and q is not None:
+                h = self.hub_idx[leg]
+                self.X0[leg] = q[h[0]] + self.arc_radius * q[self.idx[2 + 2 * leg][2]]
+                self.mbs.SetObjectParameter(self.feet_x[leg], "offset", [self.X0[leg]])
+            self.mbs.SetObjectParameter(self.feet[leg], "activeConnector", bool(active))
+            self.mbs.SetObjectParameter(self.feet_x[leg], "activeConnector", bool(active))
+            return
         if active and q is not None:
             self.X0[leg] = 0.0
             rx, ry, S = self._foot_r(leg, q)
@@ -273,6 +334,18 @@ class ExudynWalker:
             ok = False
         return bool(ok)
 
+    def consistent_multipliers(self, q, v, t=0.0):
+        """Lagrange multipliers consistent with the state (q, v) and the current modes, from
+        Exudyn's initial-acceleration solve (resets the integrator: not inside a step)."""
+        sd = self.mbs.systemData
+        sd.SetODE2Coordinates(q, exu.ConfigurationType.Initial)
+        sd.SetODE2Coordinates_t(v, exu.ConfigurationType.Initial)
+        ti = self.settings.timeIntegration
+        ti.startTime, ti.endTime, ti.numberOfSteps = t, t + 1e-3, 1
+        self.mbs.SetPostStepUserFunction(0)
+        self.solver.InitializeSolverInitialConditions(self.mbs, self.settings)
+        return np.array(sd.GetAECoordinates())
+
     def time(self):
         return self.mbs.systemData.GetTime()
 
@@ -299,9 +372,9 @@ class ExudynWalker:
     def energy(self, q, v):
         """Total mechanical energy [J]: kinetic + gravity + kneecap spring (eq. 2 potential)."""
         m, J = self.masses, self.inertias
-        vx, vy, w = v[0::3], v[1::3], v[2::3]
+        vx, vy, w = v[0:15:3], v[1:15:3], v[2:15:3]
         E = 0.5 * np.sum(m * (vx ** 2 + vy ** 2) + J * w ** 2)
-        E -= np.sum(m * (q[0::3] * self.g_vec[0] + q[1::3] * self.g_vec[1]))
+        E -= np.sum(m * (q[0:15:3] * self.g_vec[0] + q[1:15:3] * self.g_vec[1]))
         if not self.p.knee_locked:
             for t_, s_ in ((THIGH1, SHANK1), (THIGH2, SHANK2)):
                 d = q[3 * s_ + 2] - q[3 * t_ + 2] - self.p.psi0

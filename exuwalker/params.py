@@ -144,6 +144,9 @@ class Solver(_Strict):
     fall_height: float = Field(default=0.5, gt=0, lt=1)
     knee_collapse_deg: float = Field(default=10.0, gt=0)
     kneecap_function: Literal["symbolic", "python"] = "symbolic"
+    foot_constraint: Literal["auto", "general"] = "auto"
+    restart_step_size: float = Field(default=2e-5, gt=0)
+    restart_window: float = Field(default=1e-3, ge=0)
 
 
 class ModelFile(_Strict):

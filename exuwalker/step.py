@@ -39,6 +39,8 @@ __all__ = ["StepMap", "relabel"]
 
 GAP_TOL = 1e-6       # [m] a trailing foot this close to the ground starts in double stance
 VEL_TOL = 1e-6       # [m/s] ... if it is not moving away from it
+PEN_TOL = 1e-4       # [m] a section state may have the trailing foot this far in the ground
+                     # (finite-difference perturbations leave the heel-strike surface)
 
 
 def relabel(x):
@@ -73,7 +75,7 @@ class StepMap:
         m = self.model
         q, v = m.coordinates_from_state(np.asarray(x, float))
         gx, gy = m.foot_point(1, q)
-        if gy < -GAP_TOL:
+        if gy < -PEN_TOL:
             raise _Failure("invalid_state", f"swing foot {-gy * 1e3:.3f} mm below the ground", 0.0)
         rx, _, _ = m._foot_r(1, q)
         vn = v[m.idx[4][1]] + rx * v[m.idx[4][2]]
@@ -165,7 +167,7 @@ class StepMap:
                 v = self._project(q, v)
             t = 0.0
             lam = np.zeros(m.mbs.systemData.AEsize())
-            samples.append((t, q, v, lam, double))
+            samples.append((t, q, v, lam, double, tuple(m.cap_engaged)))
             for leg in (0, 1):
                 m.set_cap_engaged(leg, q[8 + 6 * leg] - q[5 + 6 * leg] >= p.psi0)
             flexed = q[14] - q[11] < p.psi0           # swing knee off its cap
@@ -195,6 +197,7 @@ class StepMap:
             hip_adv = q[0] - samples[0][1][0]
             res = StepResult(x_start=x, ok=True, x_end=x_end, period=t, step_length=step_length,
                              speed=hip_adv / t, info=dict(double_stance_start=bool(samples[0][4])))
+            m.set_foot_active(0, True)
         except _Failure as f:
             res = StepResult(x_start=x, ok=False, failure=f.code, reason=f"{f.reason} at t = {f.t:.4f} s")
         res.events = events
@@ -212,7 +215,7 @@ class StepMap:
         sol = _kkt(M, J[rows], M @ v)
         return v if sol is None else sol[0]
 
-    def _check_failures(self, w, t):
+    def _check_failures(self, w, t, forces=True):
         p, s = self.p, self.p.solver
         if w["hip_y"] < s.fall_height * self.L:
             raise _Failure("fall", f"hip height {w['hip_y']:.3f} m below {s.fall_height:g} L", t)
@@ -224,7 +227,7 @@ class StepMap:
         # step after a restart at a switching of eq. (2) (measured: -250 N for one step at KS)
         prev = getattr(self, "_prev_w", None)
         self._prev_w = w
-        if prev is None:
+        if prev is None or not forces:
             return
         if w["F1"][1] < 0 and prev["F1"][1] < 0:
             raise _Failure("stance_liftoff", f"stance foot normal force {w['F1'][1]:.2f} N", t)
@@ -242,9 +245,11 @@ class StepMap:
         m, p, s = self.model, self.p, self.p.solver
         state = {"prev": self.witness(q, v, samples[-1][3], double), "hit": None}
         self._prev_w = None
+        first = len(samples) - 1          # index of this phase's start sample
+        t_fine = min(t + s.restart_window, s.max_step_time)
         scuff = p.contact.scuffing == "fail"
 
-        def crossing(a, b):
+        def crossing(a, b, settled=True):
             """Which guard changed sign between witness values a and b (or None)."""
             if not p.knee_locked:
                 for key in ("psi1", "psi2"):
@@ -252,7 +257,7 @@ class StepMap:
                         self._cap_key = key
                         return "cap"
             if double:
-                if a["F2"][1] > 0 >= b["F2"][1]:
+                if settled and a["F2"][1] > 0 >= b["F2"][1]:
                     return "toe_off"
             elif a["gap"] > 0 >= b["gap"]:
                 if b["ahead"] > s.hs_min_distance:
@@ -264,13 +269,16 @@ class StepMap:
         def post_step(tt):
             qq, vv, ll = m.current()
             w = self.witness(qq, vv, ll, double)
-            samples.append((tt, qq, vv, ll, double))
+            samples.append((tt, qq, vv, ll, double, tuple(m.cap_engaged)))
+            # index-3 multipliers oscillate (period 2, +-1800 N) for ~1 ms after a restart:
+            # no force-based checks inside the fine restart window
+            settled = tt > t_fine + 1e-12
             try:
-                self._check_failures(w, tt)
+                self._check_failures(w, tt, forces=settled)
             except _Failure as f:
                 state["hit"] = f
                 return False
-            c = crossing(state["prev"], w)
+            c = crossing(state["prev"], w, settled)
             if c is not None:
                 state["hit"] = c
                 state["w"] = w
@@ -278,7 +286,16 @@ class StepMap:
             state["prev"] = w
             return True
 
-        ok = m.integrate(q, v, t, s.max_step_time, self.h, post_step)
+        # after a restart (impact, cap switch, toe off) the stiff cap transient is resolved with
+        # fine steps for a short window, then the integration continues with the normal step
+        ok = True
+        if s.restart_window > 0 and s.restart_step_size < self.h:
+            ok = m.integrate(q, v, t, t_fine, s.restart_step_size, post_step)
+            if ok and state["hit"] is None:
+                q, v = samples[-1][1], samples[-1][2]
+                t = samples[-1][0]
+        if ok and state["hit"] is None:
+            ok = m.integrate(q, v, t, s.max_step_time, self.h, post_step)
         hit = state["hit"]
         if isinstance(hit, _Failure):
             raise hit
@@ -290,7 +307,7 @@ class StepMap:
             raise _Failure("scuffing", f"swing foot touched the ground {1e3 * state['w']['ahead']:.1f} mm "
                                        "from the stance foot", samples[-1][0])
         # locate: re-integrate the crossing step from its start with shorter steps
-        t_a, q_a, v_a, l_a, _ = samples[-2]
+        t_a, q_a, v_a = samples[-2][:3]
         t_b = samples[-1][0]
         samples.pop()
         wa = state["prev"]
@@ -305,7 +322,15 @@ class StepMap:
             value = lambda w: w["gap"]                                 # noqa: E731
             crossed = lambda w: w["gap"] <= 0                          # noqa: E731
         ga, gb = value(wa), value(state["w"])
-        lo, hi = 0.0, t_b - t_a
+        if len(samples) - 2 >= first and t_a > samples[first][0]:
+            # bracket from the sample before, so that no trial step is shorter than ~h
+            # (Exudyn's index-3 Newton fails for steps below ~1e-7 s)
+            t_a0, q_a0, v_a0 = samples[-2][0], samples[-2][1], samples[-2][2]
+            lo_off = t_a - t_a0
+            t_a, q_a, v_a = t_a0, q_a0, v_a0
+        else:
+            lo_off = 0.0
+        lo, hi = lo_off, t_b - t_a
         f_lo, f_hi = ga, gb
         side = 0
         res, res_dt = None, None
@@ -313,6 +338,7 @@ class StepMap:
             dt = hi - (f_hi * (hi - lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * (hi - lo))
             if not (lo < dt < hi) or (hi - lo) < 4 * s.event_tolerance:
                 dt = 0.5 * (lo + hi)
+            dt = max(dt, self.DT_MIN)
             self._trial(q_a, v_a, t_a, dt)
             qq, vv, ll = m.current()
             w = self.witness(qq, vv, ll, double)
@@ -337,13 +363,15 @@ class StepMap:
             res = (qq, vv, ll, self.witness(qq, vv, ll, double))
         qq, vv, ll, w = res
         te = t_a + hi
-        samples.append((te, qq, vv, ll, double))
+        samples.append((te, qq, vv, ll, double, tuple(m.cap_engaged)))
         try:
             self._check_failures(w, te)
         except _Failure:
             if hit != "toe_off":
                 raise
         return hit, qq, vv, ll, te
+
+    DT_MIN = 2e-7       # [s] shortest trial step Exudyn's index-3 Newton solves reliably
 
     def _cap_crossed(self, key, w):
         """Has knee ``key`` ('psi1'/'psi2') left the current branch of eq. (2)? Engaged ends
@@ -370,16 +398,19 @@ class StepMap:
         CX = np.empty((n, 2))
         G = np.empty((n, 2))
         E = np.empty(n)
-        for k, (tt, q, v, lam, double) in enumerate(samples):
+        for k, (tt, q, v, lam, double, caps) in enumerate(samples):
             Q[k], QD[k] = m.paper_q(q, v)
-            if k > 0:
-                F[k, :2] = m.foot_force(0, lam)
-                if double:
-                    F[k, 2:] = m.foot_force(1, lam)
+            # consistent multipliers of the state (Exudyn's initial-acceleration solve), free of
+            # the index-3 start-up oscillation of the integrator's multipliers
+            m.set_foot_active(1, double)
+            for leg in (0, 1):
+                m.set_cap_engaged(leg, caps[leg])
+            lam = m.consistent_multipliers(q, v, tt)
+            F[k, :2] = m.foot_force(0, lam)
+            if double:
+                F[k, 2:] = m.foot_force(1, lam)
             (CX[k, 0], G[k, 0]), (CX[k, 1], G[k, 1]) = m.foot_point(0, q), m.foot_point(1, q)
             E[k] = m.energy(q, v)
-        if n > 1:
-            F[0] = F[1]
         return Trajectory(t, Q, QD, F, CX, E, G)
 
 

@@ -12,8 +12,8 @@ from exuwalker.cli import main
 from conftest import NOMINAL
 
 # measured 2026-12-13, h = 1 ms, event tolerance 1e-10 s (see docs/nominal.md)
-X_STAR = np.array([0.161039646717, 2.73006881534e-05, -0.397181463166, 0.000777516331463, -1.468907384, 0, 0.0146895797078, -2.8435010024])
-MULT = [-0.78976, 0.34693, -0.14165]
+X_STAR = np.array([0.161061238527, 2.7305870996e-05, -0.397203100929, 0.000777601698234, -1.46888255911, 0, 0.015150982913, -2.84443327731])
+MULT = [-0.79386, 0.34701, -0.14016]
 
 
 @pytest.fixture(scope="module")

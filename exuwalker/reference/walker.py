@@ -526,6 +526,10 @@ class ReferenceWalker:
                 events.append(Event("toe_off", t, 2))
                 mode["ds"] = False
                 continue
+            if t >= t_end:
+                traj = self._traj(parts, mode, X) if record else None
+                return self._fail(x, "no_heel_strike", f"no heel strike within {t_end:g} s",
+                                  events, traj, info)
             evs, names = self._events(mode, X, fall_h, collapse, mu)
             try:
                 sol = solve_ivp(lambda tt, yy: self._rhs(yy, mode, X), (t, t_end), y, method="DOP853",

@@ -1,0 +1,181 @@
+"""YAML design studies: validation, identical results on 1 worker / 2 workers / Dask, resume
+after an interrupted run, failed tasks, render-study. The small study (studies/ci_small.yaml:
+2 values x 3 slopes at solver step 1.5 ms) keeps this file to ~40 s on 2 cores."""
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+import yaml
+
+from exuwalker.cli import main
+from exuwalker.params import ModelError
+from exuwalker.study import load_results, load_study, run_study, task_rows
+
+ROOT = Path(__file__).resolve().parent.parent
+SMALL = ROOT / "studies" / "ci_small.yaml"
+FIG7 = ROOT / "studies" / "fig7_design_maps.yaml"
+
+
+def write_study(tmp_path, **changes):
+    d = yaml.safe_load(SMALL.read_text())
+    d["model"] = str(ROOT / "models" / "nominal.yaml")
+    d.update(changes)
+    f = tmp_path / "study.yaml"
+    f.write_text(yaml.safe_dump(d))
+    return f
+
+
+def rows_of(out):
+    """The rows of a results folder as canonical JSON (what must be identical between runs)."""
+    return json.dumps(task_rows(load_results(out)), sort_keys=True)
+
+
+# --------------------------------------------------------------------------- validation
+@pytest.mark.parametrize("change, message", [
+    (dict(bogus=1), "bogus unknown key"),
+    (dict(slopes={"start_deg": -1, "stop_deg": -2, "step_deg": "abc"}), "slopes.step_deg must be a number, got 'abc'"),
+    (dict(slopes={"start_deg": -1, "stop_deg": -2, "step_deg": 0}), "slopes.step_deg must be > 0, got 0"),
+    (dict(sweeps=[{"parameter": "thigh.inertia", "values": [1.0], "colour": "red"}]), "sweeps.0.colour unknown key"),
+    (dict(sweeps=[{"parameter": "thigh.inertia", "values": {"start": 1, "stop": 2, "num": "x"}}]),
+     "sweeps.0.values.num must be"),
+    (dict(sweeps=[{"parameter": "thigh.inertia", "values": {"start": -1, "stop": 2, "num": 3, "scale": "log"}}]),
+     "sweeps.0.values log scale needs start and stop > 0"),
+    (dict(sweeps=[{"parameter": "thigh.bogus", "values": [1.0]}]),
+     "sweeps.0.parameter unknown model parameter, got 'thigh.bogus'"),
+    (dict(grid2d=[{"x": {"parameter": "k", "values": [1.0]}, "y": {"parameter": "c", "values": [1.0]},
+                   "color": "blue"}]), "grid2d.0.color must be one of"),
+])
+def test_study_file_errors_are_one_line(tmp_path, change, message):
+    f = write_study(tmp_path, **change)
+    with pytest.raises(ModelError) as e:
+        load_study(f)
+    msg = str(e.value)
+    assert "\n" not in msg
+    assert msg.startswith(str(f) + ": ")
+    assert message in msg
+
+
+def test_cli_reports_bad_study_in_one_line(tmp_path, capsys):
+    f = write_study(tmp_path, bogus=1)
+    assert main(["study", str(f), "--workers", "1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"exuwalker: {f}: bogus unknown key, got 1"
+
+
+def test_shipped_studies_load():
+    small, fig7 = load_study(SMALL), load_study(FIG7)
+    assert len(small.tasks) == 2 and len(small.slopes) == 3
+    swept = {t["axes"][0]["parameter"] for t in fig7.tasks}
+    assert {"hip.mass", "hip.inertia", "thigh.mass", "shank.mass", "thigh.inertia", "shank.inertia",
+            "thigh.com", "shank.com", "shank.com_offset", "thigh.length", "shank.length", "knee.stiffness",
+            "knee.damping", "knee.psi0_deg"} <= swept
+
+
+# --------------------------------------------------------------------------- execution
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """The small study run with 1 worker, 2 worker processes and a local Dask cluster."""
+    base = tmp_path_factory.mktemp("study")
+    st = load_study(SMALL)
+    out = {}
+    for name, kw in [("w1", dict(workers=1)), ("w2", dict(workers=2)),
+                     ("dask", dict(workers=2, scheduler="local"))]:
+        s = run_study(st, out=base / name, progress=False, **kw)
+        assert sorted(s["computed"]) == sorted(t["id"] for t in st.tasks) and not s["failed"], s
+        out[name] = base / name
+    return out
+
+
+def test_identical_results_on_1_and_2_workers_and_dask(runs):
+    r1 = rows_of(runs["w1"])
+    assert r1 == rows_of(runs["w2"]) == rows_of(runs["dask"])
+    rows = task_rows(load_results(runs["w1"]))
+    assert len(rows) == 2 * 3                                   # one row per (value, slope)
+    assert all(r["converged"] and r["stable"] for r in rows)   # around the nominal gait
+    r = rows[0]
+    for k in ("multipliers", "max_abs_multiplier", "period", "step_length", "speed", "fixed_point", "reason"):
+        assert k in r
+
+
+def test_results_folder_has_manifest_and_study_copy(runs):
+    out = runs["w1"]
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["version"] and "git_revision" in man and man["n_tasks"] == 2
+    assert (out / "study.yaml").read_text() == SMALL.read_text()
+    assert (out / "model.yaml").exists()
+
+
+def test_resume_recomputes_only_missing_tasks(runs, tmp_path):
+    out = tmp_path / "resumed"
+    shutil.copytree(runs["w1"], out)
+    files = sorted((out / "tasks").glob("*.json"))
+    files[1].unlink()                                          # killed before this task finished ...
+    (out / "tasks" / f".{files[1].name}.abc123.tmp").write_text('{"half": ')   # ... while writing it
+    st = load_study(SMALL)
+    with pytest.raises(ModelError, match="use --resume"):
+        run_study(st, out=out, workers=1, progress=False)
+    s = run_study(st, out=out, workers=1, progress=False, resume=True)
+    assert s["computed"] == [files[1].stem]
+    assert s["skipped"] == [files[0].stem]
+    assert not list((out / "tasks").glob(".*.tmp"))
+    assert rows_of(out) == rows_of(runs["w1"])
+    s = run_study(st, out=out, workers=2, progress=False, resume=True)   # nothing left to do
+    assert s["computed"] == [] and len(s["skipped"]) == 2
+
+
+def test_partial_run_then_resume(tmp_path):
+    """A run stopped after the first task (only=...) resumes with the others; a different study
+    in the same folder is refused."""
+    f = write_study(tmp_path, slopes={"start_deg": -2.5, "stop_deg": -2.5, "step_deg": 0.25})
+    st = load_study(f)
+    ids = [t["id"] for t in st.tasks]
+    s = run_study(st, out=tmp_path / "o", workers=1, progress=False, only=ids[:1])
+    assert s["computed"] == ids[:1]
+    s = run_study(st, out=tmp_path / "o", workers=2, progress=False, resume=True)
+    assert s["computed"] == ids[1:] and s["skipped"] == ids[:1]
+    other = load_study(write_study(tmp_path, slopes={"start_deg": -2.5, "stop_deg": -3.0, "step_deg": 0.25}))
+    with pytest.raises(ModelError, match="different study"):
+        run_study(other, out=tmp_path / "o", workers=1, progress=False, resume=True)
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_failed_task_is_recorded_and_study_goes_on(tmp_path, workers):
+    f = write_study(tmp_path, sweeps=[{"parameter": "thigh.inertia", "values": [-1.0, 0.0118]}],
+                    slopes={"start_deg": -2.5, "stop_deg": -2.5, "step_deg": 0.25})
+    st = load_study(f)
+    bad, good = (t["id"] for t in st.tasks)
+
+    def hook(t):                                     # make the second task raise in the worker
+        return dict(t, **({"raise": "injected failure"} if t["id"] == good else {}))
+    s = run_study(st, out=tmp_path / "o", workers=workers, progress=False, task_hook=hook)
+    assert sorted(s["failed"]) == sorted([bad, good])
+    res = load_results(tmp_path / "o")["tasks"]
+    assert res[bad]["status"] == "failed" and "thigh.inertia must be >= 0" in res[bad]["reason"]
+    assert res[good]["status"] == "failed" and "RuntimeError: injected failure" in res[good]["reason"]
+    # resume does not recompute failed tasks unless asked to
+    assert run_study(st, out=tmp_path / "o", workers=1, progress=False, resume=True)["computed"] == []
+
+
+def test_cli_study_and_render_study(runs, tmp_path, capsys):
+    out = tmp_path / "r"
+    shutil.copytree(runs["w1"], out)
+    assert main(["study", str(SMALL), "--out", str(out), "--resume", "--workers", "1", "--no-progress"]) == 0
+    assert "0 tasks computed, 2 already done" in capsys.readouterr().out
+    assert main(["render-study", str(out)]) == 0
+    png = out / "design_maps.png"
+    assert png.exists() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    summ = json.loads((out / "summary.json").read_text())
+    assert summ["sweeps"][0]["values"][0]["windows"] == [[-2.75, -2.25]]
+
+
+def test_render_study_2d_map(tmp_path):
+    """A 2-D sweep renders via map_2d; missing tasks are drawn as no data (grey)."""
+    f = write_study(tmp_path, sweeps=[], grid2d=[{"x": {"parameter": "thigh.inertia", "values": [0.0118, -1.0]},
+                                                  "y": {"parameter": "knee.damping", "values": [4.5]},
+                                                  "color": "window_width"}],
+                    slopes={"start_deg": -2.5, "stop_deg": -2.5, "step_deg": 0.25})
+    st = load_study(f)
+    run_study(st, out=tmp_path / "o", workers=1, progress=False, only=[st.tasks[1]["id"]])   # the failing one
+    files = [Path(p) for p in __import__("exuwalker.study", fromlist=["x"]).render_study(tmp_path / "o")]
+    assert any(p.name.startswith("map2d_00") and p.exists() for p in files)
