@@ -181,7 +181,7 @@ def cmd_render(args):
 def cmd_validate(args):
     from .validate import validate_model
     p = _load(args)
-    rep = validate_model(p, n_steps=args.steps, out_dir=args.out)
+    rep = validate_model(p, n_steps=args.steps, out_dir=args.out, perturb=args.perturb)
     if args.json:
         print(json.dumps(rep, indent=2))
     else:
@@ -274,6 +274,8 @@ def build_parser():
     s.add_argument("--slope", type=float)
     s.add_argument("--json", action="store_true")
     s.add_argument("--out")
+    s.add_argument("--perturb", type=float, default=0.05,
+                   help="relative change of theta1_dot from initial_state (off-orbit start; 0 = as given)")
     s.set_defaults(func=cmd_validate)
 
     s = sub.add_parser("demo", help="nominal gait, its summary and figures")

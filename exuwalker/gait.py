@@ -273,3 +273,82 @@ def _classify(lam_a, lam_b) -> str:
     if abs(z.imag) > 1e-6:
         return "neimark_sacker"
     return "period_doubling" if z.real < 0 else "fold"
+
+
+# ----------------------------------------------------------------------------- added helpers
+class SlopeFrameMap:
+    """The step map ``P`` seen in slope-normal coordinates: the absolute leg angles of eq. (6)
+    (``theta1``, ``theta2``, indices ``angle_index``) measured from the slope normal instead
+    of the vertical, z = x - slope * e, with ``slope`` = ``P.p.slope`` [rad] (negative
+    downhill). Rotating the walker and the ground together leaves the gait unchanged, so a
+    fixed point z* of this map is the same gait at every slope to first order; that makes it
+    the natural predictor for continuation in slope. Without it, the fixed point at one slope
+    is not even an admissible state at a steeper one: the trailing foot sits ~L sin(2 theta)
+    d(slope) below the new ground (0.8 mm for Garcia's walker from 0.009 to 0.011 rad, above
+    the step map's 0.1 mm tolerance), so ``continue_branch`` on the bare map stops at once.
+
+    Conjugation by a translation: the multipliers equal those of ``P``, the metrics are the
+    same. ``to_world(z)`` / ``to_slope(x)`` convert fixed points. ``p`` is ``P.p``."""
+
+    def __init__(self, P, slope: Optional[float] = None, angle_index=(0, 2)):
+        self.P = P
+        self.p = getattr(P, "p", None)
+        self.slope = float(slope if slope is not None else self.p.slope)
+        self._e = np.zeros(8)
+        self._e[list(angle_index)] = 1.0
+
+    def to_world(self, z):
+        z = np.asarray(z, float)
+        return z + self.slope * self._e[:len(z)]
+
+    def to_slope(self, x):
+        x = np.asarray(x, float)
+        return x - self.slope * self._e[:len(x)]
+
+    def __call__(self, z, record: bool = False) -> StepResult:
+        import dataclasses
+        r = self.P(self.to_world(z), record=record)
+        return dataclasses.replace(r, x_start=np.asarray(z, float).copy(),
+                                   x_end=None if r.x_end is None else self.to_slope(r.x_end))
+
+
+def find_period_two(P, x_star, multipliers_=None, jacobian_=None, delta: float = 1e-2,
+                    tol: float = 1e-9, max_iter: int = 40, min_separation: float = 1e-6,
+                    **kw) -> GaitResult:
+    """A period-two gait born in a period doubling of the period-one gait ``x_star``: Newton
+    on P^2(x) = x from x_star displaced by +- ``delta`` (relative to |x_star|) along the
+    eigenvector of the multiplier nearest -1 (of ``jacobian_`` = DP(x*), computed if not
+    given), the direction in which the new orbit opens (its two points sit at x* +- a v, with
+    a ~ sqrt(parameter distance past the bifurcation)). A converged solution with
+    |P(x) - x| < ``min_separation`` is the period-one gait again and is rejected (reason
+    "converged back to the period-one gait"). Returns the GaitResult of the k = 2 solve, with
+    ``metrics["separation"]`` = |P(x) - x| and ``metrics["period"]`` the sum of both steps."""
+    x_star = np.asarray(x_star, float)
+    J = jacobian_
+    if J is None:
+        J = jacobian(P, x_star, 1, eps=kw.get("stability_eps", 1e-5), central=True)
+        if J is None:
+            return GaitResult(False, reason="a perturbed step failed while computing DP(x*)", period_k=2)
+    lam, V = np.linalg.eig(J)
+    i = int(np.argmin(np.abs(lam + 1.0)))
+    v = np.real(V[:, i])
+    v /= np.linalg.norm(v)
+    scale = delta * max(1.0, float(np.linalg.norm(x_star)))
+    last = None
+    for sign in (1.0, -1.0):
+        g = find_fixed_point(P, x_star + sign * scale * v, k=2, tol=tol, max_iter=max_iter, **kw)
+        if not g.converged:
+            last = g
+            continue
+        r1 = P(g.fixed_point, record=False)
+        sep = float(np.linalg.norm(r1.x_end - g.fixed_point)) if r1.ok else float("nan")
+        g.metrics["separation"] = sep
+        if r1.ok:
+            g.metrics["period"] = g.metrics.get("period", float("nan")) + r1.period
+            g.metrics["step_length_2"] = r1.step_length
+        if sep > min_separation:
+            return g
+        g.converged = False
+        g.reason = "converged back to the period-one gait"
+        last = g
+    return last
