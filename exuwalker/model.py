@@ -82,6 +82,7 @@ class ExudynWalker:
             self.hub_idx = [np.array(sd.GetNodeLTGODE2(n), dtype=int) for n in self.hubs]
         else:
             self.ae_feet = [np.array(sd.GetObjectLTGAE(f), dtype=int) for f in self.feet]
+        self.ae_feet_t = [(int(a[0]), int(a[1])) for a in self.ae_feet]
         self.settings = self._make_settings()
         self.solver = exu.MainSolverImplicitSecondOrder()
         self.settings.timeIntegration.endTime = 0.0
@@ -307,6 +308,12 @@ class ExudynWalker:
     def foot_point(self, leg, q):
         """Ground-frame (x, y) of the lowest point of foot ``leg`` for body coordinates q; y is
         the foot's gap above the ground [m]."""
+        if self.foot_kind == "arc":
+            # arc foot on its sole: the lowest point is straight below the hub (arc centre)
+            i = self.idx[2 + 2 * leg]
+            if self.foot.on_sole(q[i[2]]):
+                h = self.hub_idx[leg]
+                return q[h[0]], q[h[1]] - self.arc_radius
         rx, ry, _ = self._foot_r(leg, q)
         i = self.idx[2 + 2 * leg]
         return q[i[0]] + rx, q[i[1]] + ry
@@ -352,8 +359,7 @@ class ExudynWalker:
     def current(self):
         """(q, v, lam) at the current time."""
         sd = self.mbs.systemData
-        return (np.array(sd.GetODE2Coordinates()), np.array(sd.GetODE2Coordinates_t()),
-                np.array(sd.GetAECoordinates()))
+        return sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t(), sd.GetAECoordinates()
 
     def start_of_step(self):
         """(q, v, lam) at the start of the last step (for event refinement)."""
@@ -365,8 +371,8 @@ class ExudynWalker:
     def foot_force(self, leg, lam):
         """Ground force on foot ``leg`` (tangential, normal) [N] from the multipliers; normal > 0
         pushes the foot up. Zero when the foot is not in contact."""
-        i = self.ae_feet[leg]
-        return -lam[i[0]], -lam[i[1]]
+        i, j = self.ae_feet_t[leg]
+        return -lam[i], -lam[j]
 
     # ------------------------------------------------------------------ mechanics
     def energy(self, q, v):

@@ -302,9 +302,31 @@ def _shift(x, d_deg):
     return x
 
 
+def _admissible(P, x):
+    """Lift a guess whose trailing (swing) foot is below the ground onto it, by turning the
+    swing thigh (secant on the foot gap); a guess above the ground is left alone."""
+    from .kinematics import swing_foot_gap
+    x = np.array(x, float)
+    g = swing_foot_gap(P.p, P.model.foot, x[:4])
+    if g >= -1e-7:
+        return x
+    a, ga = x[2], g
+    b = a + 1e-4
+    for _ in range(12):
+        x[2] = b
+        gb = swing_foot_gap(P.p, P.model.foot, x[:4])
+        if abs(gb) < 1e-10 or gb == ga:
+            break
+        a, ga, b = b, gb, b - gb * (b - a) / (gb - ga)
+    if swing_foot_gap(P.p, P.model.foot, x[:4]) < 0:
+        x[2] += 1e-9
+    return x
+
+
 def _solve(P, guess, J, search, max_iter=None, stability=True):
     from .gait import find_fixed_point
     mi = max_iter or search["max_iter"]
+    guess = _admissible(P, guess)
     g = find_fixed_point(P, guess, tol=search["tol"], max_iter=mi, jacobian0=J, stability=stability)
     if not g.converged and J is not None and g.reason.startswith(("Newton step failed", "singular")):
         # a stale warm-start Jacobian: retry with a fresh finite-difference one
@@ -382,15 +404,32 @@ def _compute(spec) -> dict:
     changes = task["changes"]
     n = max(_n_substeps(v, ax, search["substeps"]) for v, ax in zip(changes.values(), task["axes"]))
     anchor_ok = True
-    for k in range(1, n + 1):
-        ch = {name: _between(v, ax, k / n) for (name, v), ax in zip(changes.items(), task["axes"])}
+    f_done, halvings = 0.0, 0
+    psi0_key = next((k for k in changes if _canon(k) == "knee.psi0_deg"), None)
+    psi0_now = base.get("knee.psi0_deg")
+    while n and f_done < 1.0 - 1e-12:
+        f = min(1.0, f_done + 1.0 / (n * 2 ** halvings))
+        ch = {name: _between(v, ax, f) for (name, v), ax in zip(changes.items(), task["axes"])}
         p = _params(spec["base"], spec["base_dir"], {**ch, "slope_deg": s0})
-        g = _solve(step_map(p), x, J, search, stability=False)
-        if not g.converged:
+        guess = x
+        if psi0_key is not None:            # knees sit on their caps: move psi with psi0
+            guess = np.array(x, float)
+            guess[[1, 3]] += math.radians(ch[psi0_key] - psi0_now)
+        g = _solve(step_map(p), guess, J, search, stability=False)
+        if g.converged:
+            x, f_done = g.fixed_point, f
+            if psi0_key is not None:
+                psi0_now = ch[psi0_key]
+            halvings = max(0, halvings - 1)
+        elif halvings < 3:
+            halvings += 1                   # shorter parameter step
+        else:
             anchor_ok = False
             log.append(f"parameter continuation stopped at {ch}: {g.reason}")
             break
-        x = g.fixed_point
+    if psi0_key is not None and psi0_now != changes[psi0_key]:
+        x = np.array(x, float)
+        x[[1, 3]] += math.radians(changes[psi0_key] - psi0_now)
     # 2. continuation along the slope grid from the grid slope nearest the nominal one
     ns = len(slopes)
     found: dict[int, object] = {}
@@ -572,7 +611,7 @@ def run_study(study: Study, out=None, workers: Optional[int] = None, scheduler: 
     bar = None
     if progress:
         from tqdm import tqdm
-        bar = tqdm(total=len(ids), initial=len(skipped), unit="task", desc=study.spec.name, dynamic_ncols=True,
+        bar = tqdm(total=len(skipped) + len(todo), initial=len(skipped), unit="task", desc=study.spec.name, dynamic_ncols=True,
                    smoothing=0.1)
 
     def finish(res):
