@@ -174,7 +174,7 @@ class PointsFoot(Foot):
         self._arc = _fit_circle(P)
 
     def as_arc(self):
-        """The points lie on a circle (to 1e-7 of its radius, e.g. 8-digit CSV rounding): use it."""
+        """The points lie on a circle (to 1e-9 of its radius): use it exactly."""
         return self._arc
 
     def contact(self, phi):
@@ -193,7 +193,7 @@ class PointsFoot(Foot):
         return float(v[0]), float(v[1]), float(v[2])
 
 
-def _fit_circle(P, rtol=1e-7):
+def _fit_circle(P, rtol=1e-9):
     """Least-squares circle through points; (centre, radius) if every point is within
     rtol * radius of it, else None."""
     A = np.column_stack([2 * P, np.ones(len(P))])

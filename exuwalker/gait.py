@@ -107,15 +107,19 @@ def multipliers(J) -> np.ndarray:
 
 
 def find_fixed_point(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
-                     eps: float = 1e-7, jacobian0=None, stability: bool = True,
-                     stability_eps: float = 1e-5) -> GaitResult:
+                     eps: float = 1e-7, jacobian0=None, stability="central",
+                     stability_eps: float = 1e-5, record: bool = True) -> GaitResult:
     """Newton shooting for P^k(x) = x from the guess x0. The Jacobian is computed by finite
     differences at the start (or taken from ``jacobian0``), refreshed when the step grows, and
     updated by Broyden's rank-one formula in between. Never raises for a failing step: returns
     a GaitResult with ``converged=False`` and the reason. The multipliers come from a central-
     difference Jacobian with the relative step ``stability_eps``: large against the map's
     tiny jumps when an event crosses a point of the fixed time grid (~1e-10 for the nominal
-    walker, ~1e-7 for Garcia's at h = 0.01), small against its curvature."""
+    walker, ~1e-7 for Garcia's at h = 0.01), small against its curvature. ``stability``:
+    "central" (2n steps, default; True means the same), "forward" (n steps, error ~1e-3 in
+    the multipliers) or False (no multipliers; ``jacobian`` is then the last Broyden
+    estimate). A warm-start ``jacobian0`` is recomputed when it stops giving descent.
+    ``record=False`` skips the trajectory of the final step (metrics without forces)."""
     x = np.asarray(x0, float).copy()
     fx, res = _iterate(P, x, k)
     if fx is None:
@@ -127,7 +131,7 @@ def find_fixed_point(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
         return GaitResult(False, reason="a perturbed step failed while computing the Jacobian", period_k=k)
     A = J - np.eye(len(x))
     it = 0
-    fresh = True
+    fresh = jacobian0 is None
     last_fail = ""
     for it in range(1, max_iter + 1):
         if np.linalg.norm(F) < tol:
@@ -168,11 +172,14 @@ def find_fixed_point(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
         return GaitResult(False, fixed_point=x, residual=res_norm, iterations=it,
                           reason=f"no convergence after {it} iterations (|P(x)-x| = {res_norm:.2e})", period_k=k)
     out = GaitResult(True, fixed_point=x, residual=res_norm, iterations=it, period_k=k)
-    r = P(x, record=True)
+    r = P(x, record=record)
     out.step = r
     out.metrics = gait_metrics(P, r)
-    if stability:
-        Jc = jacobian(P, x, k, eps=stability_eps, central=True)
+    if stability is False or stability is None:
+        out.jacobian = A + np.eye(len(x))
+    else:
+        fwd = stability == "forward"
+        Jc = jacobian(P, x, k, eps=stability_eps, central=not fwd, fx=(x + F) if fwd else None)
         if Jc is None:
             out.reason = "stability unknown: a perturbed step failed"
         else:
@@ -322,7 +329,9 @@ def find_period_two(P, x_star, multipliers_=None, jacobian_=None, delta: float =
     a ~ sqrt(parameter distance past the bifurcation)). A converged solution with
     |P(x) - x| < ``min_separation`` is the period-one gait again and is rejected (reason
     "converged back to the period-one gait"). Returns the GaitResult of the k = 2 solve, with
-    ``metrics["separation"]`` = |P(x) - x| and ``metrics["period"]`` the sum of both steps."""
+    ``metrics["separation"]`` = |P(x) - x|, ``metrics["period"]`` the sum of both steps [s]
+    (the other metrics are those of the first step), ``metrics["step_length_2"]`` the second
+    step's length."""
     x_star = np.asarray(x_star, float)
     J = jacobian_
     if J is None:
@@ -343,9 +352,10 @@ def find_period_two(P, x_star, multipliers_=None, jacobian_=None, delta: float =
         r1 = P(g.fixed_point, record=False)
         sep = float(np.linalg.norm(r1.x_end - g.fixed_point)) if r1.ok else float("nan")
         g.metrics["separation"] = sep
-        if r1.ok:
-            g.metrics["period"] = g.metrics.get("period", float("nan")) + r1.period
-            g.metrics["step_length_2"] = r1.step_length
+        r2 = P(r1.x_end, record=False) if r1.ok else None
+        if r2 is not None and r2.ok:
+            g.metrics["period"] = r1.period + r2.period
+            g.metrics["step_length_2"] = r2.step_length
         if sep > min_separation:
             return g
         g.converged = False

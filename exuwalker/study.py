@@ -104,6 +104,7 @@ class Search(_Strict):
     tol: float = Field(default=1e-9, gt=0)
     max_iter: int = Field(default=25, ge=1)
     seed_max_iter: int = Field(default=12, ge=1)
+    stability: Literal["central", "forward"] = "forward"   # multipliers by finite differences
 
 
 class Record(_Strict):
@@ -323,14 +324,17 @@ def _admissible(P, x):
     return x
 
 
-def _solve(P, guess, J, search, max_iter=None, stability=True):
+def _solve(P, guess, J, search, max_iter=None, stability=None):
     from .gait import find_fixed_point
     mi = max_iter or search["max_iter"]
+    if stability is None:
+        stability = search.get("stability", "forward")
     guess = _admissible(P, guess)
-    g = find_fixed_point(P, guess, tol=search["tol"], max_iter=mi, jacobian0=J, stability=stability)
+    g = find_fixed_point(P, guess, tol=search["tol"], max_iter=mi, jacobian0=J, stability=stability,
+                         record=False)
     if not g.converged and J is not None and g.reason.startswith(("Newton step failed", "singular")):
         # a stale warm-start Jacobian: retry with a fresh finite-difference one
-        g2 = find_fixed_point(P, guess, tol=search["tol"], max_iter=mi, stability=stability)
+        g2 = find_fixed_point(P, guess, tol=search["tol"], max_iter=mi, stability=stability, record=False)
         if g2.converged or not g.converged:
             g = g2
     return g
@@ -755,7 +759,7 @@ LABELS = {"hip.mass": "M [kg]", "hip.inertia": "I [kg m^2]", "thigh.mass": "m_a 
           "shank.mass": "m_b [kg]", "thigh.inertia": "I_a [kg m^2]", "shank.inertia": "I_b [kg m^2]",
           "thigh.com": "l_a [m]", "shank.com": "l_b [m]", "shank.com_offset": "l_bx [m]",
           "thigh.length": "L_a [m]", "shank.length": "L_b [m]", "knee.stiffness": "k [N m/rad]",
-          "knee.damping": "c [N m s/rad]", "knee.psi0_deg": "psi0 [deg]", "gravity": "g [m/s^2]"}
+          "knee.damping": "c [N m s/rad]", "knee.psi0_deg": r"$\psi_0$ [deg]", "gravity": "g [m/s^2]"}
 _SYMBOLS = {"hip.mass": "M", "hip.inertia": "I", "thigh.mass": "m_a", "shank.mass": "m_b",
             "thigh.inertia": "I_a", "shank.inertia": "I_b", "thigh.com": "l_a", "shank.com": "l_b",
             "shank.com_offset": "l_bx", "thigh.length": "L_a", "shank.length": "L_b",

@@ -12,8 +12,8 @@ from exuwalker.cli import main
 from conftest import NOMINAL
 
 # measured 2026-12-13, h = 1 ms, event tolerance 1e-10 s (see docs/nominal.md)
-X_STAR = np.array([0.161061238527, 2.7305870996e-05, -0.397203100929, 0.000777601698234, -1.46888255911, 0, 0.015150982913, -2.84443327731])
-MULT = [-0.79386, 0.34701, -0.14016]
+X_STAR = np.array([0.161061218477, 2.73058691737e-05, -0.397203053368, 0.000777601700273, -1.46888245527, 0, 0.0151507104246, -2.84443257059])
+MULT = [-0.79381, 0.34701, -0.14018]
 
 
 @pytest.fixture(scope="module")

@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from exuwalker.feet import make_foot
+from exuwalker.feet import ArcFoot, make_foot
 from exuwalker.params import load_model, model_from_dict
 from exuwalker.step import StepMap
 
@@ -34,6 +34,12 @@ def _stance_foot_geometry(p, tr):
     """From the recorded q = [h_x, h_y, theta1, psi1, theta2, psi2] alone: ground-frame shank
     angle, knee position and lowest point of foot 1, and the rolled arc length S."""
     foot = make_foot(p)
+    if foot.as_arc() is not None and p.solver.foot_constraint == "auto":
+        # the model represents a point set that is a circle (the roll-over CSV) by the circle
+        # itself (C++-only constraints); the cubic spline through its 22 points differs from it
+        # by ~1e-7 m in the contact location, so check against the geometry the model uses
+        c, r = foot.as_arc()
+        foot = ArcFoot(r, c, foot.a_heel + np.pi / 2, foot.a_toe + np.pi / 2)
     q = tr.q
     phi_t = q[:, 2] - p.slope
     phi_s = q[:, 2] + q[:, 3] - p.slope

@@ -1,0 +1,198 @@
+"""Continuation of the nominal gait over the slope (paper Sec. II-D: the range of slopes with a
+stable period-one gait).
+
+From the stable gait of MODEL (default models/nominal.yaml) at its slope, the branch is followed
+with :func:`exuwalker.gait.continue_branch` toward steeper and toward shallower slopes in steps
+of ``--step`` degrees, in slope-normal coordinates (:class:`exuwalker.gait.SlopeFrameMap`: the
+leg angles of eq. (6) measured from the slope normal, so that each fixed point is a good guess
+at the next slope). In each direction the branch is followed until it ends (no gait found,
+reason printed) or loses stability; a failing point is retried with the step halved down to
+``--min-step``, and the stability boundary is refined by bisection to ``--min-step``.
+
+Prints a table (slope, stable, max |lambda|, period, step length, speed, COT) and writes
+``slope_continuation.json`` and ``slope_continuation.png`` (max |lambda| and step length vs
+slope) into ``--out`` (default out/slope_continuation).
+
+    python studies/slope_continuation.py [MODEL] [--step 0.1] [--min-step 0.0125] [--out DIR]
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from exuwalker.gait import SlopeFrameMap, continue_branch, find_fixed_point
+from exuwalker.io import write_json
+from exuwalker.params import load_model
+from exuwalker.step import StepMap
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def slope_map_factory(p):
+    """slope [deg] -> step map in slope-normal coordinates (initial_state dropped: it is only
+    admissible at the model's own slope)."""
+    base = p.replace(x0=None)
+    return lambda deg: SlopeFrameMap(StepMap(base.replace(slope_deg=float(deg))))
+
+
+def _row(bp):
+    g = bp.gait
+    m = g.metrics
+    return dict(slope_deg=float(bp.value), converged=bool(g.converged), stable=bool(g.stable),
+                max_abs_multiplier=float(g.max_multiplier) if g.converged else None,
+                multipliers=None if g.multipliers is None else [[float(z.real), float(z.imag)]
+                                                                 for z in g.multipliers],
+                period=m.get("period"), step_length=m.get("step_length"), speed=m.get("speed"),
+                cot=m.get("cot"), cot_energy=m.get("cot_energy"), bifurcation=bp.bifurcation,
+                reason=g.reason,
+                fixed_point=None if g.fixed_point is None else
+                [float(v) for v in _to_world(g.fixed_point, bp.value)])
+
+
+def _to_world(z, deg):
+    x = np.array(z, float)
+    x[[0, 2]] += math.radians(deg)
+    return x
+
+
+def follow(make_map, z0, start, direction, step, min_step, limit, log):
+    """Follow the branch from the fixed point z0 (slope-normal coordinates) at ``start`` deg in
+    ``direction`` (+1 shallower for a downhill slope, -1 steeper). Returns (points, why)."""
+    pts = []
+    z, v, h = np.asarray(z0, float), float(start), float(step)
+    last_stable = True
+    while True:
+        targets = [round(v + direction * h * i, 6) for i in range(1, 1 + int(round(limit / h)))]
+        targets = [t for t in targets if abs(t - start) <= limit + 1e-9 and t < 0]
+        if not targets:
+            return pts, "slope limit reached"
+        br = continue_branch(make_map, z, targets, on_point=log)
+        good = [bp for bp in br if bp.gait.converged]
+        for bp in good:
+            pts.append(bp)
+            if not bp.gait.stable:
+                # refine the stability boundary between the last stable point and this one
+                lo = pts[-2] if len(pts) >= 2 else None
+                if lo is not None and lo.gait.stable:
+                    pts.extend(_bisect(make_map, lo, bp, min_step, log))
+                return pts, f"lost stability ({bp.bifurcation or 'unstable'})"
+        if good:
+            z, v = good[-1].gait.fixed_point, good[-1].value
+        if br and br[-1].bifurcation == "end":
+            if h / 2 < min_step - 1e-12:
+                return pts, f"branch ends: {br[-1].gait.reason} (at {br[-1].value:.4f} deg, step {h:g} deg)"
+            h /= 2
+        else:
+            return pts, "slope limit reached"
+
+
+def _bisect(make_map, lo, hi, min_step, log):
+    """Bisection on the slope between a stable point lo and an unstable point hi."""
+    out = []
+    while abs(hi.value - lo.value) > min_step + 1e-12:
+        mid = round(0.5 * (lo.value + hi.value), 6)
+        bp = continue_branch(make_map, lo.gait.fixed_point, [mid])[0]
+        if log:
+            log(bp)
+        if not bp.gait.converged:
+            break
+        out.append(bp)
+        if bp.gait.stable:
+            lo = bp
+        else:
+            hi = bp
+    return out
+
+
+def plot(rows, png, title):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    r = sorted((x for x in rows if x["converged"]), key=lambda x: x["slope_deg"])
+    s = np.array([x["slope_deg"] for x in r])
+    lam = np.array([x["max_abs_multiplier"] for x in r])
+    sl = np.array([x["step_length"] for x in r])
+    st = np.array([x["stable"] for x in r])
+    fig, ax = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    ax[0].plot(s, lam, "-", color="#555555", lw=1)
+    ax[0].plot(s[st], lam[st], "o", color="#1f77b4", ms=4, label="stable")
+    ax[0].plot(s[~st], lam[~st], "x", color="#d62728", ms=6, label="unstable")
+    ax[0].axhline(1.0, color="k", lw=0.8, ls="--")
+    ax[0].set_ylabel(r"max $|\lambda|$")
+    ax[0].legend(frameon=False, fontsize=8)
+    ax[0].grid(True, lw=0.4, alpha=0.5)
+    ax[1].plot(s, sl, "o-", color="#2ca02c", ms=3, lw=1)
+    ax[1].set_ylabel("step length [m]")
+    ax[1].set_xlabel("slope [deg]")
+    ax[1].grid(True, lw=0.4, alpha=0.5)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    png.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(png, dpi=130)
+    plt.close(fig)
+    return png
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("model", nargs="?", default=str(ROOT / "models" / "nominal.yaml"))
+    ap.add_argument("--step", type=float, default=0.1, help="continuation step [deg]")
+    ap.add_argument("--min-step", type=float, default=0.0125, help="smallest step / bisection resolution [deg]")
+    ap.add_argument("--limit", type=float, default=6.0, help="largest distance from the start slope [deg]")
+    ap.add_argument("--out", default="out/slope_continuation")
+    a = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    p = load_model(a.model)
+    start = math.degrees(p.slope)
+    make_map = slope_map_factory(p)
+    P0 = make_map(start)
+    g0 = find_fixed_point(P0, P0.to_slope(p.x0))
+    if not (g0.converged and g0.stable):
+        print(f"no stable gait at the start slope {start:.3f} deg: {g0.reason}", file=sys.stderr)
+        return 1
+
+    def log(bp):
+        g = bp.gait
+        print(f"  {bp.value:8.4f} deg: " + (f"stable {g.stable!s:5} max|lambda| {g.max_multiplier:.4f}"
+                                            + (f" [{bp.bifurcation}]" if bp.bifurcation else "")
+                                            if g.converged else f"no gait ({g.reason})"), flush=True)
+
+    from exuwalker.gait import BranchPoint
+    pts = [BranchPoint(start, g0)]
+    ends = {}
+    for direction, name in ((-1, "steeper"), (+1, "shallower")):
+        print(f"{name}:")
+        more, why = follow(make_map, g0.fixed_point, start, direction, a.step, a.min_step, a.limit, log)
+        pts += more
+        ends[name] = why
+    rows = sorted((_row(bp) for bp in pts), key=lambda r: r["slope_deg"])
+    print(f"\n{'slope':>8} {'stable':>6} {'max|l|':>7} {'period':>8} {'step':>7} {'speed':>7} {'COT':>8} {'COT_E':>8}")
+    print(f"{'[deg]':>8} {'':>6} {'':>7} {'[s]':>8} {'[m]':>7} {'[m/s]':>7} {'':>8} {'':>8}")
+    for r in rows:
+        print(f"{r['slope_deg']:8.4f} {('yes' if r['stable'] else 'no'):>6} {r['max_abs_multiplier']:7.4f} "
+              f"{r['period']:8.5f} {r['step_length']:7.4f} {r['speed']:7.4f} {r['cot']:8.5f} "
+              f"{r['cot_energy']:8.5f}")
+    stable = [r["slope_deg"] for r in rows if r["stable"]]
+    rng = (min(stable), max(stable)) if stable else None
+    print(f"\nstable period-one gait for slopes {rng[0]:.4f} .. {rng[1]:.4f} deg "
+          f"(|slope| {abs(rng[1]):.3f} .. {abs(rng[0]):.3f} deg; resolution {a.min_step:g} deg)")
+    for k, v in ends.items():
+        print(f"  {k}: {v}")
+    out = Path(a.out)
+    wall = time.perf_counter() - t0
+    write_json(out / "slope_continuation.json",
+               {"model": str(a.model), "start_slope_deg": start, "step_deg": a.step, "min_step_deg": a.min_step,
+                "stable_range_deg": rng, "ends": ends, "points": rows, "wall_time_s": wall})
+    plot(rows, out / "slope_continuation.png", f"{p.name}: period-one gait vs slope "
+                                                 f"(stable {rng[0]:.2f} .. {rng[1]:.2f} deg)")
+    print(f"wrote {out / 'slope_continuation.json'} and {out / 'slope_continuation.png'} ({wall:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
