@@ -158,7 +158,7 @@ class StepMap:
         x = np.asarray(x, float).copy()
         m, p, s = self.model, self.p, self.p.solver
         events: list[Event] = []
-        samples = []                                     # (t, q, v, lam, double)
+        samples = []                                     # (t, q, v, lam, double, cap modes)
         try:
             q, v, double = self.initial_coordinates(x)
             m.set_foot_active(0, True, q)
@@ -166,10 +166,10 @@ class StepMap:
             if double:
                 v = self._project(q, v)
             t = 0.0
-            lam = np.zeros(m.mbs.systemData.AEsize())
-            samples.append((t, q, v, lam, double, tuple(m.cap_engaged)))
             for leg in (0, 1):
                 m.set_cap_engaged(leg, q[8 + 6 * leg] - q[5 + 6 * leg] >= p.psi0)
+            lam = np.zeros(m.mbs.systemData.AEsize())
+            samples.append((t, q, v, lam, double, tuple(m.cap_engaged)))
             flexed = q[14] - q[11] < p.psi0           # swing knee off its cap
             knee_struck = False
             while True:
@@ -197,7 +197,6 @@ class StepMap:
             hip_adv = q[0] - samples[0][1][0]
             res = StepResult(x_start=x, ok=True, x_end=x_end, period=t, step_length=step_length,
                              speed=hip_adv / t, info=dict(double_stance_start=bool(samples[0][4])))
-            m.set_foot_active(0, True)
         except _Failure as f:
             res = StepResult(x_start=x, ok=False, failure=f.code, reason=f"{f.reason} at t = {f.t:.4f} s")
         res.events = events
@@ -398,6 +397,7 @@ class StepMap:
         CX = np.empty((n, 2))
         G = np.empty((n, 2))
         E = np.empty(n)
+        m.set_foot_active(0, True)              # the stance foot (the impact may have released it)
         for k, (tt, q, v, lam, double, caps) in enumerate(samples):
             Q[k], QD[k] = m.paper_q(q, v)
             # consistent multipliers of the state (Exudyn's initial-acceleration solve), free of

@@ -28,6 +28,7 @@ import numpy as np
 from exuwalker.gait import SlopeFrameMap, continue_branch, find_fixed_point
 from exuwalker.io import write_json
 from exuwalker.params import load_model
+from exuwalker.results import _plain
 from exuwalker.step import StepMap
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -43,15 +44,20 @@ def slope_map_factory(p):
 def _row(bp):
     g = bp.gait
     m = g.metrics
-    return dict(slope_deg=float(bp.value), converged=bool(g.converged), stable=bool(g.stable),
+    return _plain_dict(slope_deg=float(bp.value), converged=bool(g.converged), stable=bool(g.stable),
                 max_abs_multiplier=float(g.max_multiplier) if g.converged else None,
                 multipliers=None if g.multipliers is None else [[float(z.real), float(z.imag)]
                                                                  for z in g.multipliers],
                 period=m.get("period"), step_length=m.get("step_length"), speed=m.get("speed"),
-                cot=m.get("cot"), cot_energy=m.get("cot_energy"), bifurcation=bp.bifurcation,
+                cot=m.get("cot"), cot_energy=m.get("cot_energy"), min_clearance=m.get("min_clearance"),
+                knee_strike_time=m.get("knee_strike_time"), bifurcation=bp.bifurcation,
                 reason=g.reason,
                 fixed_point=None if g.fixed_point is None else
                 [float(v) for v in _to_world(g.fixed_point, bp.value)])
+
+
+def _plain_dict(**d):
+    return {k: _plain(v) for k, v in d.items()}
 
 
 def _to_world(z, deg):
@@ -60,35 +66,43 @@ def _to_world(z, deg):
     return x
 
 
-def follow(make_map, z0, start, direction, step, min_step, limit, log):
+def follow(make_map, z0, start, direction, step, min_step, limit, past, log):
     """Follow the branch from the fixed point z0 (slope-normal coordinates) at ``start`` deg in
-    ``direction`` (+1 shallower for a downhill slope, -1 steeper). Returns (points, why)."""
+    ``direction`` (+1 shallower for a downhill slope, -1 steeper), in chunks of four slopes;
+    stops ``past`` points after stability is lost, or where the branch ends (no gait, or a gait
+    whose multipliers cannot be computed because a perturbed step fails, e.g. grazing of the
+    swing foot) with the step halved down to ``min_step``. Returns (points, why)."""
     pts = []
     z, v, h = np.asarray(z0, float), float(start), float(step)
-    last_stable = True
+    unstable = 0
     while True:
-        targets = [round(v + direction * h * i, 6) for i in range(1, 1 + int(round(limit / h)))]
+        targets = [round(v + direction * h * i, 6) for i in range(1, 5)]
         targets = [t for t in targets if abs(t - start) <= limit + 1e-9 and t < 0]
         if not targets:
             return pts, "slope limit reached"
         br = continue_branch(make_map, z, targets, on_point=log)
-        good = [bp for bp in br if bp.gait.converged]
-        for bp in good:
+        failed = None
+        for bp in br:
+            if not bp.gait.converged or bp.gait.multipliers is None:
+                failed = bp
+                break
             pts.append(bp)
-            if not bp.gait.stable:
-                # refine the stability boundary between the last stable point and this one
-                lo = pts[-2] if len(pts) >= 2 else None
-                if lo is not None and lo.gait.stable:
-                    pts.extend(_bisect(make_map, lo, bp, min_step, log))
-                return pts, f"lost stability ({bp.bifurcation or 'unstable'})"
-        if good:
-            z, v = good[-1].gait.fixed_point, good[-1].value
-        if br and br[-1].bifurcation == "end":
+            z, v = bp.gait.fixed_point, bp.value
+            unstable += not bp.gait.stable
+            if unstable >= past:
+                return pts, "stopped after loss of stability"
+        if failed is not None:
             if h / 2 < min_step - 1e-12:
-                return pts, f"branch ends: {br[-1].gait.reason} (at {br[-1].value:.4f} deg, step {h:g} deg)"
+                return pts, f"branch ends at {failed.value:.4f} deg: {failed.gait.reason}"
             h /= 2
-        else:
-            return pts, "slope limit reached"
+
+
+def refine(make_map, pts, min_step, log):
+    """Bisection on the slope at the first change from stable to unstable along ``pts``."""
+    for a, b in zip(pts, pts[1:]):
+        if a.gait.stable and not b.gait.stable:
+            return _bisect(make_map, a, b, min_step, log)
+    return []
 
 
 def _bisect(make_map, lo, hi, min_step, log):
@@ -144,6 +158,7 @@ def main(argv=None):
     ap.add_argument("--step", type=float, default=0.1, help="continuation step [deg]")
     ap.add_argument("--min-step", type=float, default=0.0125, help="smallest step / bisection resolution [deg]")
     ap.add_argument("--limit", type=float, default=6.0, help="largest distance from the start slope [deg]")
+    ap.add_argument("--past", type=int, default=3, help="unstable points followed past a loss of stability")
     ap.add_argument("--out", default="out/slope_continuation")
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
@@ -167,16 +182,18 @@ def main(argv=None):
     ends = {}
     for direction, name in ((-1, "steeper"), (+1, "shallower")):
         print(f"{name}:")
-        more, why = follow(make_map, g0.fixed_point, start, direction, a.step, a.min_step, a.limit, log)
-        pts += more
+        more, why = follow(make_map, g0.fixed_point, start, direction, a.step, a.min_step, a.limit, a.past, log)
+        pts += more + refine(make_map, [pts[0]] + more, a.min_step, log)
         ends[name] = why
     rows = sorted((_row(bp) for bp in pts), key=lambda r: r["slope_deg"])
-    print(f"\n{'slope':>8} {'stable':>6} {'max|l|':>7} {'period':>8} {'step':>7} {'speed':>7} {'COT':>8} {'COT_E':>8}")
-    print(f"{'[deg]':>8} {'':>6} {'':>7} {'[s]':>8} {'[m]':>7} {'[m/s]':>7} {'':>8} {'':>8}")
+    print(f"\n{'slope':>8} {'stable':>6} {'max|l|':>7} {'period':>8} {'step':>7} {'speed':>7} {'COT':>8} "
+          f"{'COT_E':>8} {'clear.':>7}")
+    print(f"{'[deg]':>8} {'':>6} {'':>7} {'[s]':>8} {'[m]':>7} {'[m/s]':>7} {'':>8} {'':>8} {'[mm]':>7}")
+    f = lambda v, spec, scale=1.0: format(v * scale, spec) if v is not None else format("-", spec[:-2].rstrip(".") + "s")  # noqa: E731
     for r in rows:
-        print(f"{r['slope_deg']:8.4f} {('yes' if r['stable'] else 'no'):>6} {r['max_abs_multiplier']:7.4f} "
-              f"{r['period']:8.5f} {r['step_length']:7.4f} {r['speed']:7.4f} {r['cot']:8.5f} "
-              f"{r['cot_energy']:8.5f}")
+        print(f"{r['slope_deg']:8.4f} {('yes' if r['stable'] else 'no'):>6} {f(r['max_abs_multiplier'], '7.4f')} "
+              f"{f(r['period'], '8.5f')} {f(r['step_length'], '7.4f')} {f(r['speed'], '7.4f')} {f(r['cot'], '8.5f')} "
+              f"{f(r['cot_energy'], '8.5f')} {f(r['min_clearance'], '7.2f', 1e3)}")
     stable = [r["slope_deg"] for r in rows if r["stable"]]
     rng = (min(stable), max(stable)) if stable else None
     print(f"\nstable period-one gait for slopes {rng[0]:.4f} .. {rng[1]:.4f} deg "

@@ -1,0 +1,391 @@
+"""Compliant-contact walker: the second, Adams-like check of the rigid model (paper Sec. III).
+
+Besides :mod:`exuwalker.model`, this is the only module of the project that imports exudyn.
+
+The same five bodies, joints and kneecaps as :class:`~exuwalker.model.ExudynWalker` (built by
+composition: an ExudynWalker whose rolling constraints stay switched off for good), but each
+foot touches the ground line y = 0 through a smooth penalty force instead of the rolling
+constraints and the plastic heel-strike impact map:
+
+- circular-arc foot (``foot.as_arc()`` = (centre, radius) in the shank frame; a point foot has
+  radius 0), treated as the full circle exactly as the rigid arc-foot model does;
+- penetration d = radius - y_centre (ground frame), contact point P = centre - radius * (0, 1);
+- normal force F_n = k d^e + c d_dot for d > 0, clipped at 0 (only compressive), e = 1 by
+  default (``exponent=1.5``: Hertz-like);
+- regularised Coulomb friction F_t = -mu F_n tanh(v_slip / v_reg), v_slip the ground-frame
+  x velocity of the material point at P;
+- (F_t, F_n) acts at P, i.e. on the shank node as (F_t, F_n) and the torque
+  r_Px F_n - r_Py F_t about the shank COM.
+
+Implementation: one ``ObjectGenericODE2`` per foot on the shank node, with a Python force
+user function and its analytic Jacobian (so Newton converges at 1e6 N/m). The contact is
+smooth and has no events; heel strike and toe off happen by themselves. Only the kneecap
+branch of eq. (2) is a hybrid mode: its crossings of psi = psi0 are located (regula falsi on
+the step length) and the branch is switched there with ``ExudynWalker.set_cap_engaged``, as in
+:mod:`exuwalker.step`. Integration: generalized-alpha with small fixed steps (default 0.1 ms).
+
+:func:`compare_compliant` runs the rigid model (``exuwalker.step.walk``) and the compliant one
+from the same state and reports the max |difference| of theta1 and psi1 per contact stiffness.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import exudyn as exu
+from exudyn import itemInterface as ei
+
+from .model import ExudynWalker, SHANK1, SHANK2
+
+__all__ = ["CompliantWalker", "CompliantRun", "compare_compliant"]
+
+
+class CompliantRun:
+    """Samples of a compliant simulation: ``t`` (n,), ``q``/``qd`` (n, 6) of eq. (1) (physical
+    legs), ``force`` (n, 4) ground forces (tangential, normal) on foot 1 and foot 2 [N],
+    ``pen`` (n, 2) penetrations [m], ``slip`` (n, 2) contact-point slip velocities [m/s],
+    ``energy`` (n,) [J], ``events`` [(time, label)] with TD/LO (touch down / lift off) per foot
+    and cap switches, ``ok`` and ``reason``."""
+
+    def __init__(self, t, q, qd, force, pen, slip, energy, events, ok, reason, n_steps_solver):
+        self.t, self.q, self.qd, self.force, self.pen, self.slip = t, q, qd, force, pen, slip
+        self.energy, self.events, self.ok, self.reason = energy, events, ok, reason
+        self.n_steps_solver = n_steps_solver
+
+
+class CompliantWalker:
+    """Walker with penalty ground contact and regularised Coulomb friction (see module doc).
+
+    ``stiffness`` k [N/m^e]; damping: ``damping`` c [N s/m] if given, else from
+    ``damping_ratio`` zeta as c = 2 zeta sqrt(k m_eff), m_eff the walker's total mass (the
+    vertical mode of the walker on one linear contact is then critically damped at zeta = 1);
+    ``mu`` friction coefficient; ``v_reg`` [m/s] friction regularisation velocity;
+    ``exponent`` e of the spring law; ``step_size`` [s] fixed integration step.
+    """
+
+    def __init__(self, params, stiffness: float, damping_ratio: float = 1.0, mu: float = 0.8,
+                 v_reg: float = 1e-3, exponent: float = 1.0, damping: float | None = None,
+                 step_size: float = 1e-4, event_tolerance: float = 1e-9):
+        self.p = params
+        self.base = b = ExudynWalker(params)
+        if b.foot_kind != "arc":
+            raise ValueError("CompliantWalker needs a circular-arc or point foot (foot.as_arc() is None)")
+        self.k = float(stiffness)
+        self.e = float(exponent)
+        self.m_total = float(np.sum(b.masses))
+        self.c = float(damping) if damping is not None else 2.0 * damping_ratio * math.sqrt(self.k * self.m_total)
+        self.mu, self.v_reg = float(mu), float(v_reg)
+        self.h = float(step_size)
+        self.event_tolerance = float(event_tolerance)
+        self.center = b.arc_center           # arc centre about the shank COM (shank frame)
+        self.r = b.arc_radius
+        self.n_calls = 0
+        mbs = b.mbs
+        self.contacts = []
+        self._keep = []
+        z = np.zeros((3, 3))
+        for leg, s_ in enumerate((SHANK1, SHANK2)):
+            f, j = self._force_function(), self._jacobian_function()
+            self._keep += [f, j]
+            self.contacts.append(mbs.AddObject(ei.ObjectGenericODE2(
+                nodeNumbers=[b.nodes[s_]], massMatrix=z, stiffnessMatrix=z, dampingMatrix=z,
+                forceVector=[0.0, 0.0, 0.0], forceUserFunction=f, jacobianUserFunction=j)))
+        for leg in (0, 1):
+            b.set_foot_active(leg, False)
+        mbs.Assemble()
+        b.settings.timeIntegration.endTime = 0.0
+        b.solver.InitializeSolver(mbs, b.settings)
+        self.idx = b.idx
+
+    # ------------------------------------------------------------------ contact law
+    def _geometry(self, q, v):
+        """Arc centre offset (cx, cy) from the shank COM (ground frame), penetration d, its rate,
+        slip velocity of the contact point, for shank coordinates q = [x, y, phi], v."""
+        c, s = math.cos(q[2]), math.sin(q[2])
+        cx = c * self.center[0] - s * self.center[1]
+        cy = s * self.center[0] + c * self.center[1]
+        w = v[2]
+        d = self.r - q[1] - cy
+        dd = -(v[1] + w * cx)
+        vs = v[0] - w * (cy - self.r)
+        return cx, cy, d, dd, vs
+
+    def contact_force(self, q, v):
+        """(F_t, F_n, torque about the shank COM, d, v_slip) for shank coordinates q, v."""
+        cx, cy, d, dd, vs = self._geometry(q, v)
+        if d <= 0.0:
+            return 0.0, 0.0, 0.0, d, vs
+        fn = self.k * d ** self.e + self.c * dd
+        if fn <= 0.0:
+            return 0.0, 0.0, 0.0, d, vs
+        ft = -self.mu * fn * math.tanh(vs / self.v_reg)
+        return ft, fn, cx * fn - (cy - self.r) * ft, d, vs
+
+    def _force_function(self):
+        def f(mbs, t, itemNumber, q, q_t):
+            self.n_calls += 1
+            ft, fn, tq, _, _ = self.contact_force(q, q_t)
+            return [ft, fn, tq]
+        return f
+
+    def contact_jacobian(self, q, v):
+        """(dF/dq, dF/dv), 3 x 3 each, of the generalized contact force [F_t, F_n, torque]."""
+        Kq, Kv = np.zeros((3, 3)), np.zeros((3, 3))
+        cx, cy, d, dd, vs = self._geometry(q, v)
+        if d <= 0.0:
+            return Kq, Kv
+        fn = self.k * d ** self.e + self.c * dd
+        if fn <= 0.0:
+            return Kq, Kv
+        w = v[2]
+        kd = self.k * self.e * d ** (self.e - 1.0)
+        # derivatives with respect to (x, y, phi) and (vx, vy, w); dc/dphi = (-cy, cx)
+        dfn_q = np.array([0.0, -kd, -kd * cx + self.c * w * cy])
+        dfn_v = np.array([0.0, -self.c, -self.c * cx])
+        dvs_q = np.array([0.0, 0.0, -w * cx])
+        dvs_v = np.array([1.0, 0.0, -(cy - self.r)])
+        T = math.tanh(vs / self.v_reg)
+        dT = (1.0 - T * T) / self.v_reg
+        ft = -self.mu * fn * T
+        dft_q = -self.mu * (dfn_q * T + fn * dT * dvs_q)
+        dft_v = -self.mu * (dfn_v * T + fn * dT * dvs_v)
+        Kq[0], Kv[0] = dft_q, dft_v
+        Kq[1], Kv[1] = dfn_q, dfn_v
+        Kq[2] = cx * dfn_q - (cy - self.r) * dft_q
+        Kq[2, 2] += -cy * fn - cx * ft
+        Kv[2] = cx * dfn_v - (cy - self.r) * dft_v
+        return Kq, Kv
+
+    def _jacobian_function(self):
+        def j(mbs, t, itemNumber, q, q_t, fODE2, fODE2_t):
+            Kq, Kv = self.contact_jacobian(q, q_t)
+            return -(fODE2 * Kq + fODE2_t * Kv)      # LHS jacobian: RHS force terms subtracted
+        return j
+
+    # ------------------------------------------------------------------ state
+    def coordinates_from_state(self, x, sink: float = 0.0):
+        """Body (+ hub) coordinates for the section state x (eq. 6), leg 1's lowest point at
+        ground x = 0, the whole walker lowered by ``sink`` [m] (preloaded contact)."""
+        q, v = self.base.coordinates_from_state(np.asarray(x, float))
+        q = np.array(q, float)
+        q[1:15:3] -= sink
+        if len(q) > 15:
+            q[16::2] -= sink
+        return q, v
+
+    def static_sink(self, normal_force: float) -> float:
+        """Penetration d at which the spring alone carries ``normal_force`` [N]."""
+        return (max(normal_force, 0.0) / self.k) ** (1.0 / self.e)
+
+    def forces(self, q, v):
+        """Per foot (F_t, F_n, d, v_slip) at body coordinates q, v."""
+        out = []
+        for s_ in (SHANK1, SHANK2):
+            i = self.idx[s_]
+            ft, fn, _, d, vs = self.contact_force(q[i], v[i])
+            out.append((ft, fn, d, vs))
+        return out
+
+    def energy(self, q, v):
+        """Mechanical energy incl. the contact springs' potential [J]."""
+        E = self.base.energy(q, v)
+        for _, _, d, _ in self.forces(q, v):
+            if d > 0:
+                E += self.k * d ** (self.e + 1.0) / (self.e + 1.0)
+        return E
+
+    # ------------------------------------------------------------------ simulation
+    def _psi(self, q, leg):
+        return q[8 + 6 * leg] - q[5 + 6 * leg] - self.p.psi0
+
+    def _crossed(self, q):
+        if self.p.knee_locked:
+            return None
+        for leg in (0, 1):
+            u = self._psi(q, leg)
+            if (u < 0) if self.base.cap_engaged[leg] else (u > 0):
+                return leg
+        return None
+
+    def simulate(self, q, v, t_end: float, t0: float = 0.0, max_wall: float | None = None) -> CompliantRun:
+        """Integrate from body coordinates (q, v) to t_end with fixed steps, locating the
+        kneecap branch switches. Returns a :class:`CompliantRun`."""
+        b, p = self.base, self.p
+        q, v = np.array(q, float), np.array(v, float)
+        for leg in (0, 1):
+            b.set_cap_engaged(leg, p.knee_locked or self._psi(q, leg) >= 0)
+        samples = [(t0, q, v)]
+        events = []
+        state = {"leg": None}
+        t = t0
+        wall0 = time.perf_counter()
+        ok, reason = True, "reached t_end"
+        n_solver = 0
+
+        def post_step(tt):
+            qq, vv, _ = b.current()
+            qq, vv = np.array(qq), np.array(vv)
+            samples.append((tt, qq, vv))
+            leg = self._crossed(qq)
+            if leg is not None:
+                state["leg"] = leg
+                return False
+            if qq[1] < p.solver.fall_height * p.leg_length:
+                state["leg"] = "fall"
+                return False
+            return True
+
+        while t < t_end - 1e-12:
+            if max_wall is not None and time.perf_counter() - wall0 > max_wall:
+                ok, reason = False, f"wall-time limit {max_wall:g} s at t = {t:.4f} s"
+                break
+            state["leg"] = None
+            n0 = len(samples)
+            good = b.integrate(q, v, t, t_end, self.h, post_step)
+            n_solver += len(samples) - n0
+            hit = state["leg"]
+            if hit == "fall":
+                ok, reason = False, f"fall at t = {samples[-1][0]:.4f} s"
+                break
+            if hit is None:
+                if not good:
+                    ok, reason = False, f"solver failure at t = {b.time():.4f} s: {b.solver.GetErrorString().strip()}"
+                break
+            # locate psi = psi0 between the last two samples (regula falsi on the step length)
+            leg = hit
+            tb_, qb_ = samples[-1][0], samples[-1][1]
+            samples.pop()
+            ta_, qa_, va_ = samples[-1]
+            eng = b.cap_engaged[leg]
+            sgn = 1.0 if eng else -1.0           # f > 0 on the current branch
+            lo, hi = 0.0, tb_ - ta_
+            f_lo, f_hi = sgn * self._psi(qa_, leg), sgn * self._psi(qb_, leg)
+            res = (qb_, samples[-1][2])
+            side = 0
+            for _ in range(60):
+                if hi - lo <= self.event_tolerance:
+                    break
+                dt = hi - f_hi * (hi - lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * (lo + hi)
+                if not (lo < dt < hi):
+                    dt = 0.5 * (lo + hi)
+                dt = max(dt, 2e-7)
+                b.integrate(qa_, va_, ta_, ta_ + dt, dt)
+                qq, vv, _ = b.current()
+                fv = sgn * self._psi(np.array(qq), leg)
+                if fv > 0:
+                    lo, f_lo = dt, fv
+                    if side == -1:
+                        f_hi *= 0.5
+                    side = -1
+                else:
+                    hi, f_hi = dt, fv
+                    res = (np.array(qq), np.array(vv))
+                    if side == 1:
+                        f_lo *= 0.5
+                    side = 1
+                if dt <= 2e-7 and fv <= 0:
+                    break
+            t = ta_ + hi
+            q, v = res
+            samples.append((t, q, v))
+            b.set_cap_engaged(leg, not eng)
+            events.append((t, ("cap_on" if not eng else "cap_off") + str(leg + 1)))
+        return self._run(samples, events, ok, reason, n_solver)
+
+    def _run(self, samples, events, ok, reason, n_solver):
+        b = self.base
+        n = len(samples)
+        t = np.array([s[0] for s in samples])
+        Q, QD = np.empty((n, 6)), np.empty((n, 6))
+        F, D, S, E = np.zeros((n, 4)), np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n)
+        for k, (tt, q, v) in enumerate(samples):
+            Q[k], QD[k] = b.paper_q(q, v)
+            fs = self.forces(q, v)
+            for leg in (0, 1):
+                F[k, 2 * leg:2 * leg + 2] = fs[leg][:2]
+                D[k, leg], S[k, leg] = fs[leg][2], fs[leg][3]
+            E[k] = self.energy(q, v)
+        # touch down / lift off of each foot (from the normal force, no event location)
+        for leg in (0, 1):
+            on = F[:, 2 * leg + 1] > 0
+            for k in np.nonzero(on[1:] != on[:-1])[0]:
+                events.append((float(t[k + 1]), ("TD" if on[k + 1] else "LO") + str(leg + 1)))
+        events.sort()
+        return CompliantRun(t, Q, QD, F, D, S, E, events, ok, reason, n_solver)
+
+
+# ---------------------------------------------------------------------- comparison
+def compare_compliant(params, stiffnesses=(1e4, 1e5, 1e6), n_steps: int = 2, x0=None,
+                      damping_ratio: float = 1.0, mu: float = 0.8, v_reg: float = 1e-3,
+                      exponent: float = 1.0, step_size: float = 1e-4, preload: bool = True,
+                      keep_runs: bool = False) -> dict:
+    """Rigid Exudyn model (``walk`` with ``StepMap``) against the compliant walker for each
+    contact stiffness, from the same initial state x0 (default: the model's initial_state),
+    over the rigid model's first ``n_steps`` steps. With ``preload`` the compliant walker starts
+    lowered by the static penetration under the rigid model's initial stance-foot normal force
+    (same angles and rates), so that it does not start with an unloaded spring.
+
+    Returns a JSON-friendly report: per stiffness the max |diff| of theta1, psi1 (and all
+    angles) in deg, hip position in mm, touch-down times vs the rigid heel strikes, the max
+    penetration, max slip speed and friction use, wall time."""
+    from .step import StepMap, walk
+    from .validate import hermite_resample
+    if x0 is None:
+        x0 = np.array(params.x0, float)
+    x0 = np.asarray(x0, float)
+    t0 = time.perf_counter()
+    wr = walk(StepMap(params), x0, n_steps, record=True)
+    t_rigid = time.perf_counter() - t0
+    R = wr.trajectory
+    hs = [tt for tt, lab in wr.events if lab.startswith("HS")]
+    rep = {"model": str(params.source), "n_steps": n_steps, "initial_state": x0.tolist(),
+           "rigid": {"outcome": wr.outcome, "heel_strikes_s": hs, "wall_time_s": t_rigid,
+                     "initial_normal_force_N": float(R.force[0, 1])},
+           "contact": {"damping_ratio": damping_ratio, "mu": mu, "v_reg": v_reg, "exponent": exponent,
+                       "step_size": step_size, "preload": preload}, "runs": []}
+    runs = {}
+    t_end = float(R.t[-1])
+    for k in stiffnesses:
+        t1 = time.perf_counter()
+        C = CompliantWalker(params, k, damping_ratio=damping_ratio, mu=mu, v_reg=v_reg, exponent=exponent,
+                            step_size=step_size)
+        sink = C.static_sink(R.force[0, 1]) if preload else 0.0
+        q, v = C.coordinates_from_state(x0, sink)
+        run = C.simulate(q, v, t_end)
+        wall = time.perf_counter() - t1
+        qr = hermite_resample(R.t, R.q, R.qd, run.t)
+        d = np.abs(run.q - qr)
+        dd = np.degrees(d[:, 2:])
+        td = [tt for tt, lab in run.events if lab.startswith("TD")]
+        lo = [tt for tt, lab in run.events if lab.startswith("LO")]
+        kmax = int(np.argmax(dd[:, :2].max(axis=1)))
+        on = run.force[:, [1, 3]] > 0
+        fr = np.where(on, np.abs(run.force[:, [0, 2]]) / np.maximum(run.force[:, [1, 3]], 1e-12), 0.0)
+        # per step windows: max theta1/psi1 difference between successive rigid heel strikes
+        bounds = [0.0] + hs
+        per_step = []
+        for a, b_ in zip(bounds[:-1], bounds[1:]):
+            sel = (run.t >= a) & (run.t <= b_)
+            if sel.any():
+                per_step.append({"theta1": float(dd[sel, 0].max()), "psi1": float(dd[sel, 1].max())})
+        row = {"stiffness": k, "damping": C.c, "ok": run.ok, "reason": run.reason,
+               "compared_until_s": float(run.t[-1]),
+               "max_abs_diff_deg": {"theta1": float(dd[:, 0].max()), "psi1": float(dd[:, 1].max()),
+                                    "theta2": float(dd[:, 2].max()), "psi2": float(dd[:, 3].max())},
+               "max_theta1_psi1_diff_time_s": float(run.t[kmax]),
+               "max_abs_diff_per_step_deg": per_step,
+               "max_hip_diff_mm": {"h_x": float(1e3 * d[:, 0].max()), "h_y": float(1e3 * d[:, 1].max())},
+               "touch_down_s": td, "lift_off_s": lo,
+               "touch_down_minus_heel_strike_s": [a - b_ for a, b_ in zip(td, hs)],
+               "initial_sink_mm": 1e3 * sink,
+               "max_penetration_mm": float(1e3 * run.pen.max()),
+               "max_slip_speed_mm_s": float(1e3 * np.max(np.where(on, np.abs(run.slip), 0.0))),
+               "max_friction_use": float(fr.max()),
+               "cap_switches": sum(1 for _, lab in run.events if lab.startswith("cap")),
+               "solver_steps": run.n_steps_solver, "wall_time_s": wall}
+        rep["runs"].append(row)
+        runs[k] = run
+    if keep_runs:
+        return rep, runs, R
+    return rep
