@@ -3,7 +3,7 @@ continuation of the long-period gait in slope gamma, the period-doubling slope o
 period-one gait (a multiplier of the reduced (theta, theta_dot) map through -1), and the
 period-two gait past it, continued up to its own doubling (the start of Garcia's cascade).
 Reference values for tests/test_continuation.py. Run: python benchmarks/garcia_continuation.py
-(about 1 min). Measured (2026-12): period doubling of the period-one gait at
+(about 15 s). Measured (2026-12): period doubling of the period-one gait at
 gamma = 0.0150884 (Garcia: 0.0151); period-two gait at gamma = 0.0155: theta = 0.242923 /
 0.235236, theta_dot = -0.236517 / -0.230689, two-step period 7.81540, multipliers of P^2
 |lambda| = 0.614, 0.142; the period-two gait loses stability (the next doubling of the

@@ -231,34 +231,49 @@ class BranchPoint:
 
 
 def continue_branch(make_map: Callable[[float], Callable], x0, values: Sequence[float],
-                    tol: float = 1e-9, on_point=None) -> list[BranchPoint]:
+                    tol: float = 1e-9, on_point=None, **solve_options) -> list[BranchPoint]:
     """Follow a gait branch over parameter ``values`` (e.g. slopes), warm-starting each Newton
-    solve from a linear extrapolation of the last two fixed points and reusing the last
-    Jacobian. Flags loss of stability: a real multiplier crossing -1 (period doubling), +1
-    (fold) or a complex pair leaving the unit circle (Neimark-Sacker); ends at the first value
-    where no gait is found (flag "end"). ``on_point(BranchPoint)`` is called as points arrive."""
+    solve from a linear extrapolation of the last two fixed points (the first two from x0
+    and the first fixed point) and reusing the last Jacobian. Flags loss of stability: a real
+    multiplier crossing -1 (period doubling), +1 (fold) or a complex pair leaving the unit
+    circle (Neimark-Sacker); a point whose multipliers could not be computed is flagged
+    "stability_unknown"; ends at the first value where no gait is found (flag "end").
+    ``solve_options`` go to :func:`find_fixed_point` (e.g. ``k=2``, ``stability_eps``).
+    For slope continuation wrap the step maps in :class:`SlopeFrameMap`, so that the state
+    (angles from the slope normal) keeps the feet on the new ground.
+    ``on_point(BranchPoint)`` is called as points arrive."""
     out: list[BranchPoint] = []
-    x_prev, x_prev2, J = np.asarray(x0, float), None, None
+    solved: list[np.ndarray] = []
+    J = None
     for v in values:
         P = make_map(v)
-        guess = x_prev if x_prev2 is None else x_prev + (x_prev - x_prev2) * _ratio(out, v)
-        g = find_fixed_point(P, guess, tol=tol, jacobian0=J)
-        if not g.converged and x_prev2 is not None:
-            g = find_fixed_point(P, x_prev, tol=tol)
-        flag = ""
+        if not solved:
+            guess = np.asarray(x0, float)
+        elif len(solved) == 1:
+            guess = solved[-1]
+        else:
+            guess = solved[-1] + (solved[-1] - solved[-2]) * _ratio(out, v)
+        g = find_fixed_point(P, guess, tol=tol, jacobian0=J, **solve_options)
+        if not g.converged and len(solved) >= 2:
+            g = find_fixed_point(P, solved[-1], tol=tol, **solve_options)
         if not g.converged:
             bp = BranchPoint(v, g, "end")
             out.append(bp)
             if on_point:
                 on_point(bp)
             break
-        if out and out[-1].gait.multipliers is not None and g.multipliers is not None:
-            flag = _classify(out[-1].gait.multipliers, g.multipliers)
+        flag = ""
+        if g.multipliers is None:
+            flag = "stability_unknown"
+        else:
+            last = next((b_ for b_ in reversed(out) if b_.gait.multipliers is not None), None)
+            if last is not None:
+                flag = _classify(last.gait.multipliers, g.multipliers)
         bp = BranchPoint(v, g, flag)
         out.append(bp)
         if on_point:
             on_point(bp)
-        x_prev2, x_prev = x_prev, g.fixed_point
+        solved.append(g.fixed_point)
         if g.jacobian is not None:
             J = g.jacobian
     return out

@@ -222,8 +222,10 @@ class WalkerParams:
     def replace(self, **changes) -> "WalkerParams":
         """Copy with changes given by dotted model-file names (``thigh.inertia=0.01``,
         ``slope_deg=-3``) or by the paper's names (``I_a=0.01``, ``slope=-0.05`` in rad,
-        ``psi0`` in rad, ``x0=array``)."""
+        ``psi0`` in rad, ``x0=array``). A slope change turns the initial_state's thigh angles
+        with the ground (same pose relative to the slope) unless ``x0`` is given too."""
         d = self._spec.model_dump()
+        old_slope = d["slope_deg"]
         for key, val in changes.items():
             path = _PAPER_NAMES.get(key, key)
             if key in ("slope", "psi0"):
@@ -245,6 +247,11 @@ class WalkerParams:
             if parts[-1] not in node and parts[-1] not in _optional_keys(parts):
                 raise ModelError(f"{path}: unknown parameter")
             node[parts[-1]] = val
+        ds = d["slope_deg"] - old_slope
+        if ds and "x0" not in changes and d.get("initial_state"):
+            # keep the initial pose relative to the ground: world thigh angles turn with it
+            d["initial_state"]["theta1_deg"] += ds
+            d["initial_state"]["theta2_deg"] += ds
         return model_from_dict(d, source=self.source, base_dir=self.base_dir)
 
     def get(self, dotted: str) -> Any:

@@ -39,6 +39,8 @@ __all__ = ["StepMap", "relabel"]
 
 GAP_TOL = 1e-6       # [m] a trailing foot this close to the ground starts in double stance
 VEL_TOL = 1e-6       # [m/s] ... if it is not moving away from it
+LIFT_TOL = 1e-7      # [m] a foot counts as touching down only after it was this far up
+                     # (a foot released at toe off grazes the ground at ~1e-12 m)
 PEN_TOL = 1e-4       # [m] a section state may have the trailing foot this far in the ground
                      # (finite-difference perturbations leave the heel-strike surface)
 
@@ -258,11 +260,13 @@ class StepMap:
             if double:
                 if settled and a["F2"][1] > 0 >= b["F2"][1]:
                     return "toe_off"
-            elif a["gap"] > 0 >= b["gap"]:
+            elif a["gap"] > LIFT_TOL and b["gap"] <= 0:
                 if b["ahead"] > s.hs_min_distance:
                     return "heel_strike"
                 if scuff:
                     return "scuffing"
+            elif scuff and b["gap"] < -PEN_TOL and b["ahead"] <= s.hs_min_distance:
+                return "scuffing"                       # a swing foot dragged into the ground
             return None
 
         def post_step(tt):
@@ -307,19 +311,22 @@ class StepMap:
                                        "from the stance foot", samples[-1][0])
         # locate: re-integrate the crossing step from its start with shorter steps
         t_a, q_a, v_a = samples[-2][:3]
-        t_b = samples[-1][0]
-        samples.pop()
+        end = samples.pop()
+        t_b = end[0]
         wa = state["prev"]
         if hit == "cap":
             key = self._cap_key
             value = lambda w: w[key]                                   # noqa: E731
             crossed = lambda w: self._cap_crossed(key, w)              # noqa: E731
         elif hit == "toe_off":
-            value = lambda w: w["F2"][1]                               # noqa: E731
-            crossed = lambda w: w["F2"][1] <= 0                        # noqa: E731
+            value = lambda w: w["F2c"]                                 # noqa: E731
+            crossed = lambda w: w["F2c"] <= 0                          # noqa: E731
         else:
             value = lambda w: w["gap"]                                 # noqa: E731
             crossed = lambda w: w["gap"] <= 0                          # noqa: E731
+        if hit == "toe_off":
+            for w_, (q_, v_) in ((wa, (q_a, v_a)), (state["w"], end[1:3])):
+                w_["F2c"] = m.foot_force(1, m.consistent_multipliers(q_, v_))[1]
         ga, gb = value(wa), value(state["w"])
         if len(samples) - 2 >= first and t_a > samples[first][0]:
             # bracket from the sample before, so that no trial step is shorter than ~h
@@ -341,6 +348,8 @@ class StepMap:
             self._trial(q_a, v_a, t_a, dt)
             qq, vv, ll = m.current()
             w = self.witness(qq, vv, ll, double)
+            if hit == "toe_off":      # the integrator's multipliers are too noisy to locate it
+                w["F2c"] = m.foot_force(1, m.consistent_multipliers(qq, vv))[1]
             f = value(w)
             if not crossed(w):
                 lo, f_lo = dt, f

@@ -61,3 +61,31 @@ def test_validate_cli_writes_overlay(tmp_path, capsys):
     assert d["max_angle_diff_deg"] < 0.01 and len(d["event_time_diff_s"]) == 2
     assert (tmp_path / "fig6_validation.png").stat().st_size > 10000
     assert (tmp_path / "validation.json").exists()
+
+
+def test_double_stance_and_toe_off_agree_with_reference():
+    """c = 0, a state with the trailing foot on the ground and moving down (from the reference
+    tests): both start in double stance, locate toe off where the trailing foot's normal force
+    reaches zero, and keep that foot on the ground until then. Measured: toe off at 0.0589627 s
+    (Exudyn) vs 0.0589688 s (reference); Exudyn's trailing-foot gap in double stance < 1e-12 m.
+    Energy (c = 0): index-3 generalized-alpha leaves the velocities slightly inconsistent
+    with the constraints right after the restart: +2.2e-3 J (1e-4 relative) in the first fine
+    steps, damped out to 1e-5 J by toe off (measured)."""
+    from test_reference import _double_stance_start, _model
+    from exuwalker.reference import ReferenceWalker
+    from exuwalker.step import StepMap
+    p = _model(load_model(NOMINAL), **{"knee.damping": 0.0})
+    w = ReferenceWalker(p)
+    x = _double_stance_start(w, 0.15, -0.5)
+    b = w.step(x, record=True)
+    a = StepMap(p)(x, record=True)
+    assert b.info["double_stance_start"]
+    t_a, t_b = a.event_time("toe_off", 2), b.event_time("toe_off", 2)
+    assert t_a == pytest.approx(t_b, abs=2e-5)
+    tr = a.trajectory
+    ds = tr.t <= t_a
+    assert ds.sum() > 20 and tr.force[1, 3] > 1.0            # trailing foot loaded at the start
+    assert np.abs(tr.gap[ds, 1]).max() < 1e-9
+    assert abs(tr.force[ds][-1, 3]) < 0.05 * tr.force[1, 3]  # unloaded at toe off
+    assert np.abs(tr.energy[ds] - tr.energy[0]).max() < 5e-3
+    assert abs(tr.energy[ds][-1] - tr.energy[0]) < 1e-4
