@@ -319,10 +319,11 @@ class CompliantWalker:
 def compare_compliant(params, stiffnesses=(1e4, 1e5, 1e6), n_steps: int = 2, x0=None,
                       damping_ratio: float = 1.0, mu: float = 0.8, v_reg: float = 1e-3,
                       exponent: float = 1.0, step_size: float = 1e-4, preload: bool = True,
-                      keep_runs: bool = False) -> dict:
+                      after: float = 0.25, rigid_params=None, keep_runs: bool = False) -> dict:
     """Rigid Exudyn model (``walk`` with ``StepMap``) against the compliant walker for each
     contact stiffness, from the same initial state x0 (default: the model's initial_state),
-    over the rigid model's first ``n_steps`` steps. With ``preload`` the compliant walker starts
+    over the rigid model's first ``n_steps`` steps and ``after`` (fraction of the first step's
+    period) past the last of their heel strikes. With ``preload`` the compliant walker starts
     lowered by the static penetration under the rigid model's initial stance-foot normal force
     (same angles and rates), so that it does not start with an unloaded spring.
 
@@ -335,17 +336,23 @@ def compare_compliant(params, stiffnesses=(1e4, 1e5, 1e6), n_steps: int = 2, x0=
         x0 = np.array(params.x0, float)
     x0 = np.asarray(x0, float)
     t0 = time.perf_counter()
-    wr = walk(StepMap(params), x0, n_steps, record=True)
+    wr = walk(StepMap(rigid_params or params), x0, n_steps + 1, record=True)
     t_rigid = time.perf_counter() - t0
     R = wr.trajectory
     hs = [tt for tt, lab in wr.events if lab.startswith("HS")]
+    if len(hs) < n_steps:
+        raise ValueError(f"the rigid model walked only {len(hs)} of {n_steps} steps: {wr.outcome['reason']}")
+    # compared until a fraction ``after`` of a step past the n-th heel strike: the compliant
+    # heel strike (touch down, load transfer, lift off of the trailing foot) is then complete
+    t_end = min(float(R.t[-1]), hs[n_steps - 1] + after * hs[0])
+    hs = hs[:n_steps]
     rep = {"model": str(params.source), "n_steps": n_steps, "initial_state": x0.tolist(),
            "rigid": {"outcome": wr.outcome, "heel_strikes_s": hs, "wall_time_s": t_rigid,
                      "initial_normal_force_N": float(R.force[0, 1])},
            "contact": {"damping_ratio": damping_ratio, "mu": mu, "v_reg": v_reg, "exponent": exponent,
                        "step_size": step_size, "preload": preload}, "runs": []}
+    rep["compared_until_s"] = t_end
     runs = {}
-    t_end = float(R.t[-1])
     for k in stiffnesses:
         t1 = time.perf_counter()
         C = CompliantWalker(params, k, damping_ratio=damping_ratio, mu=mu, v_reg=v_reg, exponent=exponent,
@@ -359,25 +366,34 @@ def compare_compliant(params, stiffnesses=(1e4, 1e5, 1e6), n_steps: int = 2, x0=
         dd = np.degrees(d[:, 2:])
         td = [tt for tt, lab in run.events if lab.startswith("TD")]
         lo = [tt for tt, lab in run.events if lab.startswith("LO")]
+        # the swing foot's touch down nearest to each rigid heel strike (step i: physical leg
+        # 2 swings for i even, leg 1 for i odd)
+        td_hs = []
+        for i, t_hs in enumerate(hs):
+            c = [tt for tt, lab in run.events if lab == f"TD{2 if i % 2 == 0 else 1}"]
+            td_hs.append(min((tt - t_hs for tt in c), key=abs) if c else None)
         kmax = int(np.argmax(dd[:, :2].max(axis=1)))
         on = run.force[:, [1, 3]] > 0
         fr = np.where(on, np.abs(run.force[:, [0, 2]]) / np.maximum(run.force[:, [1, 3]], 1e-12), 0.0)
         # per step windows: max theta1/psi1 difference between successive rigid heel strikes
-        bounds = [0.0] + hs
+        # windows between successive rigid heel strikes, and after the last one
+        bounds = [0.0] + hs + [t_end]
         per_step = []
         for a, b_ in zip(bounds[:-1], bounds[1:]):
             sel = (run.t >= a) & (run.t <= b_)
-            if sel.any():
-                per_step.append({"theta1": float(dd[sel, 0].max()), "psi1": float(dd[sel, 1].max())})
+            per_step.append({"theta1": float(dd[sel, 0].max()), "psi1": float(dd[sel, 1].max())}
+                            if sel.any() else None)
+        after_hs = per_step.pop()
         row = {"stiffness": k, "damping": C.c, "ok": run.ok, "reason": run.reason,
                "compared_until_s": float(run.t[-1]),
                "max_abs_diff_deg": {"theta1": float(dd[:, 0].max()), "psi1": float(dd[:, 1].max()),
                                     "theta2": float(dd[:, 2].max()), "psi2": float(dd[:, 3].max())},
                "max_theta1_psi1_diff_time_s": float(run.t[kmax]),
                "max_abs_diff_per_step_deg": per_step,
+               "max_abs_diff_after_last_hs_deg": after_hs,
                "max_hip_diff_mm": {"h_x": float(1e3 * d[:, 0].max()), "h_y": float(1e3 * d[:, 1].max())},
                "touch_down_s": td, "lift_off_s": lo,
-               "touch_down_minus_heel_strike_s": [a - b_ for a, b_ in zip(td, hs)],
+               "touch_down_minus_heel_strike_s": td_hs,
                "initial_sink_mm": 1e3 * sink,
                "max_penetration_mm": float(1e3 * run.pen.max()),
                "max_slip_speed_mm_s": float(1e3 * np.max(np.where(on, np.abs(run.slip), 0.0))),
