@@ -47,13 +47,18 @@ def main():
     x = p.x0
     res = {"machine": platform.processor() or platform.machine(), "python": platform.python_version(),
            "model": a.model, "reps": a.reps, "step_size": p.solver.step_size}
-    for kc in ("symbolic", "python"):
-        P = StepMap(p, kneecap=kc)
+    general = p.replace(**{"solver.foot_constraint": "general"})
+    variants = [("symbolic", "symbolic kneecap, C++ arc feet", p, "symbolic"),
+                ("python", "Python kneecap, C++ arc feet", p, "python"),
+                ("symbolic_pyfoot", "symbolic kneecap, Python foot constraints", general, "symbolic"),
+                ("python_all", "Python kneecap and Python foot constraints", general, "python")]
+    for key, label, pp, kc in variants:
+        P = StepMap(pp, kneecap=kc)
         med, ts = time_steps(P, x, a.reps)
-        res[f"exudyn_{kc}_s"] = med
-        res[f"exudyn_{kc}_all_s"] = ts
-        res[f"exudyn_{kc}_foot_uf_calls_per_step"] = P.model.n_foot_calls / (a.reps + 1)
-        print(f"Exudyn, {kc:8s} kneecap: median {1e3 * med:7.1f} ms per walking step")
+        res[f"exudyn_{key}_s"] = med
+        res[f"exudyn_{key}_all_s"] = ts
+        res[f"exudyn_{key}_foot_uf_calls_per_step"] = P.model.n_foot_calls / (a.reps + 1)
+        print(f"Exudyn, {label:44s}: median {1e3 * med:7.1f} ms per walking step")
     try:
         from exuwalker.reference import ReferenceWalker
         R = ReferenceWalker(p)
@@ -78,7 +83,9 @@ def main():
           f"{g.iterations} Newton iterations")
     base = res["exudyn_symbolic_s"]
     res["ratio_python_over_symbolic"] = res["exudyn_python_s"] / base
+    res["ratio_python_all_over_fast"] = res["exudyn_python_all_s"] / base
     print(f"ratio Python / symbolic kneecap: {res['ratio_python_over_symbolic']:.2f}")
+    print(f"ratio all-Python user functions / fast path: {res['ratio_python_all_over_fast']:.2f}")
     if "reference_s" in res:
         res["ratio_reference_over_symbolic"] = res["reference_s"] / base
         print(f"ratio reference / Exudyn symbolic: {res['ratio_reference_over_symbolic']:.2f}")
