@@ -11,7 +11,6 @@ the same with ``cap_in_impact: free``, which is the limit of a finite-force cap 
 contact impulse of vanishing duration, i.e. the k -> infinity limit of the compliant model.
 """
 import argparse
-import json
 import platform
 import sys
 import time

@@ -8,7 +8,6 @@ functions, and the independent reference formulation (scipy) if importable; plus
 fixed-point solve (Newton shooting) from a 2 % off-orbit guess.
 """
 import argparse
-import json
 import platform
 import statistics
 import sys

@@ -91,7 +91,7 @@ class ExudynWalker:
     # ------------------------------------------------------------------ assembly
     def _build(self):
         p, mbs = self.p, self.mbs
-        ground = mbs.AddObject(ei.ObjectGround())
+        mbs.AddObject(ei.ObjectGround())
         self.nodes, self.bodies = [], []
         for i in range(5):
             n = mbs.AddNode(ei.NodeRigidBody2D(referenceCoordinates=[0, 0, 0]))
@@ -165,7 +165,7 @@ class ExudynWalker:
         Newton loop: a massless hub node at the arc centre on a revolute joint to the shank,
         a CoordinateConstraint hub_y = radius (no sink) and a linear CoordinateVectorConstraint
         x_hub + radius * phi_shank = X0 (no slip), both switched with the stance (eq. 4)."""
-        mbs, p = self.mbs, self.p
+        mbs = self.mbs
         self.foot_kind = "arc"
         self.arc_center = (center[0] - self._com[0], center[1] - self._com[1])   # about the shank COM
         self.arc_radius = r = float(radius)

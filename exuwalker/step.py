@@ -33,7 +33,7 @@ import math
 import numpy as np
 
 from .model import ExudynWalker
-from .results import Event, StepResult, Trajectory, FAILURES
+from .results import Event, StepResult, Trajectory
 
 __all__ = ["StepMap", "relabel"]
 
@@ -158,7 +158,7 @@ class StepMap:
     # ------------------------------------------------------------ the step map
     def __call__(self, x, record: bool = True) -> StepResult:
         x = np.asarray(x, float).copy()
-        m, p, s = self.model, self.p, self.p.solver
+        m, p = self.model, self.p
         events: list[Event] = []
         samples = []                                     # (t, q, v, lam, double, cap modes)
         try:
