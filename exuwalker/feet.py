@@ -177,17 +177,21 @@ class PointsFoot(Foot):
         """The points lie on a circle (to 1e-9 of its radius): use it exactly."""
         return self._arc
 
+    def segment(self, a):
+        """Spline interval i and offset dx [rad] of normal angle a (clamped to the sole), and
+        whether a lies outside the sole."""
+        if a <= self.a_heel:
+            return 0, 0.0, True
+        if a >= self.a_toe:
+            return self._n - 1, self._da, True
+        i = min(int((a - self._a0) / self._da), self._n - 1)
+        return i, a - (self._a0 + i * self._da), False
+
     def contact(self, phi):
         a = -math.pi / 2 - phi
         if a != a:                              # NaN from a diverging Newton iteration
             return a, a, a
-        if a <= self.a_heel:
-            i, dx = 0, 0.0
-        elif a >= self.a_toe:
-            i, dx = self._n - 1, self._da
-        else:
-            i = min(int((a - self._a0) / self._da), self._n - 1)
-            dx = a - (self._a0 + i * self._da)
+        i, dx, _ = self.segment(a)
         c = self._c[:, i, :]
         v = ((c[0] * dx + c[1]) * dx + c[2]) * dx + c[3]
         return float(v[0]), float(v[1]), float(v[2])

@@ -56,15 +56,18 @@ def _publish(tmp, out):
     os.replace(tmp, out)
 
 
-def _save(fig, out, **kw) -> Path:
+def _save(fig, out, writer=None, suffix=None, **kw) -> Path:
     """Save ``fig`` atomically to ``out`` (temp file in the same directory, then os.replace),
-    close it and return the path."""
+    close it and return the path. ``writer(tmp_path)`` replaces ``fig.savefig`` (animations)."""
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.stem}-", suffix=out.suffix)
+    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.stem}-", suffix=out.suffix or suffix or "")
     os.close(fd)
     try:
-        fig.savefig(tmp, **kw)
+        if writer is None:
+            fig.savefig(tmp, **kw)
+        else:
+            writer(tmp)
         _publish(tmp, out)
     except BaseException:
         if os.path.exists(tmp):
@@ -337,19 +340,8 @@ def animation(params, trajectory, out_gif, fps: int = 25, window=None, stance=No
     fig.tight_layout()
     anim = _mpl_animation.FuncAnimation(fig, draw, frames=len(tq), interval=1000 / fps, blit=False)
     out = Path(out_gif)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.stem}-", suffix=out.suffix or ".gif")
-    os.close(fd)
-    try:
-        anim.save(tmp, writer=_mpl_animation.PillowWriter(fps=fps), dpi=dpi)
-        _publish(tmp, out)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    finally:
-        plt.close(fig)
-    return out
+    return _save(fig, out, suffix=".gif",
+                 writer=lambda tmp: anim.save(tmp, writer=_mpl_animation.PillowWriter(fps=fps), dpi=dpi))
 
 
 # --------------------------------------------------------------------------- Fig. 6

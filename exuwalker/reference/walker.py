@@ -136,14 +136,7 @@ class _FootCurve:
             return (np.array([f.c[0] + f.r * ca, f.c[1] + f.r * sa]), f.r * np.array([-sa, ca]),
                     -f.r * np.array([ca, sa]), f.r * (a + math.pi / 2), f.r, 0.0)
         if self.kind == "spline":
-            clamped = a <= f.a_heel or a >= f.a_toe
-            if a <= f.a_heel:
-                i, dx = 0, 0.0
-            elif a >= f.a_toe:
-                i, dx = f._n - 1, f._da
-            else:
-                i = min(int((a - f._a0) / f._da), f._n - 1)
-                dx = a - (f._a0 + i * f._da)
+            i, dx, clamped = f.segment(a)
             c = f._c[:, i, :]
             v = ((c[0] * dx + c[1]) * dx + c[2]) * dx + c[3]
             if clamped:
@@ -679,14 +672,7 @@ class ReferenceWalker:
         if not hasattr(self, "_coef"):
             self._coef = [tuple(float(v) for v in f._c[:, i, :].reshape(-1)) for i in range(f._n)]
         a = -math.pi / 2 - phi
-        clamped = a <= f.a_heel or a >= f.a_toe
-        if a <= f.a_heel:
-            i, dx = 0, 0.0
-        elif a >= f.a_toe:
-            i, dx = f._n - 1, f._da
-        else:
-            i = min(int((a - f._a0) / f._da), f._n - 1)
-            dx = a - (f._a0 + i * f._da)
+        i, dx, clamped = f.segment(a)
         c0x, c0y, c0s, c1x, c1y, c1s, c2x, c2y, c2s, c3x, c3y, c3s = self._coef[i]
         px = ((c0x * dx + c1x) * dx + c2x) * dx + c3x
         py = ((c0y * dx + c1y) * dx + c2y) * dx + c3y
