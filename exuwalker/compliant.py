@@ -33,10 +33,10 @@ import math
 import time
 
 import numpy as np
-import exudyn as exu
 from exudyn import itemInterface as ei
 
 from .model import ExudynWalker, SHANK1, SHANK2
+from .step import locate_crossing
 
 __all__ = ["CompliantWalker", "CompliantRun", "compare_compliant"]
 
@@ -259,33 +259,17 @@ class CompliantWalker:
             ta_, qa_, va_ = samples[-1]
             eng = b.cap_engaged[leg]
             sgn = 1.0 if eng else -1.0           # f > 0 on the current branch
-            lo, hi = 0.0, tb_ - ta_
             f_lo, f_hi = sgn * self._psi(qa_, leg), sgn * self._psi(qb_, leg)
-            res = (qb_, samples[-1][2])
-            side = 0
-            for _ in range(60):
-                if hi - lo <= self.event_tolerance:
-                    break
-                dt = hi - f_hi * (hi - lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * (lo + hi)
-                if not (lo < dt < hi):
-                    dt = 0.5 * (lo + hi)
-                dt = max(dt, 2e-7)
+
+            def trial(dt, qa_=qa_, va_=va_, ta_=ta_, leg=leg, sgn=sgn):
                 b.integrate(qa_, va_, ta_, ta_ + dt, dt)
                 qq, vv, _ = b.current()
                 fv = sgn * self._psi(np.array(qq), leg)
-                if fv > 0:
-                    lo, f_lo = dt, fv
-                    if side == -1:
-                        f_hi *= 0.5
-                    side = -1
-                else:
-                    hi, f_hi = dt, fv
-                    res = (np.array(qq), np.array(vv))
-                    if side == 1:
-                        f_lo *= 0.5
-                    side = 1
-                if dt <= 2e-7 and fv <= 0:
-                    break
+                return fv, fv <= 0, (np.array(qq), np.array(vv))
+
+            hi, res = locate_crossing(trial, 0.0, tb_ - ta_, f_lo, f_hi, self.event_tolerance, 2e-7)
+            if res is None:
+                res = trial(hi)[2]
             t = ta_ + hi
             q, v = res
             samples.append((t, q, v))

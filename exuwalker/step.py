@@ -336,35 +336,16 @@ class StepMap:
             t_a, q_a, v_a = t_a0, q_a0, v_a0
         else:
             lo_off = 0.0
-        lo, hi = lo_off, t_b - t_a
-        f_lo, f_hi = ga, gb
-        side = 0
-        res, res_dt = None, None
-        for _ in range(60):
-            dt = hi - (f_hi * (hi - lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * (hi - lo))
-            if not (lo < dt < hi) or (hi - lo) < 4 * s.event_tolerance:
-                dt = 0.5 * (lo + hi)
-            dt = max(dt, self.DT_MIN)
+        def trial(dt):
             self._trial(q_a, v_a, t_a, dt)
             qq, vv, ll = m.current()
             w = self.witness(qq, vv, ll, double)
             if hit == "toe_off":      # the integrator's multipliers are too noisy to locate it
                 w["F2c"] = m.foot_force(1, m.consistent_multipliers(qq, vv))[1]
-            f = value(w)
-            if not crossed(w):
-                lo, f_lo = dt, f
-                if side == -1:
-                    f_hi *= 0.5
-                side = -1
-            else:
-                hi, f_hi = dt, f
-                res, res_dt = (qq, vv, ll, w), dt
-                if side == 1:
-                    f_lo *= 0.5
-                side = 1
-            if hi - lo <= s.event_tolerance:
-                break
-        if res is None or res_dt != hi:
+            return value(w), crossed(w), (qq, vv, ll, w)
+
+        hi, res = locate_crossing(trial, lo_off, t_b - t_a, ga, gb, s.event_tolerance, self.DT_MIN)
+        if res is None:
             # the returned state is the one at the far end of the bracket
             self._trial(q_a, v_a, t_a, hi)
             qq, vv, ll = m.current()
@@ -421,6 +402,36 @@ class StepMap:
             (CX[k, 0], G[k, 0]), (CX[k, 1], G[k, 1]) = m.foot_point(0, q), m.foot_point(1, q)
             E[k] = m.energy(q, v)
         return Trajectory(t, Q, QD, F, CX, E, G)
+
+
+def locate_crossing(trial, lo, hi, f_lo, f_hi, tol, dt_min=0.0, max_iter=60):
+    """Illinois regula falsi on a step length. ``trial(dt) -> (value, crossed, payload)``;
+    the bracket has ``crossed`` False at ``lo`` and True at ``hi``. Stops when the bracket is
+    shorter than ``tol`` [s]; trial steps are never shorter than ``dt_min``. Returns
+    (hi, payload of the last trial if it was at hi, else None)."""
+    side, res, res_dt = 0, None, None
+    for _ in range(max_iter):
+        dt = hi - (f_hi * (hi - lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * (hi - lo))
+        if not (lo < dt < hi) or (hi - lo) < 4 * tol:
+            dt = 0.5 * (lo + hi)
+        dt = max(dt, dt_min)
+        f, crossed, payload = trial(dt)
+        if not crossed:
+            lo, f_lo = dt, f
+            if side == -1:
+                f_hi *= 0.5
+            side = -1
+        else:
+            hi, f_hi = dt, f
+            res, res_dt = payload, dt
+            if side == 1:
+                f_lo *= 0.5
+            side = 1
+            if dt <= dt_min:
+                break
+        if hi - lo <= tol:
+            break
+    return hi, (res if res_dt == hi else None)
 
 
 def _kkt(M, J, rhs):
