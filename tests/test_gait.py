@@ -80,3 +80,19 @@ def test_simulate_cli_json_and_out(tmp_path, capsys):
     z = np.load(tmp_path / "trajectory.npz")
     assert z["q"].shape[1] == 6 and z["t"][-1] == pytest.approx(3 * 0.5415, abs=2e-3)
     assert not list(tmp_path.glob(".*tmp"))          # atomic writes leave no temporaries
+
+
+def test_fast_path_gives_the_slow_paths_fixed_point():
+    """The C++-only path (symbolic kneecaps, arc feet from Exudyn's own items) and the slow
+    path (Python kneecaps, Python rolling-constraint user functions on the spline through the
+    22 roll-over points) find the same gait. Measured: python vs symbolic kneecap identical
+    (0.0); general vs arc foot 2.6e-6 — the cubic spline through 22 points of the circle puts
+    the contact ~1e-7 m off the circle, amplified by the map's sensitivity; multipliers agree
+    to 6e-5."""
+    p = load_model(NOMINAL)
+    fast = find_fixed_point(StepMap(p, kneecap="symbolic"), X_STAR, stability="forward", record=False)
+    slow_p = p.replace(**{"solver.foot_constraint": "general"})
+    slow = find_fixed_point(StepMap(slow_p, kneecap="python"), X_STAR, stability="forward", record=False)
+    assert fast.converged and slow.converged
+    assert np.abs(fast.fixed_point - slow.fixed_point).max() < 1e-5
+    assert np.allclose(np.abs(fast.multipliers[:3]), np.abs(slow.multipliers[:3]), atol=5e-4)
