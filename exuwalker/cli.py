@@ -49,7 +49,7 @@ def _fmt_events(events):
 # ----------------------------------------------------------------------------- simulate
 def cmd_simulate(args):
     from .step import StepMap, walk
-    from .io import save_npz, write_json
+    from .io import save_csv, save_npz, write_json
     p = _load(args)
     x0 = _need_x0(p)
     P = StepMap(p)
@@ -77,14 +77,19 @@ def cmd_simulate(args):
             save_npz(d / "trajectory.npz", t=tr.t, q=tr.q, qd=tr.qd, force=tr.force, contact_x=tr.contact_x,
                      energy=tr.energy, gap=tr.gap if tr.gap is not None else np.zeros((len(tr.t), 2)),
                      q_names=np.array(["h_x", "h_y", "theta1", "psi1", "theta2", "psi2"]))
+            names = ["h_x", "h_y", "theta1", "psi1", "theta2", "psi2"]
+            save_csv(d / "trajectory.csv",
+                     ["t"] + names + [n + "_dot" for n in names]
+                     + ["Ft1", "Fn1", "Ft2", "Fn2", "contact_x1", "contact_x2", "energy"],
+                     np.column_stack([tr.t, tr.q, tr.qd, tr.force, tr.contact_x, tr.energy]))
         write_json(d / "simulation.json", out)
-        out["files"] = [str(d / "trajectory.npz"), str(d / "simulation.json")]
+        out["files"] = [str(d / f) for f in ("trajectory.npz", "trajectory.csv", "simulation.json")]
     if args.json:
         print(json.dumps(out, indent=2))
     else:
         print(f"outcome: {w.outcome['reason']} ({wall:.2f} s wall)")
         if args.out:
-            print(f"wrote {d / 'trajectory.npz'} and {d / 'simulation.json'}")
+            print("wrote " + ", ".join(out["files"]))
     return 0 if w.outcome["ok"] else 1
 
 
@@ -249,7 +254,7 @@ def build_parser():
     s.add_argument("--steps", type=int, default=10)
     s.add_argument("--slope", type=float, help="slope in degrees (overrides the model)")
     s.add_argument("--json", action="store_true")
-    s.add_argument("--out", help="folder for trajectory.npz and simulation.json")
+    s.add_argument("--out", help="folder for trajectory.npz, trajectory.csv and simulation.json")
     s.set_defaults(func=cmd_simulate)
 
     s = sub.add_parser("gait", help="find the periodic gait and its stability")

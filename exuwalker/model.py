@@ -22,7 +22,7 @@ import exudyn as exu
 from exudyn import itemInterface as ei
 from exudyn.advancedUtilities import CreateSymbolicUserFunction
 
-from .feet import make_foot
+from .feet import ArcFoot, PointsFoot, make_foot
 from .kinematics import pose, velocities
 
 __all__ = ["ExudynWalker"]
@@ -145,6 +145,10 @@ class ExudynWalker:
             self.knees.append(co)
         arc = self.foot.as_arc() if self.foot_constraint != "general" else None
         if arc is not None:
+            if isinstance(self.foot, PointsFoot):
+                # a point set that is a circle: use the circle itself everywhere (state set-up,
+                # witnesses), so restarts are position-consistent with the hub constraints
+                self.foot = ArcFoot(arc[1], arc[0], self.foot.a_heel + math.pi / 2, self.foot.a_toe + math.pi / 2)
             self._build_arc_feet(*arc)
             return
         self.foot_kind = "general"

@@ -10,12 +10,12 @@ knee:  {stiffness: 2000.0, damping: 4.5, psi0_deg: 0.0, locked: false, cap_in_im
 foot:  {type: rollover}
 contact: {scuffing: fail}
 initial_state:   # the stable period-one gait at -2.6 deg (exuwalker gait models/nominal.yaml)
-  theta1_deg: 9.228128061994
-  psi1_deg: 0.001564511060
-  theta2_deg: -22.758058567712
-  psi2_deg: 0.044553295568
-  theta1_dot: -1.468882455272
+  theta1_deg: 9.228129987518
+  psi1_deg: 0.001564511159
+  theta2_deg: -22.758060494052
+  psi2_deg: 0.044553295109
+  theta1_dot: -1.468882534752
   psi1_dot: 0.000000000000
-  theta2_dot: 0.015150710425
-  psi2_dot: -2.844432570589
+  theta2_dot: 0.015150915488
+  psi2_dot: -2.844433082647
 solver: {step_size: 0.001}

@@ -12,8 +12,8 @@ from exuwalker.cli import main
 from conftest import NOMINAL
 
 # measured 2026-12-13, h = 1 ms, event tolerance 1e-10 s (see docs/nominal.md)
-X_STAR = np.array([0.161061218477, 2.73058691737e-05, -0.397203053368, 0.000777601700273, -1.46888245527, 0, 0.0151507104246, -2.84443257059])
-MULT = [-0.79381, 0.34701, -0.14018]
+X_STAR = np.array([0.161061252084, 2.73058709064e-05, -0.397203086989, 0.00077760169227, -1.46888253475, 0, 0.0151509154884, -2.84443308265])
+MULT = [-0.79380, 0.34701, -0.14018]
 
 
 @pytest.fixture(scope="module")
@@ -79,6 +79,8 @@ def test_simulate_cli_json_and_out(tmp_path, capsys):
     assert [e["kind"] for e in d["steps"][0]["events"]] == ["knee_strike", "heel_strike"]
     z = np.load(tmp_path / "trajectory.npz")
     assert z["q"].shape[1] == 6 and z["t"][-1] == pytest.approx(3 * 0.5415, abs=2e-3)
+    csv = np.loadtxt(tmp_path / "trajectory.csv", delimiter=",", skiprows=1)
+    assert csv.shape == (len(z["t"]), 20) and np.allclose(csv[:, 1:7], z["q"], atol=1e-8)
     assert not list(tmp_path.glob(".*tmp"))          # atomic writes leave no temporaries
 
 
