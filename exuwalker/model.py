@@ -365,13 +365,6 @@ class ExudynWalker:
         sd = self.mbs.systemData
         return sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t(), sd.GetAECoordinates()
 
-    def start_of_step(self):
-        """(q, v, lam) at the start of the last step (for event refinement)."""
-        sd = self.mbs.systemData
-        c = exu.ConfigurationType.StartOfStep
-        return (np.array(sd.GetODE2Coordinates(c)), np.array(sd.GetODE2Coordinates_t(c)),
-                np.array(sd.GetAECoordinates(c)))
-
     def foot_force(self, leg, lam):
         """Ground force on foot ``leg`` (tangential, normal) [N] from the multipliers; normal > 0
         pushes the foot up. Zero when the foot is not in contact."""

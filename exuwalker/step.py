@@ -69,6 +69,7 @@ class StepMap:
         s = params.solver
         self.L = params.leg_length
         self.psi_collapse = params.psi0 - math.radians(s.knee_collapse_deg)
+        self._prev_w = None         # witness of the previous step (two-sample force checks)
 
     # ------------------------------------------------------------ pieces of the hybrid system
     def initial_coordinates(self, x):
@@ -226,8 +227,7 @@ class StepMap:
             raise _Failure("knee_collapse", f"stance knee flexed to {math.degrees(w['psi1'] + p.psi0):.1f} deg", t)
         # contact-force criteria need two successive steps: index-3 multipliers spike for one
         # step after a restart at a switching of eq. (2) (measured: -250 N for one step at KS)
-        prev = getattr(self, "_prev_w", None)
-        self._prev_w = w
+        prev, self._prev_w = self._prev_w, w
         if prev is None or not forces:
             return
         if w["F1"][1] < 0 and prev["F1"][1] < 0:
