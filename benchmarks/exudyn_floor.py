@@ -1,11 +1,13 @@
 """Where Exudyn bounds the step map's speed: wall time per generalized-alpha time step (h = 1 ms,
 0.3 s of single stance, no Python callbacks) of
-  (a) our five-body ExudynWalker (15 + 4 hub coordinates, joints, rolling stance foot, symbolic kneecaps), and
+  (a) our five-body ExudynWalker (15 coordinates, joints, rolling stance foot, symbolic kneecaps), and
   (b) the smallest Exudyn formulation of the same swing phase: an ObjectKinematicTree with 4
       minimal coordinates rooted at a pinned stance point foot (hip mass lumped into the stance
       thigh), symbolic kneecaps on its coordinates.
-A walking step needs ~550 steps at h = 1 ms plus ~150 fine steps after restarts, so (b) sets a floor
-of ~25 ms per walking step for any implicit Exudyn formulation at this accuracy.
+Both with the step map's solver settings (generalized-alpha rho_inf 0.85, one Jacobian per time
+step, dense Eigen LU). A walking step needs ~690 time steps (541 at h = 1 ms, 100 fine steps
+after the two restarts, ~50 in event location; see benchmarks/step_map.py), so (b) times 690 is
+the floor for any implicit Exudyn formulation at this accuracy.
 
     python benchmarks/exudyn_floor.py
 """
@@ -66,9 +68,10 @@ def kinematic_tree_us_per_step(reps=3):
     mbs.Assemble()
     ss = exu.SimulationSettings(); ti = ss.timeIntegration
     ti.numberOfSteps = 300; ti.endTime = 0.3; ti.verboseMode = 0; ti.generalizedAlpha.spectralRadius = 0.85
-    ti.newton.useModifiedNewton = False; ss.solution.file.write = False
+    ti.newton.useModifiedNewton = True; ti.newton.modifiedNewtonJacUpdatePerStep = True
+    ss.solution.file.write = False
     ss.show.computationTime = False; ss.show.statistics = False
-    ss.linearSolver.solverType = exu.LinearSolverType.EXUdense
+    ss.linearSolver.solverType = exu.LinearSolverType.EigenDense
     ts = []
     for _ in range(reps):
         t0 = time.perf_counter(); mbs.SolveDynamic(ss); ts.append(time.perf_counter() - t0)
@@ -92,3 +95,4 @@ if __name__ == "__main__":
     b = kinematic_tree_us_per_step()
     print(f"five-body ExudynWalker : {a:6.1f} us per time step")
     print(f"4-coordinate tree      : {b:6.1f} us per time step  (ratio {a / b:.2f})")
+    print(f"floor for ~690 time steps per walking step: {0.69 * a:.1f} ms (walker), {0.69 * b:.1f} ms (tree)")

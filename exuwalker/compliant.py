@@ -78,7 +78,7 @@ class CompliantWalker:
         self.mu, self.v_reg = float(mu), float(v_reg)
         self.h = float(step_size)
         self.event_tolerance = float(event_tolerance)
-        self.center = b.arc_center           # arc centre about the shank COM (shank frame)
+        self.center = (b.arc_center[0] - b.shank_node[0], b.arc_center[1] - b.shank_node[1])  # about the shank node
         self.r = b.arc_radius
         self.n_calls = 0
         mbs = b.mbs
@@ -165,13 +165,11 @@ class CompliantWalker:
 
     # ------------------------------------------------------------------ state
     def coordinates_from_state(self, x, sink: float = 0.0):
-        """Body (+ hub) coordinates for the section state x (eq. 6), leg 1's lowest point at
+        """Body node coordinates for the section state x (eq. 6), leg 1's lowest point at
         ground x = 0, the whole walker lowered by ``sink`` [m] (preloaded contact)."""
         q, v = self.base.coordinates_from_state(np.asarray(x, float))
         q = np.array(q, float)
         q[1:15:3] -= sink
-        if len(q) > 15:
-            q[16::2] -= sink
         return q, v
 
     def static_sink(self, normal_force: float) -> float:

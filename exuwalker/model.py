@@ -1,15 +1,18 @@
 """The walker in Exudyn: every Exudyn call of the project lives in this module.
 
 Five planar rigid bodies (NodeRigidBody2D with reference 0, so their ODE2 coordinates are the
-absolute ground-frame [x, y, phi] of each body's centre of mass), in the order hip, thigh1,
+absolute ground-frame [x, y, phi] of each body's node: the centre of mass, except for shanks with
+arc feet, whose node is the arc centre), in the order hip, thigh1,
 shank1, thigh2, shank2; revolute joints at the hip and the knees (paper Sec. II-A). The ground
 frame has x along the slope and the ground line y = 0; gravity is tilted by the slope.
 
 - Kneecaps, eq. (2): CoordinateSpringDamper on psi = phi_shank - phi_thigh with a one-sided
   spring-force user function, symbolic (C++) or Python. ``knee.locked``: CoordinateConstraint.
-- Feet, eq. (3)-(5): per foot an ObjectConnectorCoordinateVector on the shank node with
-  constraint and Jacobian user functions (no slip, no sink; see :mod:`exuwalker.feet`),
-  switched on in stance and off in swing (the paper's switching matrix W, eq. 4).
+- Feet, eq. (3)-(5), switched on in stance and off in swing (the paper's switching matrix W,
+  eq. 4). Circular-arc and point feet: the shank node sits at the arc centre, so rolling is
+  linear in its coordinates (y = r, x + r phi = X0): two C++ CoordinateConstraints. Any other
+  convex foot: an ObjectConnectorCoordinateVector on the shank node (at the COM) with Python
+  constraint and Jacobian user functions (see :mod:`exuwalker.feet`).
 - Integration: generalized-alpha (index 3), low-level stepping so that the hybrid layer
   (:mod:`exuwalker.step`) can stop at events, refine, apply impacts and restart.
 """
@@ -51,8 +54,9 @@ def _kneecap_python(mode, leg):
 class ExudynWalker:
     """Exudyn multibody system of one walker, built once and reused for every step.
 
-    Coordinates: ``q15``/``v15`` the ODE2 coordinates/velocities of the 5 bodies (ground frame).
-    The minimal state x of eq. (6) maps to them through :mod:`exuwalker.kinematics`.
+    Coordinates: ``q15``/``v15`` the ODE2 coordinates/velocities of the 5 body nodes (ground
+    frame); :meth:`com_coordinates` gives the centres of mass. The minimal state x of eq. (6)
+    maps to them through :mod:`exuwalker.kinematics`.
     """
 
     def __init__(self, params, kneecap: str | None = None, foot_constraint: str | None = None):
@@ -65,6 +69,20 @@ class ExudynWalker:
         self.inertias = np.array([p.I, p.I_a, p.I_b, p.I_a, p.I_b])
         # foot curve about the shank COM: p_com(a) = p_knee(a) - (l_bx, -l_b)
         self._com = (p.l_bx, -p.l_b)
+        arc = self.foot.as_arc()
+        self.foot_kind = "arc" if arc is not None and self.foot_constraint != "general" else "general"
+        if self.foot_kind == "arc" and isinstance(self.foot, PointsFoot):
+            # a point set that is a circle: use the circle itself everywhere (state set-up,
+            # witnesses), so restarts are position-consistent with the arc constraints
+            self.foot = ArcFoot(arc[1], arc[0], self.foot.a_heel + math.pi / 2, self.foot.a_toe + math.pi / 2)
+        # shank node (shank frame, relative to the knee): the arc centre of a circular foot (also
+        # under the general constraint, so both constraint paths discretize the same
+        # coordinates), else the COM
+        self._node = tuple(map(float, arc[0])) if arc is not None else self._com
+        self.shank_node = (self._node[0] - self._com[0], self._node[1] - self._com[1])   # about the COM
+        if self.foot_kind == "arc":
+            self.arc_center = self.shank_node          # arc centre about the shank COM (shank frame)
+            self.arc_radius = float(arc[1])
         self.X0 = [0.0, 0.0]          # no-slip references of the two feet [m]
         self.n_foot_calls = 0
         self._sc = exu.SystemContainer()
@@ -75,11 +93,11 @@ class ExudynWalker:
         sd = self.mbs.systemData
         self.n_ode2 = sd.ODE2Size()
         self.idx = [np.array(sd.GetNodeLTGODE2(n), dtype=int) for n in self.nodes]
+        self._shank_idx = [tuple(int(k) for k in self.idx[s_]) for s_ in (SHANK1, SHANK2)]
         self.ae_joints = np.concatenate([np.array(sd.GetObjectLTGAE(j), dtype=int) for j in self.joints])
         if self.foot_kind == "arc":     # rows (tangential, normal) = (no-slip, no-sink)
             self.ae_feet = [np.array([sd.GetObjectLTGAE(fx)[0], sd.GetObjectLTGAE(fy)[0]], dtype=int)
                             for fx, fy in zip(self.feet_x, self.feet)]
-            self.hub_idx = [np.array(sd.GetNodeLTGODE2(n), dtype=int) for n in self.hubs]
         else:
             self.ae_feet = [np.array(sd.GetObjectLTGAE(f), dtype=int) for f in self.feet]
         self.ae_feet_t = [(int(a[0]), int(a[1])) for a in self.ae_feet]
@@ -94,9 +112,12 @@ class ExudynWalker:
         mbs.AddObject(ei.ObjectGround())
         self.nodes, self.bodies = [], []
         for i in range(5):
+            com = [-self.shank_node[0], -self.shank_node[1]] if i in (SHANK1, SHANK2) else [0.0, 0.0]
+            # Exudyn's inertia is about the node: parallel-axis shift from the COM
+            inertia = max(self.inertias[i], 0.0) + self.masses[i] * (com[0] ** 2 + com[1] ** 2)
             n = mbs.AddNode(ei.NodeRigidBody2D(referenceCoordinates=[0, 0, 0]))
             b = mbs.AddObject(ei.ObjectRigidBody2D(nodeNumber=n, mass=float(self.masses[i]),
-                                                   inertia=float(max(self.inertias[i], 0.0))))
+                                                   inertia=float(inertia), centerOfMass=com))
             mm = mbs.AddMarker(ei.MarkerBodyMass(bodyNumber=b))
             mbs.AddLoad(ei.LoadMassProportional(markerNumber=mm, loadVector=[*self.g_vec, 0.0]))
             self.nodes.append(n)
@@ -110,13 +131,14 @@ class ExudynWalker:
         def marker(b, x, y):
             return mbs.AddMarker(ei.MarkerBodyPosition(bodyNumber=self.bodies[b], localPosition=[x, y, 0.0]))
 
-        # local positions relative to each COM: thigh hip end at (0, l_a), knee at (0, l_a - L_a);
-        # shank knee end at (-l_bx, l_b)
+        # local positions relative to each node: thigh hip end at (0, l_a), knee at (0, l_a - L_a);
+        # shank knee end at (-l_bx, l_b) from the COM
+        kx, ky = -p.l_bx - self.shank_node[0], p.l_b - self.shank_node[1]
         self.joints += [
             mbs.AddObject(ei.RevoluteJoint2D(markerNumbers=[marker(HIP, 0, 0), marker(THIGH1, 0, p.l_a)])),
             mbs.AddObject(ei.RevoluteJoint2D(markerNumbers=[marker(HIP, 0, 0), marker(THIGH2, 0, p.l_a)])),
-            mbs.AddObject(ei.RevoluteJoint2D(markerNumbers=[marker(THIGH1, 0, p.l_a - p.L_a), marker(SHANK1, -p.l_bx, p.l_b)])),
-            mbs.AddObject(ei.RevoluteJoint2D(markerNumbers=[marker(THIGH2, 0, p.l_a - p.L_a), marker(SHANK2, -p.l_bx, p.l_b)])),
+            mbs.AddObject(ei.RevoluteJoint2D(markerNumbers=[marker(THIGH1, 0, p.l_a - p.L_a), marker(SHANK1, kx, ky)])),
+            mbs.AddObject(ei.RevoluteJoint2D(markerNumbers=[marker(THIGH2, 0, p.l_a - p.L_a), marker(SHANK2, kx, ky)])),
         ]
         # knees: kneecap (eq. 2) or lock
         self.knees = []
@@ -143,15 +165,9 @@ class ExudynWalker:
                 mbs.SetObjectParameter(co, "springForceUserFunction", uf)
                 self._keep.append(uf)
             self.knees.append(co)
-        arc = self.foot.as_arc() if self.foot_constraint != "general" else None
-        if arc is not None:
-            if isinstance(self.foot, PointsFoot):
-                # a point set that is a circle: use the circle itself everywhere (state set-up,
-                # witnesses), so restarts are position-consistent with the hub constraints
-                self.foot = ArcFoot(arc[1], arc[0], self.foot.a_heel + math.pi / 2, self.foot.a_toe + math.pi / 2)
-            self._build_arc_feet(*arc)
+        if self.foot_kind == "arc":
+            self._build_arc_feet()
             return
-        self.foot_kind = "general"
         # feet: rolling constraints on the shank nodes (ground node contributes no coordinates)
         mg = mbs.AddMarker(ei.MarkerNodeCoordinates(nodeNumber=mbs.AddNode(ei.NodePointGround())))
         self.feet = []
@@ -164,41 +180,32 @@ class ExudynWalker:
                 activeConnector=False))
             self.feet.append(co)
 
-    def _build_arc_feet(self, center, radius):
+    def _build_arc_feet(self):
         """Circular-arc (or point, radius 0) feet from Exudyn's own C++ items, no Python in the
-        Newton loop: a massless hub node at the arc centre on a revolute joint to the shank,
-        a CoordinateConstraint hub_y = radius (no sink) and a linear CoordinateVectorConstraint
-        x_hub + radius * phi_shank = X0 (no slip), both switched with the stance (eq. 4)."""
+        Newton loop: with the shank node at the arc centre, no sink is the CoordinateConstraint
+        y = radius and no slip the linear CoordinateConstraint x + radius * phi = X0, both
+        switched with the stance (eq. 4)."""
         mbs = self.mbs
-        self.foot_kind = "arc"
-        self.arc_center = (center[0] - self._com[0], center[1] - self._com[1])   # about the shank COM
-        self.arc_radius = r = float(radius)
+        r = self.arc_radius
         ng = mbs.AddNode(ei.NodePointGround())
         mgy = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=ng, coordinate=1))
-        self.hubs, self.feet, self.feet_x = [], [], []
+        self.feet, self.feet_x = [], []
         for leg, s_ in enumerate((SHANK1, SHANK2)):
-            nh = mbs.AddNode(ei.NodePoint2D(referenceCoordinates=[0.0, 0.0]))
-            mbs.AddObject(ei.MassPoint2D(nodeNumber=nh, mass=0.0))
-            mk = mbs.AddMarker(ei.MarkerBodyPosition(bodyNumber=self.bodies[s_],
-                                                     localPosition=[*self.arc_center, 0.0]))
-            self.joints.append(mbs.AddObject(ei.RevoluteJoint2D(
-                markerNumbers=[mk, mbs.AddMarker(ei.MarkerNodePosition(nodeNumber=nh))])))
             cy = mbs.AddObject(ei.CoordinateConstraint(markerNumbers=[
-                mgy, mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=nh, coordinate=1))], offset=r,
+                mgy, mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=self.nodes[s_], coordinate=1))], offset=r,
                 activeConnector=False))
-            cx = mbs.AddObject(ei.CoordinateVectorConstraint(markerNumbers=[
-                mbs.AddMarker(ei.MarkerNodeCoordinates(nodeNumber=nh)),
-                mbs.AddMarker(ei.MarkerNodeCoordinates(nodeNumber=self.nodes[s_]))],
-                scalingMarker0=[[-1.0, 0.0]], scalingMarker1=[[0.0, 0.0, r]], offset=[0.0],
-                activeConnector=False))
-            self.hubs.append(nh)
+            # ObjectConnectorCoordinate: factor1 * q_m1 - q_m0 = offset, i.e. -r phi - x = -X0
+            cx = mbs.AddObject(ei.CoordinateConstraint(markerNumbers=[
+                mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=self.nodes[s_], coordinate=0)),
+                mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=self.nodes[s_], coordinate=2))],
+                factor1=-r, offset=0.0, activeConnector=False))
             self.feet.append(cy)
             self.feet_x.append(cx)
 
     def _foot_user_functions(self, leg):
         """Constraint g(q) (or J q_t at velocity level) and Jacobian J(q) of foot ``leg`` for
-        shank node coordinates q = [x, y, phi] (COM, ground frame): see :mod:`exuwalker.feet`."""
-        contact, (cx, cy) = self.foot.contact, self._com
+        shank node coordinates q = [x, y, phi] (ground frame): see :mod:`exuwalker.feet`."""
+        contact, (cx, cy) = self.foot.contact, self._node
         X0 = self.X0
         cos, sin = math.cos, math.sin
 
@@ -230,7 +237,10 @@ class ExudynWalker:
         ti.generalizedAlpha.spectralRadius = s.rho_inf
         ti.generalizedAlpha.useIndex2Constraints = False
         ti.generalizedAlpha.useNewmark = False
-        ti.newton.useModifiedNewton = False
+        # one Jacobian per time step (modified Newton, refreshed each step): the same solution
+        # to the Newton tolerance at half the Jacobian evaluations and factorizations
+        ti.newton.useModifiedNewton = s.jacobian_update == "every_step"
+        ti.newton.modifiedNewtonJacUpdatePerStep = True
         ti.newton.relativeTolerance = s.newton_tolerance
         ti.newton.absoluteTolerance = 1e-12
         ti.newton.maxIterations = 25
@@ -240,27 +250,37 @@ class ExudynWalker:
         ss.solution.file.write = False
         ss.show.computationTime = False
         ss.show.statistics = False
-        ss.linearSolver.solverType = exu.LinearSolverType.EXUdense
+        ss.linearSolver.solverType = exu.LinearSolverType.EigenDense   # 1.2x faster LU than EXUdense
         return ss
 
     # ------------------------------------------------------------------ state
     def coordinates_from_state(self, x, stance_contact_x=0.0):
-        """(q15, v15) of the five bodies for the section state x (eq. 6), leg 1 in stance with its
-        lowest foot point at ground x = ``stance_contact_x``."""
+        """(q15, v15) of the five body nodes for the section state x (eq. 6), leg 1 in stance with
+        its lowest foot point at ground x = ``stance_contact_x``."""
         P = pose(self.p, self.foot, x[:4], 0, stance_contact_x)
         q = np.array(P.bodies(), dtype=float).ravel()
         v = np.array(velocities(self.p, self.foot, x, 0, stance_contact_x), dtype=float).ravel()
-        if self.foot_kind == "arc":
-            qh, vh = [], []
-            for s_ in (SHANK1, SHANK2):
-                xs, ys, ph = q[3 * s_:3 * s_ + 3]
-                vx, vy, w = v[3 * s_:3 * s_ + 3]
-                c, sn = math.cos(ph), math.sin(ph)
-                rx = c * self.arc_center[0] - sn * self.arc_center[1]
-                ry = sn * self.arc_center[0] + c * self.arc_center[1]
-                qh += [xs + rx, ys + ry]
-                vh += [vx - w * ry, vy + w * rx]
-            q, v = np.r_[q, qh], np.r_[v, vh]
+        return self._shift_shanks(q, v, +1.0)
+
+    def com_coordinates(self, q, v):
+        """(q15, v15) of the five centres of mass from node coordinates."""
+        return self._shift_shanks(q, v, -1.0)
+
+    def _shift_shanks(self, q, v, sign):
+        """Move the shank coordinates by sign * (node - COM): COM -> node for sign = +1."""
+        q, v = np.array(q, dtype=float), np.array(v, dtype=float)
+        ox, oy = self.shank_node
+        if ox == 0.0 and oy == 0.0:
+            return q, v
+        for s_ in (SHANK1, SHANK2):
+            i = 3 * s_
+            c, sn = math.cos(q[i + 2]), math.sin(q[i + 2])
+            rx, ry = sign * (c * ox - sn * oy), sign * (sn * ox + c * oy)
+            w = v[i + 2]
+            q[i] += rx
+            q[i + 1] += ry
+            v[i] -= w * ry
+            v[i + 1] += w * rx
         return q, v
 
     def state_from_coordinates(self, q, v):
@@ -287,9 +307,9 @@ class ExudynWalker:
         on at body coordinates q, the no-slip reference X0 is set so that it holds there."""
         if self.foot_kind == "arc":
             if active and q is not None:
-                h = self.hub_idx[leg]
-                self.X0[leg] = q[h[0]] + self.arc_radius * q[self.idx[2 + 2 * leg][2]]
-                self.mbs.SetObjectParameter(self.feet_x[leg], "offset", [self.X0[leg]])
+                i = self.idx[2 + 2 * leg]
+                self.X0[leg] = q[i[0]] + self.arc_radius * q[i[2]]
+                self.mbs.SetObjectParameter(self.feet_x[leg], "offset", -self.X0[leg])
             self.mbs.SetObjectParameter(self.feet[leg], "activeConnector", bool(active))
             self.mbs.SetObjectParameter(self.feet_x[leg], "activeConnector", bool(active))
             return
@@ -304,23 +324,21 @@ class ExudynWalker:
         i = self.idx[2 + 2 * leg]
         phi = q[i[2]]
         px, py, S = self.foot.contact(phi)
-        px -= self._com[0]
-        py -= self._com[1]
+        px -= self._node[0]
+        py -= self._node[1]
         c, s = math.cos(phi), math.sin(phi)
         return c * px - s * py, s * px + c * py, S
 
     def foot_point(self, leg, q):
         """Ground-frame (x, y) of the lowest point of foot ``leg`` for body coordinates q; y is
         the foot's gap above the ground [m]."""
+        ix, iy, ip = self._shank_idx[leg]
         if self.foot_kind == "arc":
-            # arc foot on its sole: the lowest point is straight below the hub (arc centre)
-            i = self.idx[2 + 2 * leg]
-            if self.foot.on_sole(q[i[2]]):
-                h = self.hub_idx[leg]
-                return q[h[0]], q[h[1]] - self.arc_radius
+            # arc foot on its sole: the lowest point is straight below the node (arc centre)
+            if self.foot.on_sole(q[ip]):
+                return q[ix], q[iy] - self.arc_radius
         rx, ry, _ = self._foot_r(leg, q)
-        i = self.idx[2 + 2 * leg]
-        return q[i[0]] + rx, q[i[1]] + ry
+        return q[ix] + rx, q[iy] + ry
 
     def integrate(self, q, v, t0, t_end, h, post_step=None):
         """Integrate from state (q, v) at time t0 to ``t_end`` with step size h (the last step
@@ -374,6 +392,7 @@ class ExudynWalker:
     # ------------------------------------------------------------------ mechanics
     def energy(self, q, v):
         """Total mechanical energy [J]: kinetic + gravity + kneecap spring (eq. 2 potential)."""
+        q, v = self.com_coordinates(q, v)
         m, J = self.masses, self.inertias
         vx, vy, w = v[0:15:3], v[1:15:3], v[2:15:3]
         E = 0.5 * np.sum(m * (vx ** 2 + vy ** 2) + J * w ** 2)
@@ -386,7 +405,7 @@ class ExudynWalker:
         return float(E)
 
     def mass_matrix(self):
-        """System mass matrix (15 x 15) at the current state, from Exudyn."""
+        """System mass matrix (15 x 15, of the node coordinates) at the current state, from Exudyn."""
         self.solver.ComputeMassMatrix(self.mbs)
         return np.array(self.solver.GetSystemMassMatrix())
 

@@ -134,7 +134,9 @@ class Solver(_Strict):
     radius rho_inf); event times located to event_tolerance [s]; a walking step longer than
     max_step_time [s] fails; heel strike needs the swing foot at least hs_min_distance [m] ahead
     of the stance foot; a fall is the hip below fall_height [fraction of leg length]; a stance
-    knee flexed beyond knee_collapse_deg below its cap is a collapse."""
+    knee flexed beyond knee_collapse_deg below its cap is a collapse. jacobian_update: Exudyn's
+    Newton recomputes the Jacobian once per time step (modified Newton, the same solution to
+    the Newton tolerance) or at every iteration."""
     step_size: float = Field(default=1e-3, gt=0)
     rho_inf: float = Field(default=0.85, gt=0, le=1)
     newton_tolerance: float = Field(default=1e-10, gt=0)
@@ -147,6 +149,7 @@ class Solver(_Strict):
     foot_constraint: Literal["auto", "general"] = "auto"
     restart_step_size: float = Field(default=2e-5, gt=0)
     restart_window: float = Field(default=1e-3, ge=0)
+    jacobian_update: Literal["every_step", "every_iteration"] = "every_step"
 
 
 class ModelFile(_Strict):

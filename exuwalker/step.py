@@ -87,11 +87,13 @@ class StepMap:
 
     def witness(self, q, v, lam, double):
         """Values of the guard functions at a state (see module table)."""
-        m, p = self.model, self.p
+        m, psi0 = self.model, self.p.psi0
+        q = q.tolist()                       # plain floats: this runs after every time step
+        lam = lam.tolist()
         fx1, _ = m.foot_point(0, q)
         fx2, gap2 = m.foot_point(1, q)
-        return dict(psi1=q[8] - q[5] - p.psi0, psi2=q[14] - q[11] - p.psi0, gap=gap2,
-                    ahead=fx2 - fx1, hip_y=q[1], hip_vx=v[0],
+        return dict(psi1=q[8] - q[5] - psi0, psi2=q[14] - q[11] - psi0, gap=gap2,
+                    ahead=fx2 - fx1, hip_y=q[1], hip_vx=float(v[0]),
                     F1=m.foot_force(0, lam), F2=m.foot_force(1, lam), double=double)
 
     def impact(self, q, v):

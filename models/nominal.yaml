@@ -10,12 +10,12 @@ knee:  {stiffness: 2000.0, damping: 4.5, psi0_deg: 0.0, locked: false, cap_in_im
 foot:  {type: rollover}
 contact: {scuffing: fail}
 initial_state:   # the stable period-one gait at -2.6 deg (exuwalker gait models/nominal.yaml)
-  theta1_deg: 9.228129987518
-  psi1_deg: 0.001564511159
-  theta2_deg: -22.758060494052
-  psi2_deg: 0.044553295109
-  theta1_dot: -1.468882534752
+  theta1_deg: 9.228105799059
+  psi1_deg: 0.001564438011
+  theta2_deg: -22.758036212113
+  psi2_deg: 0.044553097493
+  theta1_dot: -1.468881742182
   psi1_dot: 0.000000000000
-  theta2_dot: 0.015150915488
-  psi2_dot: -2.844433082647
+  theta2_dot: 0.015146843937
+  psi2_dot: -2.844420801936
 solver: {step_size: 0.001}

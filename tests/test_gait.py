@@ -11,9 +11,10 @@ from exuwalker.gait import find_fixed_point
 from exuwalker.cli import main
 from conftest import NOMINAL
 
-# measured 2026-12-13, h = 1 ms, event tolerance 1e-10 s (see docs/nominal.md)
-X_STAR = np.array([0.161061252084, 2.73058709064e-05, -0.397203086989, 0.00077760169227, -1.46888253475, 0, 0.0151509154884, -2.84443308265])
-MULT = [-0.79380, 0.34701, -0.14018]
+# measured 2026-12-14, h = 1 ms, event tolerance 1e-10 s, shank nodes at the arc centres (see
+# docs/nominal.md; the COM-node formulation of 2026-12-13 gave x* 1.2e-5 and lambda 4e-4 away)
+X_STAR = np.array([0.161060829916, 2.73045942391e-05, -0.397202663189, 0.000777598243219, -1.46888174218, 0, 0.0151468439367, -2.84442080194])
+MULT = [-0.79340, 0.34697, -0.14042]
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +32,10 @@ def test_nominal_gait_is_stable_and_periodic(nominal_gait):
     assert np.allclose(g.fixed_point, X_STAR, atol=2e-8)
     lam = np.abs(g.multipliers)
     assert g.stable and lam[0] < 1
-    assert np.allclose(np.sort(np.real(g.multipliers[:3])), np.sort(MULT), atol=2e-4)
+    # central differences with stability_eps 1e-5: multipliers scatter by up to 7e-5 between
+    # fixed points converged from different guesses (map noise ~1e-9 from the event and Newton
+    # tolerances; with eps 1e-4 the scatter is 1e-8 and the values agree with these to 4e-5)
+    assert np.allclose(np.sort(np.real(g.multipliers[:3])), np.sort(MULT), atol=1e-4)
     assert np.all(lam[3:] < 1e-4)                 # trivial multipliers of the impact constraints
 
 

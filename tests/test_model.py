@@ -209,6 +209,7 @@ def _compass(slope_deg=-3.0):
 
 
 def _angular_momentum(m, q, v, bodies, about):
+    q, v = m.com_coordinates(q, v)          # node coordinates -> centres of mass
     H = 0.0
     for b in bodies:
         i = m.idx[b]
