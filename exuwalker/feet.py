@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-__all__ = ["Foot", "PointFoot", "ArcFoot", "PointsFoot", "FootError", "make_foot",
+__all__ = ["Foot", "PointFoot", "ArcFoot", "PointsFoot", "ArcChainFoot", "FootError", "make_foot",
            "ROLLOVER_CSV", "load_points_csv"]
 
 ROLLOVER_CSV = Path(__file__).resolve().parent / "data" / "rollover.csv"
@@ -195,6 +195,76 @@ class PointsFoot(Foot):
         c = self._c[:, i, :]
         v = ((c[0] * dx + c[1]) * dx + c[2]) * dx + c[3]
         return float(v[0]), float(v[1]), float(v[2])
+
+
+class ArcChainFoot(Foot):
+    """Tangent-continuous chain of circular arcs (a piecewise-circular sole): arc k has radius
+    ``radii[k]`` and covers the normal angles ``bounds[k] <= a <= bounds[k + 1]`` [rad]; its
+    centre follows from tangent continuity, c_k = c_(k-1) + (r_(k-1) - r_k) n(bounds[k]) with
+    n(a) = (cos a, sin a), starting from the arc k0 containing a = -pi/2 (straight below an
+    upright shank) whose contact point there is ``p0`` (shank frame). The curvature jumps at
+    the bounds, the contact point and normal do not; S = 0 at a = -pi/2.
+
+    Each arc rolls on the ground with Exudyn's own items (see :mod:`exuwalker.model`), so any
+    convex sole fitted by a chain (:meth:`fit`) runs without Python user functions; the
+    contact passing a bound is a hybrid event that switches the rolling arc."""
+
+    def __init__(self, radii, bounds, p0):
+        r = np.asarray(radii, float)
+        b = np.asarray(bounds, float)
+        if len(b) != len(r) + 1 or len(r) < 1 or np.any(np.diff(b) <= 0) or np.any(r < 0):
+            raise FootError("foot arcs: need n radii >= 0 and n + 1 increasing bounds")
+        if not (b[0] <= -math.pi / 2 <= b[-1]):
+            raise FootError("foot arcs: the sole must contain the point below the shank")
+        self.radii, self.bounds = r, b
+        self.a_heel, self.a_toe = float(b[0]), float(b[-1])
+        k0 = self.arc_of_angle(-math.pi / 2)
+        n = lambda a: np.array([math.cos(a), math.sin(a)])          # noqa: E731
+        c = [None] * len(r)
+        c[k0] = np.asarray(p0, float) - r[k0] * n(-math.pi / 2)
+        for k in range(k0 + 1, len(r)):
+            c[k] = c[k - 1] + (r[k - 1] - r[k]) * n(b[k])
+        for k in range(k0 - 1, -1, -1):
+            c[k] = c[k + 1] + (r[k + 1] - r[k]) * n(b[k + 1])
+        self.centers = np.array(c)
+        # S at the start of each arc, S(-pi/2) = 0
+        S = np.concatenate([[0.0], np.cumsum(r * np.diff(b))])
+        self._S0 = S - (S[k0] + r[k0] * (-math.pi / 2 - b[k0]))
+
+    @classmethod
+    def fit(cls, foot: "Foot", n_arcs: int) -> "ArcChainFoot":
+        """Chain of ``n_arcs`` arcs equally spaced in normal angle over the sole of ``foot``,
+        each with the sole's arc length over its angle range (mean radius of curvature), and
+        the same contact point below an upright shank."""
+        b = np.linspace(foot.a_heel, foot.a_toe, int(n_arcs) + 1)
+        S = np.array([foot.contact(-math.pi / 2 - a)[2] for a in b])
+        radii = np.diff(S) / np.diff(b)
+        px, py, _ = foot.contact(0.0)
+        return cls(radii, b, (px, py))
+
+    def arc_of_angle(self, a: float) -> int:
+        """Index of the arc that holds normal angle a (clamped to the sole)."""
+        k = int(np.searchsorted(self.bounds, a, side="right")) - 1
+        return min(max(k, 0), len(self.radii) - 1)
+
+    def arc_of(self, phi: float) -> int:
+        """Index of the arc in contact for a shank at angle phi."""
+        return self.arc_of_angle(-math.pi / 2 - phi)
+
+    def contact(self, phi):
+        a = min(max(-math.pi / 2 - phi, self.a_heel), self.a_toe)
+        k = self.arc_of_angle(a)
+        c, r = self.centers[k], self.radii[k]
+        return (float(c[0] + r * math.cos(a)), float(c[1] + r * math.sin(a)),
+                float(self._S0[k] + r * (a - self.bounds[k])))
+
+    def deviation(self, foot: "Foot", n: int = 400) -> float:
+        """Largest distance between this chain's and ``foot``'s contact points over the sole [m]."""
+        d = 0.0
+        for a in np.linspace(self.a_heel, self.a_toe, n):
+            p, q = self.contact(-math.pi / 2 - a), foot.contact(-math.pi / 2 - a)
+            d = max(d, math.hypot(p[0] - q[0], p[1] - q[1]))
+        return d
 
 
 def _fit_circle(P, rtol=1e-9):

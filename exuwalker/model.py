@@ -25,7 +25,7 @@ import exudyn as exu
 from exudyn import itemInterface as ei
 from exudyn.advancedUtilities import CreateSymbolicUserFunction
 
-from .feet import ArcFoot, PointsFoot, make_foot
+from .feet import ArcChainFoot, ArcFoot, PointsFoot, make_foot
 from .kinematics import pose, velocities
 
 __all__ = ["ExudynWalker"]
@@ -71,6 +71,13 @@ class ExudynWalker:
         self._com = (p.l_bx, -p.l_b)
         arc = self.foot.as_arc()
         self.foot_kind = "arc" if arc is not None and self.foot_constraint != "general" else "general"
+        self.foot_exact = self.foot              # the sole as given (the chain fits it)
+        if arc is None and self.foot_constraint == "arcs":
+            # any other convex sole: a tangent-continuous chain of arcs fitted to it, each
+            # rolling with C++ items on a hub node (see _build_arc_chain_feet)
+            self.foot = ArcChainFoot.fit(self.foot, p.solver.foot_arcs)
+            self.foot_kind = "arcs"
+            self.arc_k = [0, 0]                  # rolling arc of each foot
         if self.foot_kind == "arc" and isinstance(self.foot, PointsFoot):
             # a point set that is a circle: use the circle itself everywhere (state set-up,
             # witnesses), so restarts are position-consistent with the arc constraints
@@ -95,12 +102,14 @@ class ExudynWalker:
         self.idx = [np.array(sd.GetNodeLTGODE2(n), dtype=int) for n in self.nodes]
         self._shank_idx = [tuple(int(k) for k in self.idx[s_]) for s_ in (SHANK1, SHANK2)]
         self.ae_joints = np.concatenate([np.array(sd.GetObjectLTGAE(j), dtype=int) for j in self.joints])
-        if self.foot_kind == "arc":     # rows (tangential, normal) = (no-slip, no-sink)
+        if self.foot_kind in ("arc", "arcs"):     # rows (tangential, normal) = (no-slip, no-sink)
             self.ae_feet = [np.array([sd.GetObjectLTGAE(fx)[0], sd.GetObjectLTGAE(fy)[0]], dtype=int)
                             for fx, fy in zip(self.feet_x, self.feet)]
         else:
             self.ae_feet = [np.array(sd.GetObjectLTGAE(f), dtype=int) for f in self.feet]
         self.ae_feet_t = [(int(a[0]), int(a[1])) for a in self.ae_feet]
+        if self.foot_kind == "arcs":
+            self.hub_idx = [tuple(int(k) for k in sd.GetNodeLTGODE2(n)) for n in self.hubs]
         self.settings = self._make_settings()
         self.solver = exu.MainSolverImplicitSecondOrder()
         self.settings.timeIntegration.endTime = 0.0
@@ -168,6 +177,9 @@ class ExudynWalker:
         if self.foot_kind == "arc":
             self._build_arc_feet()
             return
+        if self.foot_kind == "arcs":
+            self._build_arc_chain_feet()
+            return
         # feet: rolling constraints on the shank nodes (ground node contributes no coordinates)
         mg = mbs.AddMarker(ei.MarkerNodeCoordinates(nodeNumber=mbs.AddNode(ei.NodePointGround())))
         self.feet = []
@@ -201,6 +213,71 @@ class ExudynWalker:
                 factor1=-r, offset=0.0, activeConnector=False))
             self.feet.append(cy)
             self.feet_x.append(cx)
+
+    def _build_arc_chain_feet(self):
+        """Arc-chain feet from C++ items: per foot a massless hub node on a revolute joint at
+        the centre of the rolling arc k (a marker on the shank, moved when k changes), with
+        hub_y = r_k (no sink) and x_hub + r_k phi = X0 (no slip), switched with the stance."""
+        mbs, f = self.mbs, self.foot
+        ng = mbs.AddNode(ei.NodePointGround())
+        mgy = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=ng, coordinate=1))
+        self.hubs, self.hub_markers, self.feet, self.feet_x = [], [], [], []
+        for leg, s_ in enumerate((SHANK1, SHANK2)):
+            c, r = self._arc_about_com(0), float(f.radii[0])
+            nh = mbs.AddNode(ei.NodePoint2D(referenceCoordinates=[0.0, 0.0]))
+            mbs.AddObject(ei.MassPoint2D(nodeNumber=nh, mass=0.0))
+            mk = mbs.AddMarker(ei.MarkerBodyPosition(bodyNumber=self.bodies[s_], localPosition=[*c, 0.0]))
+            self.joints.append(mbs.AddObject(ei.RevoluteJoint2D(
+                markerNumbers=[mk, mbs.AddMarker(ei.MarkerNodePosition(nodeNumber=nh))])))
+            cy = mbs.AddObject(ei.CoordinateConstraint(markerNumbers=[
+                mgy, mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=nh, coordinate=1))], offset=r,
+                activeConnector=False))
+            # factor1 * phi - x_hub = offset, i.e. -r phi - x_hub = -X0
+            cx = mbs.AddObject(ei.CoordinateConstraint(markerNumbers=[
+                mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=nh, coordinate=0)),
+                mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=self.nodes[s_], coordinate=2))],
+                factor1=-r, offset=0.0, activeConnector=False))
+            self.hubs.append(nh)
+            self.hub_markers.append(mk)
+            self.feet.append(cy)
+            self.feet_x.append(cx)
+
+    def _arc_about_com(self, k):
+        """Centre of arc k of an arc-chain foot about the shank COM (shank frame)."""
+        c = self.foot.centers[k]
+        return float(c[0] - self._com[0]), float(c[1] - self._com[1])
+
+    def set_arc(self, leg, k, q, v):
+        """Make arc k the rolling arc of foot ``leg`` (arc-chain feet): moves its hub to the
+        arc's centre in the state (q, v) and returns the new (q, v); an active foot keeps its
+        contact point (X0 reset so that no slip holds)."""
+        q, v = np.array(q, dtype=float), np.array(v, dtype=float)
+        self.arc_k[leg] = k
+        c, r = self._arc_about_com(k), float(self.foot.radii[k])
+        mbs = self.mbs
+        mbs.SetMarkerParameter(self.hub_markers[leg], "localPosition", [*c, 0.0])
+        mbs.SetObjectParameter(self.feet[leg], "offset", r)
+        mbs.SetObjectParameter(self.feet_x[leg], "factor1", -r)
+        ix, iy, ip = self._shank_idx[leg]
+        hx, hy = self.hub_idx[leg]
+        cs, sn = math.cos(q[ip]), math.sin(q[ip])
+        rx, ry = cs * c[0] - sn * c[1], sn * c[0] + cs * c[1]
+        q[hx], q[hy] = q[ix] + rx, q[iy] + ry
+        v[hx], v[hy] = v[ix] - v[ip] * ry, v[iy] + v[ip] * rx
+        if mbs.GetObjectParameter(self.feet[leg], "activeConnector"):
+            self.X0[leg] = q[hx] + r * q[ip]
+            mbs.SetObjectParameter(self.feet_x[leg], "offset", -self.X0[leg])
+        return q, v
+
+    def arc_margin(self, leg, q):
+        """Arc-chain feet: how far (rad of normal angle) the contact of foot ``leg`` is inside
+        its rolling arc; negative once it has passed to a neighbour (the heel and toe ends do
+        not count: there the foot pivots on the end arc)."""
+        f, k = self.foot, self.arc_k[leg]
+        a = -math.pi / 2 - q[self._shank_idx[leg][2]]
+        lo = a - f.bounds[k] if k > 0 else math.inf
+        hi = f.bounds[k + 1] - a if k < len(f.radii) - 1 else math.inf
+        return min(lo, hi)
 
     def _foot_user_functions(self, leg):
         """Constraint g(q) (or J q_t at velocity level) and Jacobian J(q) of foot ``leg`` for
@@ -260,7 +337,13 @@ class ExudynWalker:
         P = pose(self.p, self.foot, x[:4], 0, stance_contact_x)
         q = np.array(P.bodies(), dtype=float).ravel()
         v = np.array(velocities(self.p, self.foot, x, 0, stance_contact_x), dtype=float).ravel()
-        return self._shift_shanks(q, v, +1.0)
+        q, v = self._shift_shanks(q, v, +1.0)
+        if self.foot_kind == "arcs":
+            # hubs at the centres of the arcs in contact (this selects each foot's rolling arc)
+            q, v = np.r_[q, np.zeros(4)], np.r_[v, np.zeros(4)]
+            for leg in (0, 1):
+                q, v = self.set_arc(leg, self.foot.arc_of(q[self._shank_idx[leg][2]]), q, v)
+        return q, v
 
     def com_coordinates(self, q, v):
         """(q15, v15) of the five centres of mass from node coordinates."""
@@ -305,6 +388,14 @@ class ExudynWalker:
     def set_foot_active(self, leg, active, q=None):
         """Switch the rolling constraint of foot ``leg`` (0/1) on or off (eq. 4); when switched
         on at body coordinates q, the no-slip reference X0 is set so that it holds there."""
+        if self.foot_kind == "arcs":
+            if active and q is not None:
+                hx = self.hub_idx[leg][0]
+                self.X0[leg] = q[hx] + float(self.foot.radii[self.arc_k[leg]]) * q[self._shank_idx[leg][2]]
+                self.mbs.SetObjectParameter(self.feet_x[leg], "offset", -self.X0[leg])
+            self.mbs.SetObjectParameter(self.feet[leg], "activeConnector", bool(active))
+            self.mbs.SetObjectParameter(self.feet_x[leg], "activeConnector", bool(active))
+            return
         if self.foot_kind == "arc":
             if active and q is not None:
                 i = self.idx[2 + 2 * leg]

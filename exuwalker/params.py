@@ -136,7 +136,10 @@ class Solver(_Strict):
     of the stance foot; a fall is the hip below fall_height [fraction of leg length]; a stance
     knee flexed beyond knee_collapse_deg below its cap is a collapse. jacobian_update: Exudyn's
     Newton recomputes the Jacobian once per time step (modified Newton, the same solution to
-    the Newton tolerance) or at every iteration."""
+    the Newton tolerance) or at every iteration. foot_constraint: auto (circular and point
+    feet with Exudyn's C++ items, any other sole with the Python rolling constraint), general
+    (always the Python constraint) or arcs (a non-circular sole as a chain of foot_arcs
+    tangent-continuous arcs fitted to it, C++ items only)."""
     step_size: float = Field(default=1e-3, gt=0)
     rho_inf: float = Field(default=0.85, gt=0, le=1)
     newton_tolerance: float = Field(default=1e-10, gt=0)
@@ -146,7 +149,8 @@ class Solver(_Strict):
     fall_height: float = Field(default=0.5, gt=0, lt=1)
     knee_collapse_deg: float = Field(default=10.0, gt=0)
     kneecap_function: Literal["symbolic", "python"] = "symbolic"
-    foot_constraint: Literal["auto", "general"] = "auto"
+    foot_constraint: Literal["auto", "general", "arcs"] = "auto"
+    foot_arcs: int = Field(default=16, ge=1, le=200)
     restart_step_size: float = Field(default=2e-5, gt=0)
     restart_window: float = Field(default=1e-3, ge=0)
     jacobian_update: Literal["every_step", "every_iteration"] = "every_step"

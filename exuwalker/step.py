@@ -92,9 +92,13 @@ class StepMap:
         lam = lam.tolist()
         fx1, _ = m.foot_point(0, q)
         fx2, gap2 = m.foot_point(1, q)
-        return dict(psi1=q[8] - q[5] - psi0, psi2=q[14] - q[11] - psi0, gap=gap2,
-                    ahead=fx2 - fx1, hip_y=q[1], hip_vx=float(v[0]),
-                    F1=m.foot_force(0, lam), F2=m.foot_force(1, lam), double=double)
+        w = dict(psi1=q[8] - q[5] - psi0, psi2=q[14] - q[11] - psi0, gap=gap2,
+                 ahead=fx2 - fx1, hip_y=q[1], hip_vx=float(v[0]),
+                 F1=m.foot_force(0, lam), F2=m.foot_force(1, lam), double=double)
+        if m.foot_kind == "arcs":                # contact passing to the next arc of the chain
+            w["arc1"] = m.arc_margin(0, q)
+            w["arc2"] = m.arc_margin(1, q) if double else math.inf
+        return w
 
     def impact(self, q, v):
         """Heel strike of leg 2 at body coordinates q with pre-impact velocities v: returns
@@ -177,8 +181,10 @@ class StepMap:
             samples.append((t, q, v, lam, double, tuple(m.cap_engaged)))
             flexed = q[14] - q[11] < p.psi0           # swing knee off its cap
             knee_struck = False
+            fine = True
             while True:
-                ev, q, v, lam, t = self._integrate_phase(q, v, t, double, samples, events)
+                ev, q, v, lam, t = self._integrate_phase(q, v, t, double, samples, events, fine)
+                fine = ev != "arc" or self._fine_after_arc
                 if ev == "cap":
                     leg = 0 if self._cap_key == "psi1" else 1
                     m.set_cap_engaged(leg, not m.cap_engaged[leg])   # the located branch switch
@@ -188,12 +194,22 @@ class StepMap:
                         knee_struck = True
                     flexed = flexed or not swing_on_cap
                     continue
+                if ev == "arc":
+                    # the contact passed to the neighbouring arc of the chain: roll on that one
+                    # (the restart state is the switched one, so that a re-located step is too)
+                    leg = 0 if self._arc_key == "arc1" else 1
+                    k = m.foot.arc_of(q[m._shank_idx[leg][2]])
+                    q, v = m.set_arc(leg, k, q, v)
+                    samples[-1] = (t, q, v) + samples[-1][3:]
+                    continue
                 if ev == "toe_off":
                     m.set_foot_active(1, False)
                     double = False
                     events.append(Event("toe_off", t, 2))
                     continue
                 if ev == "heel_strike":
+                    if m.foot_kind == "arcs":       # the new stance foot rolls on its contact arc
+                        q, v = m.set_arc(1, m.foot.arc_of(q[m._shank_idx[1][2]]), q, v)
                     vp, info = self.impact(q, v)
                     events.append(Event("heel_strike", t, 2, info))
                     break
@@ -243,7 +259,12 @@ class StepMap:
                 if abs(F[0]) > mu * F[1] and abs(Fp[0]) > mu * Fp[1]:
                     raise _Failure("slip", f"foot {i + 1} needs friction {abs(F[0]) / max(F[1], 1e-12):.3f} > {mu:g}", t)
 
-    def _integrate_phase(self, q, v, t, double, samples, events):
+    # no fine restart steps after an arc switch of a chain foot: the velocities are continuous
+    # there (only the curvature jumps), and the fine steps changed the step by < 1e-6 while
+    # costing 1.9x (16 arcs, measured 2026-12-14)
+    _fine_after_arc = False
+
+    def _integrate_phase(self, q, v, t, double, samples, events, fine=True):
         """Integrate until the next located event; returns (kind, q, v, lam, t) at the event."""
         m, p, s = self.model, self.p, self.p.solver
         state = {"prev": self.witness(q, v, samples[-1][3], double), "hit": None}
@@ -259,6 +280,11 @@ class StepMap:
                     if self._cap_crossed(key, b):
                         self._cap_key = key
                         return "cap"
+            if "arc1" in b:
+                for key in ("arc1", "arc2"):
+                    if b[key] < 0:
+                        self._arc_key = key
+                        return "arc"
             if double:
                 if settled and a["F2"][1] > 0 >= b["F2"][1]:
                     return "toe_off"
@@ -294,7 +320,7 @@ class StepMap:
         # after a restart (impact, cap switch, toe off) the stiff cap transient is resolved with
         # fine steps for a short window, then the integration continues with the normal step
         ok = True
-        if s.restart_window > 0 and s.restart_step_size < self.h:
+        if fine and s.restart_window > 0 and s.restart_step_size < self.h:
             ok = m.integrate(q, v, t, t_fine, s.restart_step_size, post_step)
             if ok and state["hit"] is None:
                 q, v = samples[-1][1], samples[-1][2]
@@ -320,6 +346,10 @@ class StepMap:
             key = self._cap_key
             value = lambda w: w[key]                                   # noqa: E731
             crossed = lambda w: self._cap_crossed(key, w)              # noqa: E731
+        elif hit == "arc":
+            key = self._arc_key
+            value = lambda w: w[key]                                   # noqa: E731
+            crossed = lambda w: w[key] < 0                             # noqa: E731
         elif hit == "toe_off":
             value = lambda w: w["F2c"]                                 # noqa: E731
             crossed = lambda w: w["F2c"] <= 0                          # noqa: E731

@@ -4,7 +4,9 @@ import math
 import numpy as np
 import pytest
 
-from exuwalker.feet import ArcFoot, PointsFoot, FootError
+from exuwalker.feet import ArcChainFoot, ArcFoot, PointsFoot, FootError
+
+from conftest import wavy_sole_points
 
 
 def arc_points(r=0.11, c=(0.032, -0.165), a0=-0.5, a1=0.6, n=15):
@@ -52,3 +54,35 @@ def test_reversed_order_accepted_and_nonconvex_rejected():
     bad[7, 1] += 0.02
     with pytest.raises(FootError, match="not convex"):
         PointsFoot(bad)
+
+
+# --------------------------------------------------------------------------- arc chains
+def test_arc_chain_of_a_circle_is_the_circle():
+    arc = ArcFoot(0.11, (0.032, -0.165), -0.5, 0.6)
+    ch = ArcChainFoot.fit(arc, 7)
+    assert np.allclose(ch.radii, 0.11, rtol=1e-12)
+    assert np.allclose(ch.centers, [0.032, -0.165], atol=1e-14)
+    assert ch.deviation(arc) < 1e-14
+
+
+def test_arc_chain_is_tangent_continuous_and_rolls_its_arc_length():
+    """Across every bound the contact point is continuous (no jump in the rolled position) and
+    S grows by |dp| (the chain's own arc length: no slip)."""
+    ch = ArcChainFoot.fit(PointsFoot(wavy_sole_points()), 9)
+    for b in ch.bounds[1:-1]:
+        lo, hi = ch.contact(-math.pi / 2 - (b - 1e-9)), ch.contact(-math.pi / 2 - (b + 1e-9))
+        assert math.hypot(lo[0] - hi[0], lo[1] - hi[1]) < 1e-9
+        assert hi[2] - lo[2] == pytest.approx(0.0, abs=1e-9)
+    phis = np.linspace(-0.4, 0.3, 2001)
+    P = np.array([ch.contact(p) for p in phis])
+    ds = np.hypot(*np.diff(P[:, :2], axis=0).T)
+    assert np.allclose(np.abs(np.diff(P[:, 2])), ds, rtol=1e-5)
+
+
+def test_arc_chain_fit_converges_to_the_sole():
+    """Fit error (largest contact-point distance) falls at least ~n^-1.5 with the number of
+    arcs (measured 3.1e-4, 7.9e-5, 2.4e-5, 6.6e-6 m for 4, 8, 16, 32 arcs on this sole)."""
+    sole = PointsFoot(wavy_sole_points())
+    d = [ArcChainFoot.fit(sole, n).deviation(sole) for n in (4, 8, 16, 32)]
+    assert all(a / b > 2.8 for a, b in zip(d, d[1:])), d
+    assert d[-1] < 2e-5

@@ -15,7 +15,7 @@ from exuwalker.feet import ArcFoot, make_foot
 from exuwalker.params import load_model, model_from_dict
 from exuwalker.step import StepMap
 
-from conftest import NOMINAL
+from conftest import NOMINAL, wavy_sole_points
 
 ARC = {"type": "arc", "radius": 0.11, "center": [0.032, -0.165]}
 
@@ -121,6 +121,50 @@ def test_arc_foot_centre_rolls_analytically(arc_walker):
     assert np.max(np.abs(ctr[:, 0] - ctr[0, 0] + R * (phi_s - phi_s[0]))) < 1e-8
 
 
+@pytest.fixture(scope="module")
+def chain_walker(nominal):
+    """The nominal walker on a non-circular sole, as a chain of 16 arcs (C++ items only)."""
+    return nominal.replace(foot={"type": "points", "points": wavy_sole_points()},
+                           **{"solver.foot_constraint": "arcs", "solver.foot_arcs": 16})
+
+
+def test_arc_chain_foot_rolls_without_slip_or_sink(chain_walker):
+    """Arc-chain foot: the stance foot's lowest point, recomputed from the recorded hip, thigh
+    and shank angles with the chain's geometry, stays on the ground and x_low - S constant
+    while the contact passes over several arcs (each switch re-anchors the hub and X0; a wrong
+    centre, radius or X0 at a switch shows as a jump of ~1e-4 m or more). Bound 1e-8 m as for
+    the single arc (Newton tolerance on index-3 constraints)."""
+    p = chain_walker
+    P = StepMap(p)
+    r = P(p.x0)
+    assert r.ok, r.reason
+    tr, chain = r.trajectory, P.model.foot
+    q = tr.q
+    phi_t = q[:, 2] - p.slope
+    phi_s = q[:, 2] + q[:, 3] - p.slope
+    knee = q[:, :2] + p.L_a * np.column_stack([np.sin(phi_t), -np.cos(phi_t)])
+    low = knee + np.array([chain.lowest(f) for f in phi_s])
+    S = np.array([chain.contact(f)[2] for f in phi_s])
+    assert len({chain.arc_of(f) for f in phi_s}) >= 5          # rolled over >= 4 arc switches
+    assert np.max(np.abs(low[:, 1])) < 1e-8
+    assert np.ptp(low[:, 0] - S) < 1e-8
+
+
+def test_arc_chain_converges_to_the_general_foot(chain_walker):
+    """One step from x*: the chain foot's end state approaches the spline foot's (Python
+    rolling constraint on the exact sole) as the fit error falls (measured 3.3e-4, 6.1e-5,
+    7.2e-6 for 8, 16, 32 arcs; fit error 7.9e-5, 2.4e-5, 6.6e-6 m): the arc-switch events and
+    hub re-anchoring add no error of their own above the fit's."""
+    p = chain_walker
+    x_general = StepMap(p.replace(**{"solver.foot_constraint": "general"}))(p.x0, record=False).x_end
+    d = []
+    for n in (8, 32):
+        r = StepMap(p.replace(**{"solver.foot_arcs": n}))(p.x0, record=False)
+        assert r.ok, r.reason
+        d.append(np.abs(r.x_end - x_general).max())
+    assert d[1] < 2e-5 and d[0] / d[1] > 8, d
+
+
 # --------------------------------------------------------------------------- 2. energy
 def _conservative_drift(p, x0, h, t_end=0.15):
     r = StepMap(p, step_size=h)(x0)
@@ -162,6 +206,24 @@ def test_energy_conserved_without_damping(conservative):
     assert np.max(np.abs(dE)) < 1e-5 * KE
     # the stance knee really stores spring energy in the window (so the test covers eq. 2)
     assert np.max(tr.q[tr.t <= 0.15, 3]) > math.radians(0.01)
+
+
+def test_energy_conserved_across_arc_switches(chain_walker):
+    """As test_energy_conserved_without_damping, on the 16-arc chain foot: the arc switches
+    (restarts with the hub moved to the next centre, no fine steps) must not change the
+    energy beyond the same bound; a wrong X0 (no-slip reference) at a switch makes the
+    constraint do work of order N x 1e-4 m ~ 1e-3 J (checked by mutation). The massless hub's
+    own velocity carries no energy; the first step re-slaves it."""
+    p = chain_walker.replace(**{"knee.damping": 0.0})
+    x0 = p.x0.copy()
+    x0[3] = math.radians(-1.0)
+    dE, r, tr = _conservative_drift(p, x0, 1e-3)
+    m = StepMap(p).model
+    q, v = m.coordinates_from_state(x0)
+    KE = m.energy(q, v) - m.energy(q, np.zeros_like(v))
+    phi_s = tr.q[tr.t <= 0.15, 2] + tr.q[tr.t <= 0.15, 3] - p.slope
+    assert len({m.foot.arc_of(f) for f in phi_s}) >= 3          # switches inside the window
+    assert np.max(np.abs(dE)) < 1e-5 * KE
 
 
 @pytest.mark.slow
