@@ -67,8 +67,9 @@ def make_variants(p):
 
 def time_interleaved(variants, x, reps):
     times = {k: [] for k in variants}
-    for P in variants.values():                  # warm-up
-        assert P(x, record=False).ok
+    for k, P in variants.items():                # warm-up
+        r = P(x, record=False)
+        assert r.ok, (k, r.reason)
     for _ in range(reps):
         for k, P in variants.items():
             t0 = time.perf_counter()

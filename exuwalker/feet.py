@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-__all__ = ["Foot", "PointFoot", "ArcFoot", "PointsFoot", "ArcChainFoot", "FootError", "make_foot",
+__all__ = ["Foot", "PointFoot", "ArcFoot", "PointsFoot", "ArcChainFoot", "FootError", "make_foot", "rolling_foot",
            "ROLLOVER_CSV", "load_points_csv"]
 
 ROLLOVER_CSV = Path(__file__).resolve().parent / "data" / "rollover.csv"
@@ -328,3 +328,21 @@ def make_foot(p) -> Foot:
             return PointsFoot(load_points_csv(path), field="foot.file")
         return PointsFoot(f.points)
     raise FootError(f"foot.type unknown: {f.type}")
+
+
+def rolling_foot(p, foot: Foot | None = None, constraint: str | None = None) -> Foot:
+    """The sole as the Exudyn model rolls it, for ``solver.foot_constraint`` (or
+    ``constraint``): a point set that is a circle becomes that circle (auto, arcs), a
+    non-circular sole a chain of ``solver.foot_arcs`` arcs (arcs), else the sole as given."""
+    foot = foot if foot is not None else make_foot(p)
+    constraint = constraint or p.solver.foot_constraint
+    if constraint == "general":
+        return foot
+    arc = foot.as_arc()
+    if arc is not None:
+        if isinstance(foot, PointsFoot):
+            return ArcFoot(arc[1], arc[0], foot.a_heel + math.pi / 2, foot.a_toe + math.pi / 2)
+        return foot
+    if constraint == "arcs":
+        return ArcChainFoot.fit(foot, p.solver.foot_arcs)
+    return foot

@@ -12,7 +12,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Pose", "pose", "velocities", "swing_foot_gap", "rot", "cross_w"]
+#: [m] how far a section state may put the trailing foot into the ground (numerical states:
+#: fixed points of another foot representation, finite-difference perturbations)
+PENETRATION_TOL = 1e-4
+
+__all__ = ["PENETRATION_TOL", "Pose", "pose", "velocities", "swing_foot_gap", "rot", "cross_w"]
 
 
 def rot(phi: float) -> np.ndarray:

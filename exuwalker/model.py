@@ -25,7 +25,7 @@ import exudyn as exu
 from exudyn import itemInterface as ei
 from exudyn.advancedUtilities import CreateSymbolicUserFunction
 
-from .feet import ArcChainFoot, ArcFoot, PointsFoot, make_foot
+from .feet import ArcChainFoot, make_foot, rolling_foot
 from .kinematics import pose, velocities
 
 __all__ = ["ExudynWalker"]
@@ -61,27 +61,24 @@ class ExudynWalker:
 
     def __init__(self, params, kneecap: str | None = None, foot_constraint: str | None = None):
         self.p = p = params
-        self.foot = make_foot(p)
+        self.foot_exact = make_foot(p)              # the sole as given
         self.foot_constraint = foot_constraint or p.solver.foot_constraint
+        # the sole as rolled here: a circular point set as its circle (restarts then stay
+        # position-consistent with the arc constraints), a non-circular one under "arcs" as
+        # an arc chain, else as given
+        self.foot = rolling_foot(p, self.foot_exact, self.foot_constraint)
         self.kneecap_function = kneecap or p.solver.kneecap_function
         self.g_vec = np.array([-p.g * math.sin(p.slope), -p.g * math.cos(p.slope)])
         self.masses = np.array([p.M, p.m_a, p.m_b, p.m_a, p.m_b])
         self.inertias = np.array([p.I, p.I_a, p.I_b, p.I_a, p.I_b])
         # foot curve about the shank COM: p_com(a) = p_knee(a) - (l_bx, -l_b)
         self._com = (p.l_bx, -p.l_b)
-        arc = self.foot.as_arc()
+        arc = self.foot_exact.as_arc()
         self.foot_kind = "arc" if arc is not None and self.foot_constraint != "general" else "general"
-        self.foot_exact = self.foot              # the sole as given (the chain fits it)
-        if arc is None and self.foot_constraint == "arcs":
-            # any other convex sole: a tangent-continuous chain of arcs fitted to it, each
-            # rolling with C++ items on a hub node (see _build_arc_chain_feet)
-            self.foot = ArcChainFoot.fit(self.foot, p.solver.foot_arcs)
+        if isinstance(self.foot, ArcChainFoot):
+            # each arc of the chain rolls with C++ items on a hub node (_build_arc_chain_feet)
             self.foot_kind = "arcs"
             self.arc_k = [0, 0]                  # rolling arc of each foot
-        if self.foot_kind == "arc" and isinstance(self.foot, PointsFoot):
-            # a point set that is a circle: use the circle itself everywhere (state set-up,
-            # witnesses), so restarts are position-consistent with the arc constraints
-            self.foot = ArcFoot(arc[1], arc[0], self.foot.a_heel + math.pi / 2, self.foot.a_toe + math.pi / 2)
         # shank node (shank frame, relative to the knee): the arc centre of a circular foot (also
         # under the general constraint, so both constraint paths discretize the same
         # coordinates), else the COM

@@ -346,16 +346,17 @@ def model_from_dict(d: dict, source: Optional[str] = None, base_dir: Optional[Pa
     _check_geometry(spec)
     p = WalkerParams(spec, source=source, base_dir=base_dir)
     # foot geometry and initial state checks need the foot module (pure geometry)
-    from .feet import make_foot, FootError
+    from .feet import rolling_foot, FootError
     try:
-        foot = make_foot(p)
+        foot = rolling_foot(p)               # the sole as the model rolls it
     except FootError as err:
         raise ModelError(str(err)) from None
     if p.x0 is not None:
-        from .kinematics import swing_foot_gap
+        from .kinematics import PENETRATION_TOL, swing_foot_gap
         gap = swing_foot_gap(p, foot, p.x0[:4])
-        if gap < -1e-6:
-            raise ModelError(f"initial_state: swing foot (leg 2) is {-gap * 1e3:.1f} mm below the ground")
+        if gap < -PENETRATION_TOL:
+            raise ModelError(f"initial_state: swing foot (leg 2) is {-gap * 1e3:.3f} mm below the ground "
+                             f"(tolerance {PENETRATION_TOL * 1e3:g} mm)")
     return p
 
 

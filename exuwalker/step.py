@@ -32,6 +32,7 @@ import math
 
 import numpy as np
 
+from .kinematics import PENETRATION_TOL
 from .model import ExudynWalker
 from .results import Event, StepResult, Trajectory
 
@@ -41,7 +42,7 @@ GAP_TOL = 1e-6       # [m] a trailing foot this close to the ground starts in do
 VEL_TOL = 1e-6       # [m/s] ... if it is not moving away from it
 LIFT_TOL = 1e-7      # [m] a foot counts as touching down only after it was this far up
                      # (a foot released at toe off grazes the ground at ~1e-12 m)
-PEN_TOL = 1e-4       # [m] a section state may have the trailing foot this far in the ground
+PEN_TOL = PENETRATION_TOL   # [m] a section state may have the trailing foot this far in the ground
                      # (finite-difference perturbations leave the heel-strike surface)
 
 

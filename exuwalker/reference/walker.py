@@ -60,6 +60,8 @@ _EX = np.array([1.0, 0.0])
 GROUND_GAP = 1e-6
 #: ... if its contact point's normal velocity is not above this [m/s]
 GROUND_VN = 1e-6
+#: a start state may have the trailing foot this far in the ground [m] (as the step map)
+PENETRATION = 1e-4
 #: a kneecap is engaged in the impact if psi >= psi0 - this [rad]
 CAP_ENGAGED_TOL = 1e-9
 
@@ -487,7 +489,7 @@ class ReferenceWalker:
         c2, S2 = self.contact_point(q, 2)
         _, J2 = self.foot_constraint(q, 2)
         vn2 = float((J2 @ qd)[1])
-        if c2[1] < -GROUND_GAP:
+        if c2[1] < -PENETRATION:
             return StepResult(x_start=x, ok=False, failure="invalid_state",
                               reason=f"swing foot (leg 2) is {-c2[1] * 1e3:.4g} mm below the ground",
                               info=info)
