@@ -422,7 +422,10 @@ class ExudynWalker:
         the foot's gap above the ground [m]."""
         ix, iy, ip = self._shank_idx[leg]
         if self.foot_kind == "arc":
-            # arc foot on its sole: the lowest point is straight below the node (arc centre)
+            # arc foot on its sole: the lowest point is straight below the node (arc centre);
+            # a point foot is its node
+            if self.arc_radius == 0.0:
+                return q[ix], q[iy]
             if self.foot.on_sole(q[ip]):
                 return q[ix], q[iy] - self.arc_radius
         rx, ry, _ = self._foot_r(leg, q)

@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from exuwalker.feet import ArcFoot, make_foot
+from exuwalker.feet import ArcChainFoot, rolling_foot
 from exuwalker.params import load_model, model_from_dict
 from exuwalker.step import StepMap
 
@@ -32,14 +32,11 @@ def arc_walker(nominal):
 
 def _stance_foot_geometry(p, tr):
     """From the recorded q = [h_x, h_y, theta1, psi1, theta2, psi2] alone: ground-frame shank
-    angle, knee position and lowest point of foot 1, and the rolled arc length S."""
-    foot = make_foot(p)
-    if foot.as_arc() is not None and p.solver.foot_constraint == "auto":
-        # the model represents a point set that is a circle (the roll-over CSV) by the circle
-        # itself (C++-only constraints); the cubic spline through its 22 points differs from it
-        # by ~1e-7 m in the contact location, so check against the geometry the model uses
-        c, r = foot.as_arc()
-        foot = ArcFoot(r, c, foot.a_heel + np.pi / 2, foot.a_toe + np.pi / 2)
+    angle, knee position and lowest point of foot 1, and the rolled arc length S, with the
+    sole as the model rolls it (feet.rolling_foot: the roll-over CSV's 22 points lie on a
+    circle and are rolled as that circle, whose contact differs from the cubic spline through
+    them by ~1e-7 m; a non-circular sole under foot_constraint: arcs as its arc chain)."""
+    foot = rolling_foot(p)
     q = tr.q
     phi_t = q[:, 2] - p.slope
     phi_s = q[:, 2] + q[:, 3] - p.slope
@@ -135,16 +132,10 @@ def test_arc_chain_foot_rolls_without_slip_or_sink(chain_walker):
     centre, radius or X0 at a switch shows as a jump of ~1e-4 m or more). Bound 1e-8 m as for
     the single arc (Newton tolerance on index-3 constraints)."""
     p = chain_walker
-    P = StepMap(p)
-    r = P(p.x0)
+    r = StepMap(p)(p.x0)
     assert r.ok, r.reason
-    tr, chain = r.trajectory, P.model.foot
-    q = tr.q
-    phi_t = q[:, 2] - p.slope
-    phi_s = q[:, 2] + q[:, 3] - p.slope
-    knee = q[:, :2] + p.L_a * np.column_stack([np.sin(phi_t), -np.cos(phi_t)])
-    low = knee + np.array([chain.lowest(f) for f in phi_s])
-    S = np.array([chain.contact(f)[2] for f in phi_s])
+    chain, phi_s, _, low, S = _stance_foot_geometry(p, r.trajectory)
+    assert isinstance(chain, ArcChainFoot)
     assert len({chain.arc_of(f) for f in phi_s}) >= 5          # rolled over >= 4 arc switches
     assert np.max(np.abs(low[:, 1])) < 1e-8
     assert np.ptp(low[:, 0] - S) < 1e-8
