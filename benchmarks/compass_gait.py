@@ -58,7 +58,7 @@ sys.path.insert(0, str(ROOT))
 
 from exuwalker.io import write_json              # noqa: E402
 from exuwalker.params import model_from_dict     # noqa: E402
-from exuwalker.step import StepMap               # noqa: E402
+from exuwalker.step import make_step_map         # noqa: E402
 
 SLOPE = 0.0525          # Drake's default slope [rad] (> 0 descends in Drake's convention)
 X0_DRAKE = [0.0, 0.0, 0.4, -2.0]     # Drake's example initial state (simulate.cc)
@@ -265,9 +265,12 @@ def main():
     for h in (2e-3, 5e-3, 1e-2):
         configs.append((f"h{h:g}", h, {}))
         configs.append((f"h{h:g}_no_restart_window", h, {"restart_window": 0.0}))
+    # the minimal-coordinate fast path (exuwalker.tree_step): explicit adaptive DOPRI5
+    for tol in (1e-10, 1e-8, 1e-6):
+        configs.append((f"tree_tol{tol:g}", None, {"formulation": "tree", "tree_tolerance": tol}))
     Ps = {}
     for name, h, extra in configs:
-        P = StepMap(compass_params(h, **extra))
+        P = make_step_map(compass_params(h or 1e-3, **extra))
         ex, et, r = ours_error(P, x, x_ref, T)
         med, ts = time_walk(lambda z: P(z, record=False), x, a.steps, a.warmup)
         Ps[name] = P
@@ -301,7 +304,11 @@ def main():
     d_def = res["drake"]["default_rk3_1e-4"]["median_s"]
     d_acc = min((v for v in res["drake"].values() if max(v["state_error"], v["period_error"]) <= AGREE),
                 key=lambda v: v["median_s"], default=None)
-    ratios = {"ours_default_over_drake_default": res["ours"]["default_h1e-3"]["median_s"] / d_def}
+    ratios = {"ours_default_over_drake_default": res["ours"]["default_h1e-3"]["median_s"] / d_def,
+              "ours_tree_1e-10_over_drake_default": res["ours"]["tree_tol1e-10"]["median_s"] / d_def,
+              "ours_tree_1e-10_over_drake_rk5_1e-10": res["ours"]["tree_tol1e-10"]["median_s"]
+              / res["drake"]["rk5_1e-10"]["median_s"],
+              "ours_tree_1e-6_over_drake_default": res["ours"]["tree_tol1e-06"]["median_s"] / d_def}
     if d_acc is not None:
         ratios["ours_default_over_drake_agreeing"] = res["ours"]["default_h1e-3"]["median_s"] / d_acc["median_s"]
     if fastest:

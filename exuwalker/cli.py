@@ -48,11 +48,11 @@ def _fmt_events(events):
 
 # ----------------------------------------------------------------------------- simulate
 def cmd_simulate(args):
-    from .step import StepMap, walk
+    from .step import make_step_map, walk
     from .io import save_csv, save_npz, write_json
     p = _load(args)
     x0 = _need_x0(p)
-    P = StepMap(p)
+    P = make_step_map(p)
     t0 = time.perf_counter()
     w = walk(P, x0, args.steps, record=bool(args.out))
     wall = time.perf_counter() - t0
@@ -95,10 +95,10 @@ def cmd_simulate(args):
 
 # ----------------------------------------------------------------------------- gait
 def _gait(p):
-    from .step import StepMap
+    from .step import make_step_map
     from .gait import find_fixed_point
     x0 = _need_x0(p)
-    P = StepMap(p)
+    P = make_step_map(p)
     return P, find_fixed_point(P, x0)
 
 
@@ -150,8 +150,8 @@ def render_outputs(p, x_star, frames=None, phase=None, gif=None, steps=10):
     """Fig. 3 frames and animation of one step of the gait at x_star; Fig. 4 phase planes over
     `steps` steps from off-orbit initial conditions. Returns the written paths."""
     from . import render
-    from .step import StepMap, walk
-    P = StepMap(p)
+    from .step import make_step_map, walk
+    P = make_step_map(p)
     out = []
     if frames or gif:
         w1 = walk(P, x_star, 2 if gif else 1)

@@ -139,7 +139,10 @@ class Solver(_Strict):
     the Newton tolerance) or at every iteration. foot_constraint: auto (circular and point
     feet with Exudyn's C++ items, any other sole with the Python rolling constraint), general
     (always the Python constraint) or arcs (a non-circular sole as a chain of foot_arcs
-    tangent-continuous arcs fitted to it, C++ items only)."""
+    tangent-continuous arcs fitted to it, C++ items only). formulation: bodies (five rigid
+    bodies, generalized-alpha) or tree (point feet only: single stance in minimal coordinates
+    on Exudyn's explicit adaptive DOPRI5 with relative and absolute tolerance tree_tolerance;
+    see exuwalker.tree_step)."""
     step_size: float = Field(default=1e-3, gt=0)
     rho_inf: float = Field(default=0.85, gt=0, le=1)
     newton_tolerance: float = Field(default=1e-10, gt=0)
@@ -151,6 +154,8 @@ class Solver(_Strict):
     kneecap_function: Literal["symbolic", "python"] = "symbolic"
     foot_constraint: Literal["auto", "general", "arcs"] = "auto"
     foot_arcs: int = Field(default=16, ge=1, le=200)
+    formulation: Literal["bodies", "tree"] = "bodies"
+    tree_tolerance: float = Field(default=1e-10, gt=0)
     restart_step_size: float = Field(default=2e-5, gt=0)
     restart_window: float = Field(default=1e-3, ge=0)
     jacobian_update: Literal["every_step", "every_iteration"] = "every_step"

@@ -36,7 +36,16 @@ from .kinematics import PENETRATION_TOL
 from .model import ExudynWalker
 from .results import Event, StepResult, Trajectory
 
-__all__ = ["StepMap", "relabel"]
+__all__ = ["StepMap", "make_step_map", "relabel"]
+
+
+def make_step_map(params):
+    """The step map that ``solver.formulation`` asks for: :class:`StepMap` (five bodies) or
+    :class:`~exuwalker.tree_step.TreeStepMap` (point feet, minimal coordinates)."""
+    if params.solver.formulation == "tree":
+        from .tree_step import TreeStepMap
+        return TreeStepMap(params)
+    return StepMap(params)
 
 GAP_TOL = 1e-6       # [m] a trailing foot this close to the ground starts in double stance
 VEL_TOL = 1e-6       # [m/s] ... if it is not moving away from it
@@ -133,7 +142,7 @@ class StepMap:
                     lam_n = Lam[k:k + rows]
                     k += rows
                     if n == "trailing_foot":
-                        imp[n] = (-lam_n[0], -lam_n[1])
+                        imp[n] = m.ground_force(lam_n[0], lam_n[1])
                         ok &= -lam_n[1] >= 0.0            # normal impulse pushes up
                     else:
                         imp[n] = float(lam_n[0])
@@ -157,7 +166,7 @@ class StepMap:
         new_imp = Lam[nb:nb + 2]
         info = dict(trailing_foot_stays="trailing_foot" in subset,
                     caps_in_impulse=[n for n in subset if n.startswith("cap")],
-                    impulse_new_foot=(-float(new_imp[0]), -float(new_imp[1])),
+                    impulse_new_foot=tuple(float(f) for f in m.ground_force(new_imp[0], new_imp[1])),
                     energy_loss=m.energy(q, v) - m.energy(q, vp))
         if "trailing_foot" not in subset:
             m.set_foot_active(0, False)
@@ -202,6 +211,8 @@ class StepMap:
                     k = m.foot.arc_of(q[m._shank_idx[leg][2]])
                     q, v = m.set_arc(leg, k, q, v)
                     samples[-1] = (t, q, v) + samples[-1][3:]
+                    continue
+                if ev == "graze":                    # scuffing ignored: swing on
                     continue
                 if ev == "toe_off":
                     m.set_foot_active(1, False)
@@ -391,6 +402,13 @@ class StepMap:
         except _Failure:
             if hit != "toe_off":
                 raise
+        if hit == "heel_strike" and w["ahead"] <= s.hs_min_distance:
+            # the crossing step ended ahead of the stance foot, the located touch-down is not:
+            # the swing foot grazed the ground passing the stance foot (legs of equal length)
+            if scuff:
+                raise _Failure("scuffing", f"swing foot touched the ground {1e3 * w['ahead']:.1f} mm "
+                                           "from the stance foot", te)
+            hit = "graze"
         return hit, qq, vv, ll, te
 
     DT_MIN = 2e-7       # [s] shortest trial step Exudyn's index-3 Newton solves reliably

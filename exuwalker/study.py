@@ -283,10 +283,10 @@ def _params(base_dict, base_dir, changes):
 
 def step_map(params):
     """The worker's StepMap for ``params`` (built once, reused; LRU of 64)."""
-    from .step import StepMap
+    from .step import make_step_map
     P = _MAPS.get(params)
     if P is None:
-        P = StepMap(params)
+        P = make_step_map(params)
         _MAPS[params] = P
         if len(_MAPS) > _MAX_MAPS:
             _MAPS.popitem(last=False)

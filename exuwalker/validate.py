@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .step import StepMap, walk
+from .step import make_step_map, walk
 
 __all__ = ["validate_model", "hermite_resample", "print_report"]
 
@@ -63,7 +63,7 @@ def validate_model(p, n_steps: int = 10, out_dir=None, perturb: float = 0.05, x0
         x0 = np.array(p.x0, float)
         x0[4] *= 1.0 + perturb
     t0 = time.perf_counter()
-    wa = walk(StepMap(p), x0, n_steps, record=True)
+    wa = walk(make_step_map(p), x0, n_steps, record=True)
     t1 = time.perf_counter()
     R = ReferenceWalker(p)
     wb = walk(lambda x, record=True: R.step(x, record=record), x0, n_steps, record=True)

@@ -156,6 +156,21 @@ def test_arc_chain_converges_to_the_general_foot(chain_walker):
     assert d[1] < 2e-5 and d[0] / d[1] > 8, d
 
 
+def test_ground_force_is_the_same_for_every_foot_constraint(nominal, chain_walker):
+    """The recorded ground force on the stance foot (tangential, normal) does not depend on how
+    the rolling constraint is written: C++ arc constraints (no-slip row d/dx = -1), the Python
+    constraint (d/dx = +1) and, on a non-circular sole, the arc chain against the spline.
+    The nominal circle: same state, same node, consistent multipliers: measured 3e-7 relative,
+    bound 1e-5. The 16-arc chain against the spline: the force depends on the sole's curvature,
+    which the chain makes piecewise constant: measured 1.4e-3, bound 5e-3. A sign slip flips
+    the 23 N tangential force (this test was added after one)."""
+    for p, rtol in ((nominal, 1e-5), (chain_walker, 5e-3)):
+        F = [StepMap(p.replace(**{"solver.foot_constraint": fc}))(p.x0).trajectory.force[0, :2]
+             for fc in (p.solver.foot_constraint, "general")]
+        assert abs(F[0][0]) > 5.0
+        assert np.allclose(F[0], F[1], rtol=rtol), F
+
+
 # --------------------------------------------------------------------------- 2. energy
 def _conservative_drift(p, x0, h, t_end=0.15):
     r = StepMap(p, step_size=h)(x0)

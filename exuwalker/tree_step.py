@@ -1,0 +1,266 @@
+"""Step map of point-foot, locked-knee walkers in minimal coordinates (``solver.formulation:
+tree``): the compass gait and Garcia's simplest walker.
+
+Single stance runs on :class:`~exuwalker.model.ExudynTreeWalker` (an Exudyn kinematic tree
+pinned at the stance foot, explicit adaptive DOPRI5);
+everything else is the five-body :class:`~exuwalker.step.StepMap` of the same parameters: the
+admissibility of the start state, the heel-strike impact (Exudyn's mass matrix and constraint
+Jacobian), the failure rules and, when a step starts in double stance, the whole step. Same
+events, failures and :class:`~exuwalker.results.StepResult`; the ground reaction on the
+stance foot, needed for the lift-off and slip rules, is m a - m g summed over the links.
+
+This is the compass gait's and the simplest walker's fast path: no constraints, no fine
+restart steps (explicit Runge-Kutta has no start-up transient) and steps of ~10 ms. Free
+knees and arc or point-set feet cannot use it (see :class:`~exuwalker.model.ExudynTreeWalker`).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .model import ExudynTreeWalker
+from .results import Event, StepResult, Trajectory
+from .step import LIFT_TOL, PEN_TOL, StepMap, _Failure, locate_crossing, relabel
+
+__all__ = ["TreeStepMap"]
+
+
+class TreeStepMap:
+    """Step map P (section state x of eq. 6 -> StepResult) of a point-foot, locked-knee
+    walker, single stance in minimal coordinates. ``base`` is the five-body StepMap it
+    delegates to."""
+
+    def __init__(self, params):
+        self.p = params
+        self.base = StepMap(params)
+        self.tree = ExudynTreeWalker(params, self.base.model.foot)
+        self.L = params.leg_length
+        self.model = self.base.model
+        links = self.tree.links
+        self._off = [np.array(o, float) for o, _, _, _ in links]
+        self._m = np.array([m for _, m, _, _ in links])
+        self._c = [np.array(c, float) for _, _, c, _ in links]
+        self._I = np.array([I for *_, I in links])
+        self._chain = [(tuple(map(float, o)), float(m), tuple(map(float, c))) for o, m, c, _ in links]
+        self._g = (float(self.tree.g[0]), float(self.tree.g[1]))
+        self._hip_joint = 1                     # the hip is the swing leg's joint
+        # swing foot in leg 2's link frame (its thigh's frame, origin at the hip)
+        p, pf = params, self.tree.pf
+        c, s = math.cos(p.psi0), math.sin(p.psi0)
+        self._foot2 = (float(c * pf[0] - s * pf[1]), float(-p.L_a + s * pf[0] + c * pf[1]))
+
+    # ------------------------------------------------------------ kinematics of the chain
+    def kinematics(self, qt, vt, at=None):
+        """Ground-frame (relative to the stance contact) hip position and velocity, swing-foot
+        point, link COM positions/velocities, and, with accelerations ``at``, the ground
+        reaction (tangential, normal) on the stance foot [N]: sum of m (a - g) over the links.
+        Plain floats: this runs after every integration step."""
+        cos, sin = math.cos, math.sin
+        qt = qt.tolist() if hasattr(qt, "tolist") else list(qt)
+        vt = vt.tolist() if hasattr(vt, "tolist") else list(vt)
+        acc = at is not None
+        if acc:
+            at = at.tolist() if hasattr(at, "tolist") else list(at)
+        phi = w = al = 0.0
+        ox = oy = vox = voy = aox = aoy = 0.0
+        gx, gy = self._g
+        Fx = Fy = 0.0
+        hip = hip_v = None
+        com, com_v, ws = [], [], []
+        c_prev = s_prev = 0.0
+        w_prev = al_prev = 0.0
+        for j, (off, m, c) in enumerate(self._chain):
+            if j > 0:                                   # joint j: offset in link j-1's frame
+                rx, ry = c_prev * off[0] - s_prev * off[1], s_prev * off[0] + c_prev * off[1]
+                ox += rx
+                oy += ry
+                vox -= w_prev * ry
+                voy += w_prev * rx
+                if acc:
+                    aox += -al_prev * ry - w_prev * w_prev * rx
+                    aoy += al_prev * rx - w_prev * w_prev * ry
+            if j == self._hip_joint:
+                hip, hip_v = (ox, oy), (vox, voy)
+            phi += qt[j]
+            w += vt[j]
+            cj, sj = cos(phi), sin(phi)
+            rx, ry = cj * c[0] - sj * c[1], sj * c[0] + cj * c[1]
+            com.append((ox + rx, oy + ry))
+            com_v.append((vox - w * ry, voy + w * rx))
+            ws.append(w)
+            if acc:
+                al += at[j]
+                Fx += m * (aox - al * ry - w * w * rx - gx)
+                Fy += m * (aoy + al * rx - w * w * ry - gy)
+            c_prev, s_prev, w_prev, al_prev = cj, sj, w, al
+        fx, fy = self._foot2
+        foot2 = (ox + c_prev * fx - s_prev * fy, oy + s_prev * fx + c_prev * fy)
+        return dict(hip=hip, hip_v=hip_v, foot2=foot2, w=ws, com=com, com_v=com_v,
+                    force=(Fx, Fy) if acc else None)
+
+    def energy(self, qt, vt):
+        """Total mechanical energy [J]: kinetic + gravity."""
+        k = self.kinematics(qt, vt)
+        E = 0.0
+        gx, gy = self._g
+        for j in range(len(qt)):
+            (vx, vy), (px, py) = k["com_v"][j], k["com"][j]
+            E += 0.5 * self._m[j] * (vx * vx + vy * vy) + 0.5 * self._I[j] * k["w"][j] ** 2
+            E -= self._m[j] * (gx * px + gy * py)
+        return E
+
+    def witness(self, qt, vt, at):
+        """Guard values as in StepMap.witness (stance contact at x = 0)."""
+        k = self.kinematics(qt, vt, at)
+        return dict(psi1=0.0, psi2=0.0, gap=float(k["foot2"][1]),
+                    ahead=float(k["foot2"][0]), hip_y=float(k["hip"][1]), hip_vx=float(k["hip_v"][0]),
+                    F1=k["force"], F2=(0.0, 0.0), double=False)
+
+    # ------------------------------------------------------------ the step map
+    def __call__(self, x, record: bool = True) -> StepResult:
+        x = np.asarray(x, float).copy()
+        base, tree, p, s = self.base, self.tree, self.p, self.p.solver
+        try:
+            q, v, double = base.initial_coordinates(x)
+        except _Failure as f:
+            return StepResult(x_start=x, ok=False, failure=f.code, reason=f"{f.reason} at t = {f.t:.4f} s")
+        if double:
+            return base(x, record=record)             # double stance: the five-body model
+        events: list[Event] = []
+        qt, vt = tree.tree_state(x)
+        samples = []
+        try:
+            t = 0.0
+            samples.append((t, qt.copy(), vt.copy(), tree.accelerations(qt, vt)))
+            while True:                                 # to the heel strike
+                t, grazed = self._integrate_phase(t, samples)
+                if not grazed:
+                    break
+            qt, vt = samples[-1][1], samples[-1][2]
+            x_minus = tree.section_state(qt, vt)
+            m = base.model
+            q, v = m.coordinates_from_state(x_minus)
+            m.set_foot_active(0, True, q)
+            m.set_foot_active(1, False)
+            vp, info = base.impact(q, v)
+            events.append(Event("heel_strike", t, 2, info))
+            x_end = relabel(m.state_from_coordinates(q, vp))
+            k_end = self.kinematics(qt, vt)
+            k0 = self.kinematics(samples[0][1], samples[0][2])
+            res = StepResult(x_start=x, ok=True, x_end=x_end, period=t,
+                             step_length=float(k_end["foot2"][0]),
+                             speed=float(k_end["hip"][0] - k0["hip"][0]) / t,
+                             info=dict(double_stance_start=False))
+        except _Failure as f:
+            res = StepResult(x_start=x, ok=False, failure=f.code, reason=f"{f.reason} at t = {f.t:.4f} s")
+        res.events = events
+        if record:
+            res.trajectory = self._trajectory(samples)
+        return res
+
+    def _integrate_phase(self, t, samples):
+        """Integrate from the last sample to the next located touch-down of the swing foot
+        (appending the samples, the located state last); returns (time, grazed): grazed if it
+        was not ahead of the stance foot (scuffing ignored). Failures raise."""
+        tree, base, p, s = self.tree, self.base, self.p, self.p.solver
+        t0, qt0, vt0, at0 = samples[-1]
+        state = {"prev": self.witness(qt0, vt0, at0), "hit": None}
+        base._prev_w = None
+        scuff = p.contact.scuffing == "fail"
+
+        def crossing(a, b):
+            """The guards of StepMap's single stance without kneecaps (locked knees)."""
+            if a["gap"] > LIFT_TOL and b["gap"] <= 0:
+                if b["ahead"] > s.hs_min_distance:
+                    return "heel_strike"
+                if scuff:
+                    return "scuffing"
+            elif scuff and b["gap"] < -PEN_TOL and b["ahead"] <= s.hs_min_distance:
+                return "scuffing"
+            return None
+
+        n_steps = [0]
+
+        def post_step(tt):
+            if tt <= samples[-1][0]:          # Exudyn reports the start itself (no step taken)
+                return True
+            n_steps[0] += 1
+            if n_steps[0] > self.MAX_STEPS:  # the error control collapsed the step size
+                state["hit"] = _Failure("solver_failure", f"more than {self.MAX_STEPS} explicit steps "
+                                        "in one phase (step size collapsed)", tt)
+                return False
+            qq, vv, aa = tree.current()
+            w = self.witness(qq, vv, aa)
+            samples.append((tt, qq, vv, aa))
+            try:
+                base._check_failures(w, tt)
+            except _Failure as f:
+                state["hit"] = f
+                return False
+            c = crossing(state["prev"], w)
+            if c is not None:
+                state["hit"], state["w"] = c, w
+                return False
+            state["prev"] = w
+            return True
+
+        ok = tree.integrate(qt0, vt0, t0, s.max_step_time, post_step)
+        hit = state["hit"]
+        if isinstance(hit, _Failure):
+            raise hit
+        if hit is None:
+            if not ok:
+                raise _Failure("solver_failure", tree.solver.GetErrorString().strip() or "integrator failed",
+                               samples[-1][0])
+            raise _Failure("no_heel_strike", f"no heel strike within {s.max_step_time:g} s", samples[-1][0])
+        if hit == "scuffing":
+            raise _Failure("scuffing", f"swing foot touched the ground {1e3 * state['w']['ahead']:.1f} mm "
+                                       "from the stance foot", samples[-1][0])
+        # locate: one explicit step of length dt from the sample before the crossing
+        end = samples.pop()
+        t_a, q_a, v_a = samples[-1][:3]
+
+        def trial(dt):
+            if not tree.integrate(q_a, v_a, t_a, t_a + dt, fixed_step=dt):
+                raise _Failure("solver_failure", "integrator failed while locating an event", t_a + dt)
+            qq, vv, aa = (np.array(z) for z in tree.current())
+            w = self.witness(qq, vv, aa)
+            return w["gap"], w["gap"] <= 0, (qq, vv, aa, w)
+
+        hi, res = locate_crossing(trial, 0.0, end[0] - t_a, state["prev"]["gap"], state["w"]["gap"],
+                                  s.event_tolerance, self.DT_MIN)
+        if res is None:
+            _, _, res = trial(hi)
+        qq, vv, aa, w = res
+        te = t_a + hi
+        samples.append((te, qq, vv, aa))
+        base._check_failures(w, te)
+        if w["ahead"] <= s.hs_min_distance:
+            # located touch-down not ahead of the stance foot: a graze passing it (as StepMap)
+            if scuff:
+                raise _Failure("scuffing", f"swing foot touched the ground {1e3 * w['ahead']:.1f} mm "
+                                           "from the stance foot", te)
+            return te, True
+        return te, False
+
+    MAX_STEPS = 20000  # explicit steps per phase before giving up (a step takes ~10 ms of time)
+    DT_MIN = 1e-9      # [s] shortest trial step: Exudyn's step loop ends steps within 1e-10 s
+                       # of the end time, so shorter steps never finish (measured: 8e-11 hangs)
+
+    def _trajectory(self, samples) -> Trajectory:
+        n = len(samples)
+        t = np.array([s_[0] for s_ in samples])
+        Q, QD = np.empty((n, 6)), np.empty((n, 6))
+        F, CX, G, E = np.zeros((n, 4)), np.zeros((n, 2)), np.zeros((n, 2)), np.empty(n)
+        for i, (tt, qt, vt, at) in enumerate(samples):
+            k = self.kinematics(qt, vt, at)
+            x = self.tree.section_state(qt, vt)
+            Q[i] = [k["hip"][0], k["hip"][1], *x[:4]]
+            QD[i] = [k["hip_v"][0], k["hip_v"][1], *x[4:]]
+            F[i, :2] = k["force"]
+            CX[i] = (0.0, k["foot2"][0])
+            G[i] = (0.0, k["foot2"][1])
+            E[i] = self.energy(qt, vt)
+        return Trajectory(t, Q, QD, F, CX, E, G)
+
