@@ -43,7 +43,6 @@ Measured:
 import argparse
 import cProfile
 import io
-import math
 import platform
 import pstats
 import statistics
@@ -57,7 +56,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from exuwalker.io import write_json              # noqa: E402
-from exuwalker.params import model_from_dict     # noqa: E402
+from exuwalker.params import load_model          # noqa: E402
 from exuwalker.step import make_step_map         # noqa: E402
 
 SLOPE = 0.0525          # Drake's default slope [rad] (> 0 descends in Drake's convention)
@@ -66,15 +65,11 @@ AGREE = 1e-6            # a step agrees if the post-impact state and period matc
 
 
 def compass_params(step_size=1e-3, **solver):
-    """Drake's default compass gait as an exuwalker model."""
-    d = {"name": "compass_gait_drake", "gravity": 9.81, "slope_deg": -math.degrees(SLOPE),
-         "hip": {"mass": 10.0, "inertia": 0.0},
-         "thigh": {"mass": 2.5, "inertia": 0.0, "length": 0.5, "com": 0.5},
-         "shank": {"mass": 2.5, "inertia": 0.0, "length": 0.5, "com": 0.0},
-         "knee": {"stiffness": 0.0, "damping": 0.0, "locked": True},
-         "foot": {"type": "point"}, "contact": {"scuffing": "ignore"},
-         "solver": {"step_size": step_size, "hs_min_distance": 1e-3, **solver}}
-    return model_from_dict(d)
+    """Drake's default compass gait (models/compass_gait.yaml), on the five-body model unless
+    ``solver`` asks for the tree formulation."""
+    over = {"solver.formulation": "bodies", "solver.step_size": step_size}
+    over.update({f"solver.{k}": v for k, v in solver.items()})
+    return load_model(ROOT / "models" / "compass_gait.yaml", **over)
 
 
 def drake_to_ours(xd):

@@ -66,6 +66,10 @@ class _Failure(Exception):
         super().__init__(reason)
         self.code, self.reason, self.t = code, reason, t
 
+    def result(self, x) -> StepResult:
+        """The failed StepResult of a step from x."""
+        return StepResult(x_start=x, ok=False, failure=self.code, reason=f"{self.reason} at t = {self.t:.4f} s")
+
 
 class StepMap:
     """Step map P of the Exudyn walker: section state x (eq. 6) just after a heel strike of
@@ -231,7 +235,7 @@ class StepMap:
             res = StepResult(x_start=x, ok=True, x_end=x_end, period=t, step_length=step_length,
                              speed=hip_adv / t, info=dict(double_stance_start=bool(samples[0][4])))
         except _Failure as f:
-            res = StepResult(x_start=x, ok=False, failure=f.code, reason=f"{f.reason} at t = {f.t:.4f} s")
+            res = f.result(x)
         res.events = events
         if record:
             res.trajectory = self._trajectory(samples)

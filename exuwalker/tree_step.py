@@ -120,11 +120,11 @@ class TreeStepMap:
     # ------------------------------------------------------------ the step map
     def __call__(self, x, record: bool = True) -> StepResult:
         x = np.asarray(x, float).copy()
-        base, tree, p, s = self.base, self.tree, self.p, self.p.solver
+        base, tree = self.base, self.tree
         try:
             q, v, double = base.initial_coordinates(x)
         except _Failure as f:
-            return StepResult(x_start=x, ok=False, failure=f.code, reason=f"{f.reason} at t = {f.t:.4f} s")
+            return f.result(x)
         if double:
             return base(x, record=record)             # double stance: the five-body model
         events: list[Event] = []
@@ -153,7 +153,7 @@ class TreeStepMap:
                              speed=float(k_end["hip"][0] - k0["hip"][0]) / t,
                              info=dict(double_stance_start=False))
         except _Failure as f:
-            res = StepResult(x_start=x, ok=False, failure=f.code, reason=f"{f.reason} at t = {f.t:.4f} s")
+            res = f.result(x)
         res.events = events
         if record:
             res.trajectory = self._trajectory(samples)

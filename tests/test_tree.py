@@ -1,6 +1,5 @@
 """The point-foot fast path (exuwalker.tree_step, solver.formulation: tree) against the
 five-body Exudyn model, exact conservation, and Drake's compass-gait limit cycle."""
-import math
 
 import numpy as np
 import pytest
@@ -13,9 +12,8 @@ from exuwalker.step import StepMap, make_step_map
 from exuwalker.tree_step import TreeStepMap
 from exuwalker.gait import find_fixed_point
 
-from conftest import NOMINAL
+from conftest import NOMINAL, ROOT
 
-SLOPE = 0.0525
 # Drake's CompassGait limit cycle just after the reset (benchmarks/compass_gait.py: RK5 at
 # accuracy 1e-12, iterated to a one-step residual of 6e-11): [stance, swing, stancedot,
 # swingdot] in Drake's convention, period 0.7344606 s
@@ -24,15 +22,8 @@ DRAKE_PERIOD = 0.7344606212917917
 
 
 def compass(**solver):
-    """Drake's default compass gait (m_h 10, m 5 at 0.5 m, l 1) as an exuwalker model."""
-    d = {"name": "compass", "gravity": 9.81, "slope_deg": -math.degrees(SLOPE),
-         "hip": {"mass": 10.0, "inertia": 0.0},
-         "thigh": {"mass": 2.5, "inertia": 0.0, "length": 0.5, "com": 0.5},
-         "shank": {"mass": 2.5, "inertia": 0.0, "length": 0.5, "com": 0.0},
-         "knee": {"stiffness": 0.0, "damping": 0.0, "locked": True},
-         "foot": {"type": "point"}, "contact": {"scuffing": "ignore"},
-         "solver": {"hs_min_distance": 1e-3, "formulation": "tree", **solver}}
-    return model_from_dict(d)
+    """Drake's default compass gait (m_h 10, m 5 at 0.5 m, l 1): models/compass_gait.yaml."""
+    return load_model(ROOT / "models" / "compass_gait.yaml", **{f"solver.{k}": v for k, v in solver.items()})
 
 
 def drake_to_ours(xd):

@@ -44,7 +44,6 @@ from __future__ import annotations
 
 import itertools
 import math
-from typing import Optional
 
 import numpy as np
 from scipy.integrate import solve_ivp
