@@ -556,10 +556,7 @@ class ExudynTreeWalker:
         if not p.knee_locked:
             raise ValueError("solver.formulation tree needs locked knees (knee.locked: true)")
         self.pf = np.array(arc[0], float)                 # foot point, shank frame (from the knee)
-        self.locked = True
         self.g = np.array([-p.g * math.sin(p.slope), -p.g * math.cos(p.slope)])
-        s = p.solver
-        self.rtol, self.atol = s.tree_tolerance, s.tree_tolerance
         self._sc = exu.SystemContainer()
         self.mbs = self._sc.AddSystem()
         self._build()
@@ -569,8 +566,7 @@ class ExudynTreeWalker:
         ti = ss.timeIntegration
         ti.verboseMode = 0
         ti.automaticStepSize = True
-        ti.absoluteTolerance = self.atol
-        ti.relativeTolerance = self.rtol
+        ti.absoluteTolerance = ti.relativeTolerance = p.solver.tree_tolerance
         ti.minimumStepSize = 1e-9
         ti.explicit.computeEndOfStepAccelerations = True
         ss.solution.file.write = False
@@ -633,8 +629,6 @@ class ExudynTreeWalker:
             linkInertiasCOM=exu.Matrix3DList([np.diag([0.0, 0.0, I]) for *_, I in links]),
             linkCOMs=exu.Vector3DList([[c[0], c[1], 0.0] for _, _, c, _ in links]),
             linkMasses=[m for _, m, _, _ in links],
-            jointPControlVector=[0.0] * n, jointDControlVector=[0.0] * n,
-            jointPositionOffsetVector=[0.0] * n, jointVelocityOffsetVector=[0.0] * n,
             gravity=[self.g[0], self.g[1], 0.0]))
         self.links = links
 
