@@ -393,6 +393,11 @@ class StepMap:
             return value(w), crossed(w), (qq, vv, ll, w)
 
         hi, res = locate_crossing(trial, lo_off, t_b - t_a, ga, gb, s.event_tolerance, self.DT_MIN)
+        if hi <= 0.0:
+            # the crossing was reported at the start state itself (Exudyn reports it as a step)
+            # and no step of DT_MIN crosses: a guard chattering on its switching surface (seen
+            # once in the Fig. 7 study: a stance kneecap at psi = psi0 with psi_dot ~ 0)
+            raise _Failure("solver_failure", f"{hit} guard chattering at its switching surface", t_a)
         if res is None:
             # the returned state is the one at the far end of the bracket
             self._trial(q_a, v_a, t_a, hi)
