@@ -100,3 +100,18 @@ def test_fixed_point_on_the_tree_path():
     g = find_fixed_point(make_step_map(compass()), drake_to_ours(DRAKE_CYCLE) * 1.01)
     assert g.converged and g.stable
     assert np.abs(g.fixed_point - drake_to_ours(DRAKE_CYCLE)).max() < 1e-8
+
+
+def test_simplest_walker_on_the_tree_path():
+    """Garcia et al. 1998's simplest walker (beta = 1e-5, gamma = 0.009) on the tree path: the
+    long-period gait theta* 0.2003109, period 3.8825, |lambda| 0.5891. Measured 0.2003094
+    (O(beta): 0.2002959 at beta = 1e-4), 3.882454, 0.58902; bounds 1e-5, 1e-3, 2e-3. (The
+    five-body model at h = 0.01 needs its multipliers from a reduced map for this accuracy,
+    tests/test_classical.py.)"""
+    from test_classical import garcia_params, section_state, LONG, GAMMA
+    P = make_step_map(garcia_params(1e-5).replace(**{"solver.formulation": "tree"}))
+    g = find_fixed_point(P, section_state(0.2003, -0.1998))
+    assert g.converged and g.stable
+    assert g.fixed_point[0] + GAMMA == pytest.approx(LONG["theta"], abs=1e-5)
+    assert g.metrics["period"] == pytest.approx(LONG["period"], abs=1e-3)
+    assert abs(g.multipliers[0]) == pytest.approx(LONG["mult"], abs=2e-3)
