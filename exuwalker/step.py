@@ -71,6 +71,40 @@ class _Failure(Exception):
         return StepResult(x_start=x, ok=False, failure=self.code, reason=f"{self.reason} at t = {self.t:.4f} s")
 
 
+def touchdown_guard(a, b, solver, scuff):
+    """Swing-foot guard of single stance between witnesses a and b: "heel_strike" (the foot
+    came down ahead of the stance foot), "scuffing" (it came down, or was dragged into the
+    ground, beside or behind it, and ``scuff`` makes that a failure) or None."""
+    if a["gap"] > LIFT_TOL and b["gap"] <= 0:
+        if b["ahead"] > solver.hs_min_distance:
+            return "heel_strike"
+        if scuff:
+            return "scuffing"
+    elif scuff and b["gap"] < -PEN_TOL and b["ahead"] <= solver.hs_min_distance:
+        return "scuffing"
+    return None
+
+
+def is_graze(w, t, solver, scuff):
+    """Whether a located touch-down (witness w at time t) is a graze: the crossing step ended
+    ahead of the stance foot, the located touch-down is not (legs of equal length pass the
+    ground there). A graze is a scuffing failure when ``scuff``, else the swing goes on."""
+    if w["ahead"] > solver.hs_min_distance:
+        return False
+    if scuff:
+        raise _Failure("scuffing", f"swing foot touched the ground {1e3 * w['ahead']:.1f} mm "
+                                   "from the stance foot", t)
+    return True
+
+
+def finish_step(res, events, record, trajectory):
+    """Attach the events and, with ``record``, the trajectory (a callable) to a StepResult."""
+    res.events = events
+    if record:
+        res.trajectory = trajectory()
+    return res
+
+
 class StepMap:
     """Step map P of the Exudyn walker: section state x (eq. 6) just after a heel strike of
     leg 1 -> :class:`~exuwalker.results.StepResult` just after the next heel strike (legs
@@ -198,7 +232,10 @@ class StepMap:
             fine = True
             while True:
                 ev, q, v, lam, t = self._integrate_phase(q, v, t, double, samples, events, fine)
-                fine = ev != "arc" or self._fine_after_arc
+                # no fine restart steps after an arc switch of a chain foot: the velocities are
+                # continuous there (only the curvature jumps); the fine steps changed the step
+                # by < 1e-6 at 1.9x the cost (16 arcs, measured 2026-12-14)
+                fine = ev != "arc"
                 if ev == "cap":
                     leg = 0 if self._cap_key == "psi1" else 1
                     m.set_cap_engaged(leg, not m.cap_engaged[leg])   # the located branch switch
@@ -236,10 +273,7 @@ class StepMap:
                              speed=hip_adv / t, info=dict(double_stance_start=bool(samples[0][4])))
         except _Failure as f:
             res = f.result(x)
-        res.events = events
-        if record:
-            res.trajectory = self._trajectory(samples)
-        return res
+        return finish_step(res, events, record, lambda: self._trajectory(samples))
 
     def _project(self, q, v):
         """Project velocities onto the active constraints (M-orthogonally)."""
@@ -275,11 +309,6 @@ class StepMap:
                 if abs(F[0]) > mu * F[1] and abs(Fp[0]) > mu * Fp[1]:
                     raise _Failure("slip", f"foot {i + 1} needs friction {abs(F[0]) / max(F[1], 1e-12):.3f} > {mu:g}", t)
 
-    # no fine restart steps after an arc switch of a chain foot: the velocities are continuous
-    # there (only the curvature jumps), and the fine steps changed the step by < 1e-6 while
-    # costing 1.9x (16 arcs, measured 2026-12-14)
-    _fine_after_arc = False
-
     def _integrate_phase(self, q, v, t, double, samples, events, fine=True):
         """Integrate until the next located event; returns (kind, q, v, lam, t) at the event."""
         m, p, s = self.model, self.p, self.p.solver
@@ -304,14 +333,8 @@ class StepMap:
             if double:
                 if settled and a["F2"][1] > 0 >= b["F2"][1]:
                     return "toe_off"
-            elif a["gap"] > LIFT_TOL and b["gap"] <= 0:
-                if b["ahead"] > s.hs_min_distance:
-                    return "heel_strike"
-                if scuff:
-                    return "scuffing"
-            elif scuff and b["gap"] < -PEN_TOL and b["ahead"] <= s.hs_min_distance:
-                return "scuffing"                       # a swing foot dragged into the ground
-            return None
+                return None
+            return touchdown_guard(a, b, s, scuff)
 
         def post_step(tt):
             qq, vv, ll = m.current()
@@ -411,12 +434,7 @@ class StepMap:
         except _Failure:
             if hit != "toe_off":
                 raise
-        if hit == "heel_strike" and w["ahead"] <= s.hs_min_distance:
-            # the crossing step ended ahead of the stance foot, the located touch-down is not:
-            # the swing foot grazed the ground passing the stance foot (legs of equal length)
-            if scuff:
-                raise _Failure("scuffing", f"swing foot touched the ground {1e3 * w['ahead']:.1f} mm "
-                                           "from the stance foot", te)
+        if hit == "heel_strike" and is_graze(w, te, s, scuff):
             hit = "graze"
         return hit, qq, vv, ll, te
 

@@ -21,7 +21,7 @@ import numpy as np
 
 from .model import ExudynTreeWalker
 from .results import Event, StepResult, Trajectory
-from .step import LIFT_TOL, PEN_TOL, StepMap, _Failure, locate_crossing, relabel
+from .step import StepMap, _Failure, finish_step, is_graze, locate_crossing, relabel, touchdown_guard
 
 __all__ = ["TreeStepMap"]
 
@@ -99,9 +99,9 @@ class TreeStepMap:
         return dict(hip=hip, hip_v=hip_v, foot2=foot2, w=ws, com=com, com_v=com_v,
                     force=(Fx, Fy) if acc else None)
 
-    def energy(self, qt, vt):
-        """Total mechanical energy [J]: kinetic + gravity."""
-        k = self.kinematics(qt, vt)
+    def energy(self, qt, vt, k=None):
+        """Total mechanical energy [J]: kinetic + gravity (``k``: kinematics(qt, vt), if known)."""
+        k = k or self.kinematics(qt, vt)
         E = 0.0
         gx, gy = self._g
         for j in range(len(qt)):
@@ -154,10 +154,7 @@ class TreeStepMap:
                              info=dict(double_stance_start=False))
         except _Failure as f:
             res = f.result(x)
-        res.events = events
-        if record:
-            res.trajectory = self._trajectory(samples)
-        return res
+        return finish_step(res, events, record, lambda: self._trajectory(samples))
 
     def _integrate_phase(self, t, samples):
         """Integrate from the last sample to the next located touch-down of the swing foot
@@ -168,17 +165,6 @@ class TreeStepMap:
         state = {"prev": self.witness(qt0, vt0, at0), "hit": None}
         base._prev_w = None
         scuff = p.contact.scuffing == "fail"
-
-        def crossing(a, b):
-            """The guards of StepMap's single stance without kneecaps (locked knees)."""
-            if a["gap"] > LIFT_TOL and b["gap"] <= 0:
-                if b["ahead"] > s.hs_min_distance:
-                    return "heel_strike"
-                if scuff:
-                    return "scuffing"
-            elif scuff and b["gap"] < -PEN_TOL and b["ahead"] <= s.hs_min_distance:
-                return "scuffing"
-            return None
 
         n_steps = [0]
 
@@ -198,7 +184,7 @@ class TreeStepMap:
             except _Failure as f:
                 state["hit"] = f
                 return False
-            c = crossing(state["prev"], w)
+            c = touchdown_guard(state["prev"], w, s, scuff)      # no kneecaps: locked knees
             if c is not None:
                 state["hit"], state["w"] = c, w
                 return False
@@ -236,13 +222,7 @@ class TreeStepMap:
         te = t_a + hi
         samples.append((te, qq, vv, aa))
         base._check_failures(w, te)
-        if w["ahead"] <= s.hs_min_distance:
-            # located touch-down not ahead of the stance foot: a graze passing it (as StepMap)
-            if scuff:
-                raise _Failure("scuffing", f"swing foot touched the ground {1e3 * w['ahead']:.1f} mm "
-                                           "from the stance foot", te)
-            return te, True
-        return te, False
+        return te, is_graze(w, te, s, scuff)
 
     MAX_STEPS = 20000  # explicit steps per phase before giving up (a step takes ~10 ms of time)
     DT_MIN = 1e-9      # [s] shortest trial step: Exudyn's step loop ends steps within 1e-10 s
@@ -261,6 +241,6 @@ class TreeStepMap:
             F[i, :2] = k["force"]
             CX[i] = (0.0, k["foot2"][0])
             G[i] = (0.0, k["foot2"][1])
-            E[i] = self.energy(qt, vt)
+            E[i] = self.energy(qt, vt, k)
         return Trajectory(t, Q, QD, F, CX, E, G)
 
