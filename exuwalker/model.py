@@ -263,8 +263,7 @@ class ExudynWalker:
         q[hx], q[hy] = q[ix] + rx, q[iy] + ry
         v[hx], v[hy] = v[ix] - v[ip] * ry, v[iy] + v[ip] * rx
         if mbs.GetObjectParameter(self.feet[leg], "activeConnector"):
-            self.X0[leg] = q[hx] + r * q[ip]
-            mbs.SetObjectParameter(self.feet_x[leg], "offset", -self.X0[leg])
+            self._set_no_slip_reference(leg, q)
         return q, v
 
     def arc_margin(self, leg, q):
@@ -386,19 +385,9 @@ class ExudynWalker:
     def set_foot_active(self, leg, active, q=None):
         """Switch the rolling constraint of foot ``leg`` (0/1) on or off (eq. 4); when switched
         on at body coordinates q, the no-slip reference X0 is set so that it holds there."""
-        if self.foot_kind == "arcs":
+        if self.foot_kind in ("arc", "arcs"):
             if active and q is not None:
-                hx = self.hub_idx[leg][0]
-                self.X0[leg] = q[hx] + float(self.foot.radii[self.arc_k[leg]]) * q[self._shank_idx[leg][2]]
-                self.mbs.SetObjectParameter(self.feet_x[leg], "offset", -self.X0[leg])
-            self.mbs.SetObjectParameter(self.feet[leg], "activeConnector", bool(active))
-            self.mbs.SetObjectParameter(self.feet_x[leg], "activeConnector", bool(active))
-            return
-        if self.foot_kind == "arc":
-            if active and q is not None:
-                i = self.idx[2 + 2 * leg]
-                self.X0[leg] = q[i[0]] + self.arc_radius * q[i[2]]
-                self.mbs.SetObjectParameter(self.feet_x[leg], "offset", -self.X0[leg])
+                self._set_no_slip_reference(leg, q)
             self.mbs.SetObjectParameter(self.feet[leg], "activeConnector", bool(active))
             self.mbs.SetObjectParameter(self.feet_x[leg], "activeConnector", bool(active))
             return
@@ -408,6 +397,16 @@ class ExudynWalker:
             i = self.idx[2 + 2 * leg]
             self.X0[leg] = q[i[0]] + rx - S
         self.mbs.SetObjectParameter(self.feet[leg], "activeConnector", bool(active))
+
+    def _set_no_slip_reference(self, leg, q):
+        """Arc feet: X0 = x + r phi of the rolling arc's centre (the shank node, or the hub of
+        an arc chain) at body coordinates q, so that no slip holds there."""
+        if self.foot_kind == "arcs":
+            x, r = q[self.hub_idx[leg][0]], float(self.foot.radii[self.arc_k[leg]])
+        else:
+            x, r = q[self._shank_idx[leg][0]], self.arc_radius
+        self.X0[leg] = x + r * q[self._shank_idx[leg][2]]
+        self.mbs.SetObjectParameter(self.feet_x[leg], "offset", -self.X0[leg])
 
     def _foot_r(self, leg, q):
         i = self.idx[2 + 2 * leg]
