@@ -1,7 +1,7 @@
 """Search for the consistent nominal walker (``knee.cap_in_impact: free``): the path through
 parameter space that gave ``models/nominal.yaml`` (docs/nominal.md).
 
-Start: the shipped nominal parameters (models/nominal_stop.yaml) with free caps, at -2.6 deg. Its
+Start: the first design's parameters (models/nominal_stop.yaml) with free caps, at -2.6 deg. Its
 free-cap gait is stable but needs friction 1.04 (the kneecap catches the hyperextending new
 stance knee within 1 ms of heel strike). The search follows that gait by continuation
 (:func:`exuwalker.gait.continue_branch`, warm-started Newton shooting), one parameter at a time:
@@ -31,9 +31,11 @@ Printed per point: |lambda|max, peak friction need |F_t|/F_n of the stance foot,
 impulse ratio |P_t|/P_n, min swing-foot clearance, max stance-knee flexion (deg below the cap)
 and hyperextension (deg above it), period, step length, knee-strike time. Writes
 ``nominal_search.json`` into ``--out`` (default out/nominal_search); ``--write FILE`` writes the
-final model file (initial_state = the Exudyn fixed point at h = 1e-4 s).
+final model file (``name: nominal``; initial_state = the Exudyn fixed point at h = 1e-4 s);
+the shipped ``models/nominal.yaml`` is this search's result (``--write models/nominal.yaml``).
 
     nice -n 15 python studies/nominal_search.py [--quick] [--no-verify] [--out DIR] [--write FILE]
+    nice -n 15 python studies/nominal_search.py --write models/nominal.yaml
 
 Runtime (one core, shared machine, nice 15): 15 min in full (measured 895 s), about 12 min
 with --quick.
@@ -153,7 +155,7 @@ def exudyn_gait(p, x, h):
 
 
 def write_model(path, p, x_star, note):
-    """The final model file in the style of models/nominal_stop.yaml."""
+    """The final model file (``name: nominal``), in the style of the shipped models/nominal.yaml."""
     s = p.to_dict()
     xs = [math.degrees(v) if i < 4 else v for i, v in enumerate(x_star)]
     init = "\n".join(f"  {n + ('_deg' if i < 4 else '')}: {v:.12f}" for i, (n, v) in enumerate(zip(STATE_NAMES, xs)))
@@ -161,7 +163,7 @@ def write_model(path, p, x_star, note):
     text = f"""# exuwalker consistent nominal walker: robot scale (0.55 m legs, 6 kg), human roll-over feet,
 # viscoelastic kneecaps of eq. (2) taken literally in the heel-strike impulse (cap_in_impact: free).
 # Found by studies/nominal_search.py (docs/nominal.md, "The consistent nominal (free caps)").
-name: nominal_free
+name: nominal
 gravity: {s['gravity']}
 slope_deg: {s['slope_deg']}
 hip:   {{mass: {s['hip']['mass']}, inertia: {s['hip']['inertia']}}}
@@ -185,7 +187,7 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="skip the neighbourhood scans")
     ap.add_argument("--no-verify", action="store_true", help="skip the Exudyn check and the off-orbit walk")
     ap.add_argument("--out", default="out/nominal_search")
-    ap.add_argument("--write", help="write the final model file here (needs the Exudyn check)")
+    ap.add_argument("--write", help="write the final model file here, e.g. models/nominal.yaml (needs the Exudyn check)")
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
     start = load_model(a.model, **{"knee.cap_in_impact": "free"})
