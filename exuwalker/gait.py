@@ -20,6 +20,7 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
+from .hybrid.guards import PASSING
 from .results import StepResult, _plain
 
 __all__ = ["GaitResult", "find_fixed_point", "multipliers", "gait_metrics", "continue_branch",
@@ -370,8 +371,10 @@ def _estimate(P, Pf, factor, x, r, J, eps, rf):
 def gait_metrics(P, r: StepResult) -> dict:
     """Metrics of one step of a gait: period [s], step_length [m], speed [m/s], cot (eq. 7,
     sin|alpha|), cot_energy (energy lost / (weight x distance)), knee_strike_time [s],
-    double_stance_time [s], min_clearance [m] (swing-foot gap while it passes the stance foot),
-    friction_needed (peak |F_t|/F_n of the stance foot), impact_energy_loss [J]."""
+    double_stance_time [s], min_clearance [m] (swing-foot gap in single stance while it passes
+    the stance foot: the ``clearance`` monitor, :data:`~exuwalker.hybrid.guards.MONITORS`, also
+    without a recorded trajectory), knee_collapse_margin_deg (the smallest stance-knee angle
+    above the collapse limit), friction_needed (peak |F_t|/F_n of the stance foot), impact_energy_loss [J]."""
     p = getattr(P, "p", None)
     d = dict(period=r.period, step_length=r.step_length, speed=r.speed)
     if p is not None:
@@ -379,6 +382,11 @@ def gait_metrics(P, r: StepResult) -> dict:
     d["knee_strike_time"] = r.event_time("knee_strike")
     to = r.event_time("toe_off")
     d["double_stance_time"] = 0.0 if math.isnan(to) else to
+    mon = r.info.get("monitors") or {}
+    if "clearance" in mon:
+        d["min_clearance"] = mon["clearance"] if math.isfinite(mon["clearance"]) else float("nan")
+    if "knee_margin" in mon and math.isfinite(mon["knee_margin"]):
+        d["knee_collapse_margin_deg"] = math.degrees(mon["knee_margin"])
     hs = [e for e in r.events if e.kind == "heel_strike"]
     if hs:
         d["impact_energy_loss"] = hs[-1].info.get("energy_loss", float("nan"))
@@ -388,10 +396,10 @@ def gait_metrics(P, r: StepResult) -> dict:
             m_tot = p.M + 2 * (p.m_a + p.m_b)
             E_post = tr.energy[-1] - d.get("impact_energy_loss", 0.0)
             d["cot_energy"] = (tr.energy[0] - E_post) / (m_tot * p.g * r.step_length)
-            L = p.leg_length
-            if tr.gap is not None:
+            if tr.gap is not None and "clearance" not in mon:
+                # a formulation without monitors: the same definition on the recorded samples
                 rel = tr.contact_x[:, 1] - tr.contact_x[:, 0]
-                mid = np.abs(rel) < 0.25 * L
+                mid = np.abs(rel) < PASSING * p.leg_length
                 d["min_clearance"] = float(np.min(tr.gap[mid, 1])) if np.any(mid) else float("nan")
         Fn, Ft = tr.force[:, 1], tr.force[:, 0]
         ok = Fn > 1e-9

@@ -7,6 +7,7 @@ relabelled so that leg 1 is again the stance leg, or a failure with its reason.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import math
 from typing import Optional
 
 import numpy as np
@@ -119,16 +120,18 @@ class StepResult:
 
 
 def _plain(v):
-    """JSON-friendly version of numbers and arrays (NaN -> None)."""
+    """JSON-friendly version of numbers, arrays and dicts (NaN and inf -> None)."""
     if v is None:
         return None
     if isinstance(v, np.ndarray):
         return [_plain(x) for x in v.tolist()]
     if isinstance(v, (list, tuple)):
         return [_plain(x) for x in v]
+    if isinstance(v, dict):
+        return {k: _plain(x) for k, x in v.items()}
     if isinstance(v, (np.floating, float)):
         v = float(v)
-        return None if v != v else v
+        return v if math.isfinite(v) else None
     if isinstance(v, (np.integer,)):
         return int(v)
     if isinstance(v, (np.bool_,)):

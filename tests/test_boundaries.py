@@ -18,10 +18,11 @@ from exuwalker.study.boundaries import (Point, assemble, crossing_type, failure_
 TOL = 0.01
 
 
-def _gait(lead=None, converged=True, reason=""):
+def _gait(lead=None, converged=True, reason="", monitors=None):
     mult = None if lead is None else np.array([lead, 0.1 + 0j])
+    step = None if monitors is None else SimpleNamespace(ok=True, info={"monitors": monitors})
     return SimpleNamespace(converged=converged, multipliers=mult, reason=reason, fixed_point=np.zeros(8),
-                           jacobian=None)
+                           jacobian=None, step=step)
 
 
 class Law:
@@ -29,8 +30,8 @@ class Law:
     "stable:<z>" (leading multiplier function), "fail:<code>" (the step map fails: no gait),
     "noconv" (no fixed point found, every step succeeds)."""
 
-    def __init__(self, lead, failures):
-        self.lead, self.failures, self.calls = lead, failures, 0
+    def __init__(self, lead, failures, monitors=None):
+        self.lead, self.failures, self.calls, self.monitors = lead, failures, 0, monitors
 
     def gait(self, s):
         for lo, hi, code in self.failures:
@@ -41,7 +42,7 @@ class Law:
                     c = code.split(":")[1]
                     return _gait(None, True, f"stability unknown: a perturbed step failed ({c}: because)")
                 return _gait(None, False, f"Newton step failed ({code}: swing foot touched the ground)")
-        return _gait(self.lead(s))
+        return _gait(self.lead(s), monitors=None if self.monitors is None else self.monitors(s))
 
     def evaluate(self, s, warm, full=True, source="locate"):
         self.calls += 1
@@ -120,6 +121,46 @@ def test_a_gait_whose_perturbed_steps_fail_marks_that_constraint():
     law = Law(lambda s: complex(0.5, 0), [(-1.6, -1.42, "perturbed:scuffing"), (-1.42, 0.0, "scuffing")])
     tr = trace_value(law.coarse(SLOPES), law.evaluate, TOL)
     assert tr.windows[0].hi.type == "scuffing" and abs(tr.windows[0].hi.slope - -1.6) <= TOL
+
+
+def _grazing(s_g):
+    """Swing-foot clearance [m] falling (curved) to zero at s_g; the knee far from collapse."""
+    return lambda s: {"clearance": 0.006 * (s_g - s) + 0.004 * (s_g - s) ** 2, "knee_margin": 0.17}
+
+
+def test_a_grazing_swing_foot_is_located_on_its_clearance_monitor():
+    """Beyond a grazing swing foot Newton finds no fixed point (the step map jumps to an early
+    heel strike there) and no failure code says why: the clearance monitor of the stable gaits
+    types the end (scuffing) and its secant locates it in fewer solves than bisection."""
+    s_g = -0.9037
+    lead = lambda s: complex(0.6, 0.0)
+    law = Law(lead, [(s_g + 1e-12, 0.0, "noconv")], monitors=_grazing(s_g))
+    tr = trace_value(law.coarse(SLOPES), law.evaluate, TOL)
+    hi = tr.windows[0].hi
+    assert hi.type == "scuffing" and min(hi.bracket) <= s_g <= max(hi.bracket)
+    assert abs(hi.bracket[0] - hi.bracket[1]) <= TOL and hi.monitors_inside["clearance"] > 0
+    with_monitor = law.calls
+    blind = Law(lead, [(s_g + 1e-12, 0.0, "noconv")])          # the same law without monitors
+    tr_b = trace_value(blind.coarse(SLOPES), blind.evaluate, TOL)
+    assert tr_b.windows[0].hi.type == "branch_end" and min(tr_b.windows[0].hi.bracket) <= s_g
+    assert with_monitor <= 4 < blind.calls, (with_monitor, blind.calls)
+
+
+def test_a_monitor_whose_zero_lies_far_beyond_the_end_neither_types_nor_misleads():
+    """The branch ends (no fixed point, lambda far from +1) at -2.1 deg while the clearance
+    would reach zero only at -0.5 deg: branch_end, located by bisection to tolerance."""
+    law = Law(lambda s: complex(-0.5, 0.0), [(-2.1, 0.0, "noconv")], monitors=_grazing(-0.5))
+    tr = trace_value(law.coarse(SLOPES), law.evaluate, TOL)
+    hi = tr.windows[0].hi
+    assert hi.type == "branch_end" and min(hi.bracket) <= -2.1 <= max(hi.bracket) + 1e-12
+    assert abs(hi.bracket[0] - hi.bracket[1]) <= TOL
+
+
+def test_a_constant_monitor_leaves_the_failure_code_and_bisection():
+    law = Law(lambda s: complex(0.5, 0), [(-6.0, -4.123, "knee_collapse")],
+              monitors=lambda s: {"clearance": 0.02, "knee_margin": 0.17})
+    w = trace_value(law.coarse(SLOPES), law.evaluate, TOL).windows[0]
+    assert w.lo.type == "knee_collapse" and abs(w.lo.slope - -4.123) <= TOL
 
 
 def test_a_fold_where_the_branch_turns_back():

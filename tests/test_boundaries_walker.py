@@ -152,3 +152,53 @@ def test_resume_reuses_tasks_seeds_and_probes(traced, monkeypatch):
     s = run_study(st, workers=1, progress=False, resume=True)
     assert calls == [] and s.computed == [] and len(s.skipped) == len(st.tasks)
     assert json.loads((folder / "boundaries" / "boundaries.json").read_text()) == doc
+
+
+# ---------------------------------------------------------------- a grazing swing foot
+def test_the_nominals_shallow_end_is_its_swing_foot_grazing_the_ground(tmp_path):
+    """The consistent nominal (models/nominal.yaml) walks down to about -0.90 deg; there its
+    swing foot's clearance while passing the stance foot reaches zero and, beyond, Newton
+    finds no fixed point (every step succeeds: the touch-down jumps to an early heel strike at
+    the dip). The clearance monitor types the end ``scuffing``. Independent check: the
+    reference formulation (scipy DOP853, its own events and trajectory) computes the
+    clearance of its own fixed points at two slopes inside the end; the secant zero of its
+    clearance must lie within 0.01 deg (the slope tolerance) of the located end."""
+    from conftest import ROOT
+    from exuwalker.gait import find_fixed_point
+    from exuwalker.params import load_model
+    from exuwalker.reference import ReferenceWalker
+
+    doc = dict(name="grazing", model=str(ROOT / "models" / "nominal.yaml"), method="boundaries",
+               sweeps=[dict(parameter="knee.damping", values=[4.5])],
+               slopes=dict(start_deg=-2.5, stop_deg=-0.5, step_deg=1.0), search=dict(substeps=1),
+               boundaries=dict(period_two="none", error_estimate=False, seed_rounds=0, closing_bisections=0),
+               output=str(tmp_path / "out"))
+    f = tmp_path / "grazing.yaml"
+    f.write_text(yaml.safe_dump(doc, sort_keys=False))
+    run_study(load_study(f), workers=1, progress=False)
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    bdoc = json.loads((tmp_path / "out" / "boundaries.json").read_text())
+    ends = [c for sw in bdoc["sweeps"] for c in sw["curves"] if c["type"] == "scuffing"]
+    assert ends, bdoc
+    s_end = ends[0]["points"][0][1]
+    assert -0.95 < s_end < -0.85, s_end
+
+    class RefMap:
+        def __init__(self, p):
+            self.p, self.w = p, ReferenceWalker(p)
+
+        def __call__(self, x, record=False):
+            return self.w.step(x, record=record)
+
+    base = load_model(ROOT / "models" / "nominal.yaml")
+    x = np.array(base.x0)
+    clear = {}
+    for s in (-0.95, -0.925, -0.91):
+        p = base.replace(slope_deg=s)
+        x[[0, 2]] += math.radians(s - (math.degrees(base.slope) if not clear else prev))
+        g = find_fixed_point(RefMap(p), x, tol=1e-7, stability=False, error_estimate=False, record=True)
+        assert g.converged, g.reason
+        clear[s], x, prev = g.metrics["min_clearance"], g.fixed_point, s
+    assert clear[-0.95] > clear[-0.925] > clear[-0.91] > 0
+    s_zero = -0.91 + clear[-0.91] * 0.015 / (clear[-0.925] - clear[-0.91])
+    assert abs(s_zero - s_end) < 0.01, (s_zero, s_end, clear, summary)

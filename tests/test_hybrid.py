@@ -260,3 +260,21 @@ def test_solver_failure_reports_exudyns_own_message():
     assert not m.integrate(q_off, v, 0.0, 0.01, 1e-3)
     assert "minimum step size" in m.last_error()
     assert m.integrate(q, v, 0.0, 0.01, 1e-3) and m.last_error() == ""
+
+
+def test_constraint_monitors_match_the_recorded_trajectory():
+    """The failure rules' monitors, kept from the witnesses during the step, against the
+    same margins computed afterwards from the recorded trajectory (consistent-multiplier
+    resampling of every sample): swing-foot clearance while it passes the stance foot, and
+    the stance knee's margin to the collapse limit."""
+    from exuwalker.hybrid.guards import PASSING
+    p = load_model(NOMINAL)
+    r = StepMap(p)(np.array(p.x0), record=True)
+    assert r.ok
+    tr, mon = r.trajectory, r.info["monitors"]
+    passing = np.abs(tr.contact_x[:, 1] - tr.contact_x[:, 0]) < PASSING * p.leg_length
+    single = tr.force[:, 3] == 0.0
+    assert mon["clearance"] == pytest.approx(np.min(tr.gap[passing & single, 1]), abs=1e-12)
+    assert 0.0 < mon["clearance"] < 0.1
+    collapse = p.psi0 - math.radians(p.solver.knee_collapse_deg)
+    assert mon["knee_margin"] == pytest.approx(np.min(tr.q[:, 3]) - collapse, abs=1e-9)

@@ -148,6 +148,7 @@ class StepMap:
         events: list[Event] = []
         samples = []                                     # (t, q, v, lam, double, cap modes)
         t = 0.0
+        self.rules.start_step()
         try:
             q, v, double = self.initial_coordinates(x)
             m.set_foot_active(0, True, q)
@@ -208,7 +209,7 @@ class StepMap:
                              speed=hip_adv / t, info=dict(double_stance_start=bool(samples[0][4])))
         except StepFailure as f:
             res = f.result(x)
-        return finish_step(res, events, record, lambda: self._trajectory(samples))
+        return finish_step(res, events, record, lambda: self._trajectory(samples), self.rules.monitors)
 
     def _phase(self, samples, double, fine, k_phase=0):
         """Integrate phase number k_phase from samples[-1] to its located event (PhaseEnd)."""

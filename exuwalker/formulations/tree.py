@@ -138,6 +138,7 @@ class TreeStepMap:
         events: list[Event] = []
         qt, vt = tree.tree_state(x)
         samples = []
+        self.rules.start_step()
         try:
             t = 0.0
             samples.append((t, qt.copy(), vt.copy(), tree.accelerations(qt, vt)))
@@ -166,7 +167,7 @@ class TreeStepMap:
                              info=dict(double_stance_start=False))
         except StepFailure as f:
             res = f.result(x)
-        return finish_step(res, events, record, lambda: self._trajectory(samples))
+        return finish_step(res, events, record, lambda: self._trajectory(samples), self.rules.monitors)
 
     def _phase(self, samples):
         """Integrate from the last sample to the next located touch-down of the swing foot."""

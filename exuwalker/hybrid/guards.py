@@ -22,12 +22,20 @@ from dataclasses import dataclass
 from typing import Callable, Optional
 
 __all__ = ["Guard", "cap_guard", "arc_guard", "toe_off_guard", "touchdown_guard", "FailureRules",
-           "LIFT_TOL", "classify_touchdown", "UP", "DOWN"]
+           "LIFT_TOL", "classify_touchdown", "UP", "DOWN", "MONITORS", "PASSING"]
 
 UP, DOWN = +1, -1
 
 LIFT_TOL = 1e-7      # [m] a foot counts as touching down only after it was this far up
                      # (a foot released at toe off grazes the ground at ~1e-12 m)
+PASSING = 0.25       # the swing foot passes the stance foot while |ahead| < PASSING x leg length
+
+#: constraint monitors of a step (:class:`FailureRules`), each the margin of one failure rule,
+#: with the boundary a gait family meets where it reaches zero: ``clearance`` [m] the smallest
+#: swing-foot gap in single stance while the foot passes the stance foot (|ahead| < PASSING L;
+#: the ``min_clearance`` metric), ``knee_margin`` [rad] the smallest stance-knee angle above
+#: the collapse limit psi0 - ``solver.knee_collapse_deg``
+MONITORS = {"clearance": "scuffing", "knee_margin": "knee_collapse"}
 
 
 @dataclass(frozen=True)
@@ -117,7 +125,9 @@ class FailureRules:
     ``(code, reason)`` or None. Contact-force rules need two successive witnesses (index-3
     multipliers spike for one step after a restart at a switching of eq. (2); measured: -250 N
     for one step at a knee strike), so the rules remember the previous witness of the phase:
-    call :meth:`start_phase` at every restart."""
+    call :meth:`start_phase` at every restart. Along the way they keep the constraint
+    ``monitors`` of the step (:data:`MONITORS`; inf where never observed): call
+    :meth:`start_step` when a step starts."""
 
     def __init__(self, params, pen_tol: float):
         s = params.solver
@@ -130,13 +140,31 @@ class FailureRules:
         self.scuff_fails = params.contact.scuffing == "fail"
         self.hs_min_distance = s.hs_min_distance
         self.pen_tol = pen_tol
+        self.passing = PASSING * params.leg_length
         self._prev = None
+        self.monitors = {k: math.inf for k in MONITORS}
+
+    def start_step(self):
+        self._prev = None
+        self.monitors = {k: math.inf for k in MONITORS}
 
     def start_phase(self):
         self._prev = None
 
+    def watch(self, w: dict) -> None:
+        """Update the constraint monitors with the witness w."""
+        mon = self.monitors
+        if not w["double"] and abs(w["ahead"]) < self.passing and w["gap"] < mon["clearance"]:
+            mon["clearance"] = w["gap"]
+        if self.knee_free:
+            km = w["psi1"] + self.psi0 - self.psi_collapse
+            if km < mon["knee_margin"]:
+                mon["knee_margin"] = km
+
     def check(self, w: dict, forces: bool = True):
-        """(code, reason) of the first rule the witness w breaks, or None."""
+        """(code, reason) of the first rule the witness w breaks, or None (the monitors are
+        updated first)."""
+        self.watch(w)
         if w["hip_y"] < self.fall_y:
             return "fall", f"hip height {w['hip_y']:.3f} m below {self.fall_height:g} L"
         if w["hip_vx"] < 0:

@@ -46,9 +46,13 @@ def relabel(x):
     return x[[2, 3, 0, 1, 6, 7, 4, 5]]
 
 
-def finish_step(res, events, record, trajectory):
-    """Attach the events and, with ``record``, the trajectory (a callable) to a StepResult."""
+def finish_step(res, events, record, trajectory, monitors=None):
+    """Attach the events, the constraint monitors (``info["monitors"]``, a dict of floats,
+    inf where never observed) and, with ``record``, the trajectory (a callable) to a
+    StepResult."""
     res.events = events
+    if monitors is not None:
+        res.info["monitors"] = dict(monitors)
     if record:
         res.trajectory = trajectory()
     return res

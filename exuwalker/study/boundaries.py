@@ -18,10 +18,20 @@ algorithm (continuation along the slope grid and seeds, :mod:`.worker`):
 4. **type** of the boundary from the final bracket (:func:`crossing_type`): the stable end's
    neighbour is unstable with a real multiplier below -1 (``period_doubling``), above +1
    (``fold``) or a complex pair outside the unit circle (``neimark_sacker``); or there is no
-   gait beyond, because the step map fails (its failure code: ``scuffing``, ``knee_collapse``,
-   ``slip``, ...) or because the branch turns back (``fold``: Newton finds no fixed point and
-   the stable end's leading multiplier is real and near +1) or ends otherwise (``branch_end``);
-   ``slope_range``: the window reaches the end of the studied slopes.
+   gait beyond, because a constraint monitor of the step map (:data:`MONITORS`: swing-foot
+   clearance, stance-knee margin) reaches zero there (``scuffing``, ``knee_collapse``: the
+   secant through the two stable gaits nearest the end puts its zero inside the final bracket,
+   or at most one bracket width beyond it), because the step map fails (its failure code:
+   ``scuffing``, ``knee_collapse``, ``slip``, ...), because the branch turns back (``fold``:
+   Newton finds no fixed point and the stable end's leading multiplier is real and near +1) or
+   because it ends otherwise (``branch_end``); ``slope_range``: the window reaches the end of
+   the studied slopes.
+
+Where no gait lies beyond the bracket, regula falsi has nothing to work on there; the
+constraint monitors of the stable gaits do: a monitor that falls toward zero is extrapolated
+by the secant through the two stable gaits nearest the end, and its zero (stepped over by
+0.45 tol, as in regula falsi) is the next slope tried; bisection where no monitor predicts a
+zero inside the bracket.
 
 Across values (:func:`assemble`), windows of neighbouring values are matched by overlap into
 regions; the lower and the upper ends of a region's windows are the boundary curves, split
@@ -39,6 +49,8 @@ import math
 import re
 from dataclasses import dataclass, field
 from typing import Callable, Optional
+
+from ..hybrid.guards import MONITORS
 
 __all__ = ["Point", "point_of", "crossing_type", "locate", "trace_value", "assemble", "missing_windows",
            "window_contains", "STABILITY_TYPES", "BOUNDARY_TYPES"]
@@ -59,7 +71,9 @@ class Point:
     |multiplier| (NaN unknown), ``lead`` the leading multiplier, ``failure`` the code of a
     no_gait (step-map failure code or ``no_convergence``), ``reason``, ``presumed``: stable
     only presumed (converged, multipliers not computed: see :func:`locate`), ``gait`` the
-    GaitResult (warm starts), ``row`` its table row."""
+    GaitResult (warm starts), ``row`` its table row, ``monitors`` the constraint monitors of
+    its step (finite values of :data:`~exuwalker.hybrid.guards.MONITORS`; empty without a
+    converged step)."""
     slope: float
     cls: str
     lam: float = float("nan")
@@ -69,6 +83,7 @@ class Point:
     presumed: bool = False
     gait: object = None
     row: Optional[dict] = None
+    monitors: dict = field(default_factory=dict)
 
     @property
     def stable(self) -> bool:
@@ -85,24 +100,61 @@ def failure_code(reason: str) -> str:
     return m.group(1) if m else "no_convergence"
 
 
+def _monitors_of(g) -> dict:
+    st = getattr(g, "step", None)
+    mon = (st.info.get("monitors") if st is not None and st.ok else None) or {}
+    return {k: float(v) for k, v in mon.items() if math.isfinite(v)}
+
+
 def point_of(slope: float, g, with_stability: bool = True, row=None) -> Point:
     """Classify a GaitResult at ``slope`` [deg]; without stability a converged gait is stable
     by presumption (``presumed``)."""
     if not g.converged:
         return Point(slope, "no_gait", failure=failure_code(g.reason), reason=g.reason, gait=g, row=row)
+    mon = _monitors_of(g)
     if not with_stability:
-        return Point(slope, "stable", presumed=True, gait=g, row=row)
+        return Point(slope, "stable", presumed=True, gait=g, row=row, monitors=mon)
     if g.multipliers is None:
         code = failure_code(g.reason)
         return Point(slope, "unknown", reason=g.reason, gait=g, row=row,
-                     failure="" if code == "no_convergence" else code)
+                     failure="" if code == "no_convergence" else code, monitors=mon)
     lead = complex(g.multipliers[0])
     lam = float(abs(lead))
-    return Point(slope, "stable" if lam < 1.0 else "unstable", lam=lam, lead=lead, gait=g, row=row)
+    return Point(slope, "stable" if lam < 1.0 else "unstable", lam=lam, lead=lead, gait=g, row=row,
+                 monitors=mon)
 
 
-def crossing_type(inside: Point, outside: Point) -> str:
-    """The type of the boundary between a stable gait ``inside`` and ``outside`` (module doc)."""
+def monitor_zero(inner: Optional[Point], a: Point, key: str) -> Optional[float]:
+    """The slope [deg] where constraint monitor ``key`` reaches zero, by the secant through
+    two gaits ``inner`` and ``a`` (``a`` nearer the boundary); None unless both have it, it is
+    positive at ``a`` and falls from ``inner`` to ``a``."""
+    if inner is None or inner.slope == a.slope:
+        return None
+    m0, m1 = inner.monitors.get(key), a.monitors.get(key)
+    if m0 is None or m1 is None or not m1 > 0.0 or not m0 > m1:
+        return None
+    return a.slope + m1 * (a.slope - inner.slope) / (m0 - m1)
+
+
+def constraint_reached(inner: Optional[Point], inside: Point, outside: Point) -> Optional[str]:
+    """The boundary type of the constraint monitor whose secant zero lies between ``inside``
+    and at most one bracket width beyond ``outside`` (the nearest such), else None."""
+    width = outside.slope - inside.slope
+    best = None
+    for key, kind in MONITORS.items():
+        z = monitor_zero(inner, inside, key)
+        if z is None or not width:
+            continue
+        f = (z - inside.slope) / width
+        if 0.0 <= f <= 2.0 and (best is None or f < best[0]):
+            best = (f, kind)
+    return None if best is None else best[1]
+
+
+def crossing_type(inside: Point, outside: Point, inner: Optional[Point] = None) -> str:
+    """The type of the boundary between a stable gait ``inside`` and ``outside`` (module doc);
+    ``inner``: the stable gait solved next to ``inside``, farther from the boundary (for the
+    constraint monitors' secant)."""
     if outside.cls == "unstable":
         z = outside.lead
         if abs(z.imag) > 1e-6 * max(abs(z), 1e-300):
@@ -111,11 +163,14 @@ def crossing_type(inside: Point, outside: Point) -> str:
     if outside.cls == "unknown":
         # a gait whose perturbed steps fail lies within the finite-difference step (1e-5) of
         # that failure's constraint: the boundary is the constraint's
-        return outside.failure or "unknown"
+        return outside.failure or constraint_reached(inner, inside, outside) or "unknown"
     if outside.cls == "stable":
         raise ValueError("both ends of the bracket are stable")
     if outside.failure != "no_convergence":
         return outside.failure
+    kind = constraint_reached(inner, inside, outside)
+    if kind is not None:
+        return kind
     z = inside.lead
     if z is not None and abs(z.imag) <= 1e-6 * abs(z) and z.real > 0.8:
         return "fold"
@@ -126,9 +181,12 @@ Evaluate = Callable[..., Point]      # evaluate(slope_deg, warm: Point, full: bo
 
 
 def locate(evaluate: Evaluate, a: Point, b: Point, tol: float, presume_below: float = 0.85,
-           max_evals: int = 40) -> tuple[Point, Point, list[Point]]:
+           max_evals: int = 40, inner: Optional[Point] = None) -> tuple[Point, Point, list[Point]]:
     """Shrink the bracket (a stable, b not) to |b - a| <= tol [deg]. Regula falsi (Illinois) on
-    max |lambda| - 1 while both ends have multipliers, bisection otherwise. A new gait is
+    max |lambda| - 1 while both ends have multipliers; where b has no gait, the nearest zero of
+    a constraint monitor falling toward it (secant through ``inner``, a stable gait farther
+    from the boundary, and a; both move as stable gaits are found) if it lies inside the
+    bracket; bisection otherwise. A new gait is
     warm-started from the stable end. Where the far end has no gait and the stable end's max
     |lambda| is below ``presume_below``, the inner points are solved without multipliers (a
     converged gait counts as stable: max |lambda| cannot climb from below 0.85 past 1 inside a
@@ -148,8 +206,15 @@ def locate(evaluate: Evaluate, a: Point, b: Point, tol: float, presume_below: fl
             break
         width = b.slope - a.slope
         s = a.slope + 0.5 * width
+        s_rf = None
         if math.isfinite(fa) and math.isfinite(fb) and fb != fa and b.cls == "unstable":
             s_rf = a.slope - fa * width / (fb - fa)
+        elif b.cls in ("no_gait", "unknown"):
+            zs = [z for z in (monitor_zero(inner, a, k) for k in MONITORS) if z is not None]
+            zs = [z for z in zs if 0.0 < (z - a.slope) / width < 1.0]
+            if zs:
+                s_rf = min(zs, key=lambda z: abs(z - a.slope))
+        if s_rf is not None:
             # step over the estimate by 0.45 tol to the side that did not move last, so that a
             # good estimate closes the bracket with the next solve
             s_rf += 0.45 * tol * math.copysign(1.0, width) * side
@@ -162,6 +227,7 @@ def locate(evaluate: Evaluate, a: Point, b: Point, tol: float, presume_below: fl
         c = evaluate(s, a, full, "locate")
         solved.append(c)
         if c.stable:
+            inner = a
             a, fa = c, (c.lam - 1.0 if not c.presumed else fa)
             lam_in = lam_in if c.presumed else c.lam
             a_full = a_full if c.presumed else c
@@ -248,7 +314,8 @@ class End:
     estimated integration ``error_deg`` of the slope (stability types, from the multiplier's
     error estimate; None where not estimable), ``period_two`` (past a period doubling: the
     stability of the period-two gait found there, or "none"), ``x_inside`` the fixed point at
-    the stable end (seeds of the neighbouring values)."""
+    the stable end (seeds of the neighbouring values), ``monitors_inside`` its constraint
+    monitors (``clearance`` [m], ``knee_margin`` [rad])."""
     slope: float
     type: str
     bracket: list
@@ -258,6 +325,7 @@ class End:
     multiplier_error: Optional[float] = None
     period_two: Optional[str] = None
     x_inside: Optional[list] = None
+    monitors_inside: Optional[dict] = None
 
     def to_dict(self):
         return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in self.__dict__.items()}
@@ -338,21 +406,38 @@ def trace_value(coarse: list[Point], evaluate: Evaluate, tol: float, dip_margin:
                 s = pts[i_in].slope
                 ends.append(End(s, "slope_range", [s, s], lam_inside=pts[i_in].lam, x_inside=_x(pts[i_in])))
                 continue
-            ends.append(_locate_end(evaluate, pts[i_in], pts[i_out], tol, out, estimate, period_two))
+            i_behind = 2 * i_in - i_out         # the coarse neighbour farther inside, if stable
+            inner = pts[i_behind] if 0 <= i_behind < len(pts) and pts[i_behind].stable and i1 > i0 else None
+            ends.append(_locate_end(evaluate, pts[i_in], pts[i_out], tol, out, estimate, period_two, inner))
         out.windows.append(Window(ends[0], ends[1]))
     return out
 
 
-def _locate_end(evaluate, a, b, tol, out, estimate, period_two) -> End:
+def _behind(a: Point, b: Point, candidates) -> Optional[Point]:
+    """The stable gait with monitors nearest ``a`` on its side away from ``b``."""
+    d = math.copysign(1.0, b.slope - a.slope)
+    best = None
+    for c in candidates:
+        if c is not None and c.stable and c.monitors and (a.slope - c.slope) * d > 0 \
+                and (best is None or abs(a.slope - c.slope) < abs(a.slope - best.slope)):
+            best = c
+    return best
+
+
+def _locate_end(evaluate, a, b, tol, out, estimate, period_two, inner=None) -> End:
+    first, earlier = a, []
     try:
-        a, b, solved = locate(evaluate, a, b, tol)
+        a, b, solved = locate(evaluate, a, b, tol, inner=inner)
     except _Presumption as p:
         out.points.extend(p.solved)
-        a, b, solved = locate(evaluate, p.inside, p.outside, tol, presume_below=-1.0)
+        earlier = p.solved
+        a, b, solved = locate(evaluate, p.inside, p.outside, tol, presume_below=-1.0,
+                              inner=_behind(p.inside, p.outside, [inner, first] + p.solved))
     out.points.extend(solved)
-    kind = crossing_type(a, b)
+    solved = earlier + solved
+    kind = crossing_type(a, b, _behind(a, b, [inner, first] + solved))
     end = End(0.5 * (a.slope + b.slope), kind, [a.slope, b.slope], lam_inside=a.lam, lam_outside=b.lam,
-              x_inside=_x(a))
+              x_inside=_x(a), monitors_inside=dict(a.monitors) or None)
     if estimate is not None and (kind in STABILITY_TYPES or a.lam > 0.9):
         # (a constraint boundary's slope error is not estimated: the step map's failure
         # rules decide it, not the multiplier; its bracket is what is known. The multiplier
