@@ -20,4 +20,4 @@ initial_state:   # the stable period-one gait at -2.6 deg (Exudyn, fixed h = 1e-
   theta2_dot: -0.136756140336
   psi2_dot: -3.819192769186
 # the default error-controlled step map (solver.tolerance 3e-5) finds this fixed point to
-# 1.3e-5 (its estimate: 2.5e-5); the reference formulation agrees to 2.6e-6
+# 1.3e-5 (its estimate: 2.4e-5); the reference formulation agrees to 2.6e-6

@@ -9,7 +9,7 @@ shank: {mass: 0.1875, inertia: 0.001182, length: 0.275, com: 0.06875, com_offset
 knee:  {stiffness: 2000.0, damping: 4.5, psi0_deg: 0.0, locked: false, cap_in_impact: stop}
 foot:  {type: rollover}
 contact: {scuffing: fail}
-initial_state:   # the stable period-one gait at -2.6 deg (exuwalker gait models/nominal.yaml)
+initial_state:   # the stable period-one gait at -2.6 deg (exuwalker gait models/nominal_stop.yaml; found on the fixed 1 ms step map)
   theta1_deg: 9.228105799059
   psi1_deg: 0.001564438011
   theta2_deg: -22.758036212113

@@ -160,7 +160,7 @@ def write_model(path, p, x_star, note):
     xs = [math.degrees(v) if i < 4 else v for i, v in enumerate(x_star)]
     init = "\n".join(f"  {n + ('_deg' if i < 4 else '')}: {v:.12f}" for i, (n, v) in enumerate(zip(STATE_NAMES, xs)))
     sh, kn = s["shank"], s["knee"]
-    text = f"""# exuwalker consistent nominal walker: robot scale (0.55 m legs, 6 kg), human roll-over feet,
+    text = f"""# Nominal walker: robot scale (0.55 m legs, 6 kg), roll-over feet, eq. (2) kneecaps taken literally (free caps); stable at -2.6 deg
 # viscoelastic kneecaps of eq. (2) taken literally in the heel-strike impulse (cap_in_impact: free).
 # Found by studies/nominal_search.py (docs/nominal.md, "The consistent nominal (free caps)").
 name: nominal
@@ -174,9 +174,8 @@ foot:  {{type: rollover}}
 contact: {{scuffing: fail}}
 initial_state:   # {note}
 {init}
-# the default 1 ms step is 5.4e-4 off this fixed point (free caps ring for ~10 ms after heel
-# strike); 1e-4 s agrees with 5e-5 s (5.4e-6) and with the reference formulation (2.6e-6)
-solver: {{step_size: 0.0001}}
+# no solver section: the model runs on the default error-controlled step map (solver.tolerance
+# 3e-5); docs/nominal.md compares its fixed point with this one and the reference formulation's
 """
     Path(path).write_text(text)
 
@@ -262,7 +261,8 @@ def main(argv=None):
             report["exudyn_h1e-4_vs_5e-5"] = dx
             if a.write:
                 write_model(a.write, final, ver[1e-4].fixed_point,
-                            "the stable period-one gait at -2.6 deg (exuwalker gait, h = 1e-4 s)")
+                            "the stable period-one gait at -2.6 deg (Exudyn, fixed h = 1e-4 s; reference: "
+                            f"{float(np.abs(ver[1e-4].fixed_point - x_star).max()):.1e})")
                 print(f"wrote {a.write}")
     report["wall_s"] = time.perf_counter() - t0
     out = Path(a.out)
