@@ -20,7 +20,7 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
-from .hybrid.guards import PASSING
+from .hybrid.guards import clearance_watched
 from .results import StepResult, _plain
 
 __all__ = ["GaitResult", "find_fixed_point", "multipliers", "gait_metrics", "continue_branch",
@@ -371,10 +371,11 @@ def _estimate(P, Pf, factor, x, r, J, eps, rf):
 def gait_metrics(P, r: StepResult) -> dict:
     """Metrics of one step of a gait: period [s], step_length [m], speed [m/s], cot (eq. 7,
     sin|alpha|), cot_energy (energy lost / (weight x distance)), knee_strike_time [s],
-    double_stance_time [s], min_clearance [m] (swing-foot gap in single stance while it passes
-    the stance foot: the ``clearance`` monitor, :data:`~exuwalker.hybrid.guards.MONITORS`, also
-    without a recorded trajectory), knee_collapse_margin_deg (the smallest stance-knee angle
-    above the collapse limit), friction_needed (peak |F_t|/F_n of the stance foot), impact_energy_loss [J]."""
+    double_stance_time [s], min_clearance [m] (the smallest swing-foot gap in single stance from
+    lift-off to the knee strike: the ``clearance`` monitor,
+    :data:`~exuwalker.hybrid.guards.MONITORS`, also without a recorded trajectory),
+    knee_collapse_margin_deg (the smallest stance-knee angle above the collapse limit),
+    friction_needed (peak |F_t|/F_n of the stance foot), impact_energy_loss [J]."""
     p = getattr(P, "p", None)
     d = dict(period=r.period, step_length=r.step_length, speed=r.speed)
     if p is not None:
@@ -398,14 +399,23 @@ def gait_metrics(P, r: StepResult) -> dict:
             d["cot_energy"] = (tr.energy[0] - E_post) / (m_tot * p.g * r.step_length)
             if tr.gap is not None and "clearance" not in mon:
                 # a formulation without monitors: the same definition on the recorded samples
-                rel = tr.contact_x[:, 1] - tr.contact_x[:, 0]
-                mid = np.abs(rel) < PASSING * p.leg_length
-                d["min_clearance"] = float(np.min(tr.gap[mid, 1])) if np.any(mid) else float("nan")
+                d["min_clearance"] = _trajectory_clearance(tr, p, d["knee_strike_time"])
         Fn, Ft = tr.force[:, 1], tr.force[:, 0]
         ok = Fn > 1e-9
         d["friction_needed"] = float(np.max(np.abs(Ft[ok]) / Fn[ok])) if np.any(ok) else float("nan")
         d["min_normal_force"] = float(np.min(Fn[1:]))
     return d
+
+
+def _trajectory_clearance(tr, p, t_knee_strike) -> float:
+    """The clearance monitor (:func:`~exuwalker.hybrid.guards.clearance_watched`) on recorded
+    samples [m] (NaN if no sample is watched)."""
+    rel = tr.contact_x[:, 1] - tr.contact_x[:, 0]
+    flexed = np.maximum.accumulate(tr.q[:, 5] < p.psi0) & (not p.knee_locked)
+    struck = tr.t >= t_knee_strike if math.isfinite(t_knee_strike) else np.zeros(len(tr.t), bool)
+    watched = np.array([clearance_watched(a, p.leg_length, f, k) for a, f, k in zip(rel, flexed, struck)])
+    watched &= tr.force[:, 3] == 0.0
+    return float(np.min(tr.gap[watched, 1])) if np.any(watched) else float("nan")
 
 
 @dataclass

@@ -44,7 +44,7 @@ class Law:
                 return _gait(None, False, f"Newton step failed ({code}: swing foot touched the ground)")
         return _gait(self.lead(s), monitors=None if self.monitors is None else self.monitors(s))
 
-    def evaluate(self, s, warm, full=True, source="locate"):
+    def evaluate(self, s, warm, full=True, source="locate", behind=None):
         self.calls += 1
         return point_of(s, self.gait(s), full)
 
@@ -139,6 +139,7 @@ def test_a_grazing_swing_foot_is_located_on_its_clearance_monitor():
     hi = tr.windows[0].hi
     assert hi.type == "scuffing" and min(hi.bracket) <= s_g <= max(hi.bracket)
     assert abs(hi.bracket[0] - hi.bracket[1]) <= TOL and hi.monitors_inside["clearance"] > 0
+    assert hi.slope == hi.monitor_zero and abs(hi.slope - s_g) <= TOL / 4      # the secant's zero
     with_monitor = law.calls
     blind = Law(lead, [(s_g + 1e-12, 0.0, "noconv")])          # the same law without monitors
     tr_b = trace_value(blind.coarse(SLOPES), blind.evaluate, TOL)

@@ -272,9 +272,10 @@ def test_constraint_monitors_match_the_recorded_trajectory():
     r = StepMap(p)(np.array(p.x0), record=True)
     assert r.ok
     tr, mon = r.trajectory, r.info["monitors"]
-    passing = np.abs(tr.contact_x[:, 1] - tr.contact_x[:, 0]) < PASSING * p.leg_length
-    single = tr.force[:, 3] == 0.0
-    assert mon["clearance"] == pytest.approx(np.min(tr.gap[passing & single, 1]), abs=1e-12)
+    # watched: in single stance, from PASSING L behind the stance foot to the knee strike
+    rel = tr.contact_x[:, 1] - tr.contact_x[:, 0]
+    watched = (rel > -PASSING * p.leg_length) & (tr.t < r.event_time("knee_strike")) & (tr.force[:, 3] == 0.0)
+    assert mon["clearance"] == pytest.approx(np.min(tr.gap[watched, 1]), abs=1e-12)
     assert 0.0 < mon["clearance"] < 0.1
     collapse = p.psi0 - math.radians(p.solver.knee_collapse_deg)
     assert mon["knee_margin"] == pytest.approx(np.min(tr.q[:, 3]) - collapse, abs=1e-9)

@@ -22,20 +22,35 @@ from dataclasses import dataclass
 from typing import Callable, Optional
 
 __all__ = ["Guard", "cap_guard", "arc_guard", "toe_off_guard", "touchdown_guard", "FailureRules",
-           "LIFT_TOL", "classify_touchdown", "UP", "DOWN", "MONITORS", "PASSING"]
+           "LIFT_TOL", "classify_touchdown", "UP", "DOWN", "MONITORS", "PASSING", "clearance_watched"]
 
 UP, DOWN = +1, -1
 
 LIFT_TOL = 1e-7      # [m] a foot counts as touching down only after it was this far up
                      # (a foot released at toe off grazes the ground at ~1e-12 m)
-PASSING = 0.25       # the swing foot passes the stance foot while |ahead| < PASSING x leg length
+PASSING = 0.25       # [leg lengths] the swing foot's clearance is watched from PASSING L behind
+                     # the stance foot (after lift-off) on (see clearance_watched)
 
 #: constraint monitors of a step (:class:`FailureRules`), each the margin of one failure rule,
 #: with the boundary a gait family meets where it reaches zero: ``clearance`` [m] the smallest
-#: swing-foot gap in single stance while the foot passes the stance foot (|ahead| < PASSING L;
-#: the ``min_clearance`` metric), ``knee_margin`` [rad] the smallest stance-knee angle above
-#: the collapse limit psi0 - ``solver.knee_collapse_deg``
+#: swing-foot gap in single stance while it is watched (:func:`clearance_watched`; the
+#: ``min_clearance`` metric; a touch-down there, a scuff or a heel strike before the knee
+#: strike, makes it <= 0), ``knee_margin`` [rad] the smallest stance-knee angle above the
+#: collapse limit psi0 - ``solver.knee_collapse_deg``
 MONITORS = {"clearance": "scuffing", "knee_margin": "knee_collapse"}
+
+
+def clearance_watched(ahead: float, leg_length: float, swing_flexed: bool, knee_struck: bool) -> bool:
+    """Whether the swing foot's gap counts for the clearance: from PASSING L behind the stance
+    foot (the lift-off at toe off is not a clearance) until the swing knee strikes its cap
+    (the descent to the heel strike follows), or, for a swing knee that never flexed (locked
+    knees), until PASSING L ahead of the stance foot. ``ahead`` [m] of the swing foot over the
+    stance foot."""
+    if ahead <= -PASSING * leg_length:
+        return False
+    if swing_flexed:
+        return not knee_struck
+    return ahead < PASSING * leg_length
 
 
 @dataclass(frozen=True)
@@ -140,13 +155,13 @@ class FailureRules:
         self.scuff_fails = params.contact.scuffing == "fail"
         self.hs_min_distance = s.hs_min_distance
         self.pen_tol = pen_tol
-        self.passing = PASSING * params.leg_length
-        self._prev = None
-        self.monitors = {k: math.inf for k in MONITORS}
+        self.leg_length = params.leg_length
+        self.start_step()
 
     def start_step(self):
         self._prev = None
         self.monitors = {k: math.inf for k in MONITORS}
+        self._swing_flexed = self._knee_struck = False
 
     def start_phase(self):
         self._prev = None
@@ -154,7 +169,13 @@ class FailureRules:
     def watch(self, w: dict) -> None:
         """Update the constraint monitors with the witness w."""
         mon = self.monitors
-        if not w["double"] and abs(w["ahead"]) < self.passing and w["gap"] < mon["clearance"]:
+        if self.knee_free:              # the swing knee's knee strike: on its cap after flexing
+            if w["psi2"] < 0.0:
+                self._swing_flexed = True
+            elif self._swing_flexed:
+                self._knee_struck = True
+        if not w["double"] and w["gap"] < mon["clearance"] and \
+                clearance_watched(w["ahead"], self.leg_length, self._swing_flexed, self._knee_struck):
             mon["clearance"] = w["gap"]
         if self.knee_free:
             km = w["psi1"] + self.psi0 - self.psi_collapse

@@ -21,7 +21,8 @@ algorithm (continuation along the slope grid and seeds, :mod:`.worker`):
    gait beyond, because a constraint monitor of the step map (:data:`MONITORS`: swing-foot
    clearance, stance-knee margin) reaches zero there (``scuffing``, ``knee_collapse``: the
    secant through the two stable gaits nearest the end puts its zero inside the final bracket,
-   or at most one bracket width beyond it), because the step map fails (its failure code:
+   or at most one bracket width beyond it; this comes first: the failure code beyond is that of
+   a Newton iterate), because the step map fails (its failure code:
    ``scuffing``, ``knee_collapse``, ``slip``, ...), because the branch turns back (``fold``:
    Newton finds no fixed point and the stable end's leading multiplier is real and near +1) or
    because it ends otherwise (``branch_end``); ``slope_range``: the window reaches the end of
@@ -136,9 +137,9 @@ def monitor_zero(inner: Optional[Point], a: Point, key: str) -> Optional[float]:
     return a.slope + m1 * (a.slope - inner.slope) / (m0 - m1)
 
 
-def constraint_reached(inner: Optional[Point], inside: Point, outside: Point) -> Optional[str]:
-    """The boundary type of the constraint monitor whose secant zero lies between ``inside``
-    and at most one bracket width beyond ``outside`` (the nearest such), else None."""
+def constraint_zero(inner: Optional[Point], inside: Point, outside: Point) -> Optional[tuple[str, float]]:
+    """(boundary type, slope [deg]) of the constraint monitor whose secant zero lies between
+    ``inside`` and at most one bracket width beyond ``outside`` (the nearest such), else None."""
     width = outside.slope - inside.slope
     best = None
     for key, kind in MONITORS.items():
@@ -147,8 +148,14 @@ def constraint_reached(inner: Optional[Point], inside: Point, outside: Point) ->
             continue
         f = (z - inside.slope) / width
         if 0.0 <= f <= 2.0 and (best is None or f < best[0]):
-            best = (f, kind)
-    return None if best is None else best[1]
+            best = (f, kind, z)
+    return None if best is None else (best[1], best[2])
+
+
+def constraint_reached(inner: Optional[Point], inside: Point, outside: Point) -> Optional[str]:
+    """The boundary type of :func:`constraint_zero`, else None."""
+    cz = constraint_zero(inner, inside, outside)
+    return None if cz is None else cz[0]
 
 
 def crossing_type(inside: Point, outside: Point, inner: Optional[Point] = None) -> str:
@@ -163,21 +170,26 @@ def crossing_type(inside: Point, outside: Point, inner: Optional[Point] = None) 
     if outside.cls == "unknown":
         # a gait whose perturbed steps fail lies within the finite-difference step (1e-5) of
         # that failure's constraint: the boundary is the constraint's
-        return outside.failure or constraint_reached(inner, inside, outside) or "unknown"
+        return constraint_reached(inner, inside, outside) or outside.failure or "unknown"
     if outside.cls == "stable":
         raise ValueError("both ends of the bracket are stable")
-    if outside.failure != "no_convergence":
-        return outside.failure
+    # a monitor reaching zero is the physics; the failure code beyond is that of a Newton
+    # iterate, possibly far from any gait (seen: a stance knee "flexed at t = 0" past a
+    # grazing swing foot)
     kind = constraint_reached(inner, inside, outside)
     if kind is not None:
         return kind
+    if outside.failure != "no_convergence":
+        return outside.failure
     z = inside.lead
     if z is not None and abs(z.imag) <= 1e-6 * abs(z) and z.real > 0.8:
         return "fold"
     return "branch_end"
 
 
-Evaluate = Callable[..., Point]      # evaluate(slope_deg, warm: Point, full: bool, source: str) -> Point
+Evaluate = Callable[..., Point]      # evaluate(slope_deg, warm: Point, full: bool, source: str,
+                                    #          behind: Optional[Point] = None) -> Point (behind:
+                                    #          a gait farther from the target, for a secant guess)
 
 
 def locate(evaluate: Evaluate, a: Point, b: Point, tol: float, presume_below: float = 0.85,
@@ -224,7 +236,7 @@ def locate(evaluate: Evaluate, a: Point, b: Point, tol: float, presume_below: fl
         # the solve that closes the bracket if it is stable gets multipliers: then it need not
         # be solved again to verify a presumed end
         full = not (b.cls == "no_gait" and lam_in < presume_below) or abs(s - b.slope) <= tol
-        c = evaluate(s, a, full, "locate")
+        c = evaluate(s, a, full, "locate", behind=inner)
         solved.append(c)
         if c.stable:
             inner = a
@@ -309,13 +321,16 @@ def _golden_dip(evaluate, left: Point, mid: Point, right: Point, n: int = 6) -> 
 
 @dataclass
 class End:
-    """One end of a stable window: located ``slope`` [deg] (middle of the final bracket),
+    """One end of a stable window: located ``slope`` [deg] (middle of the final bracket, or see
+    ``monitor_zero``),
     ``type``, ``bracket`` [inside, outside] slopes, ``lam_inside`` / ``lam_outside``, the
     estimated integration ``error_deg`` of the slope (stability types, from the multiplier's
     error estimate; None where not estimable), ``period_two`` (past a period doubling: the
     stability of the period-two gait found there, or "none"), ``x_inside`` the fixed point at
     the stable end (seeds of the neighbouring values), ``monitors_inside`` its constraint
-    monitors (``clearance`` [m], ``knee_margin`` [rad])."""
+    monitors (``clearance`` [m], ``knee_margin`` [rad]); at a constraint end typed by its
+    monitor, ``monitor_zero`` [deg] the monitor's secant zero, and ``slope`` that zero
+    (clipped to the bracket) instead of the bracket's middle."""
     slope: float
     type: str
     bracket: list
@@ -326,6 +341,7 @@ class End:
     period_two: Optional[str] = None
     x_inside: Optional[list] = None
     monitors_inside: Optional[dict] = None
+    monitor_zero: Optional[float] = None
 
     def to_dict(self):
         return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in self.__dict__.items()}
@@ -435,9 +451,18 @@ def _locate_end(evaluate, a, b, tol, out, estimate, period_two, inner=None) -> E
                               inner=_behind(p.inside, p.outside, [inner, first] + p.solved))
     out.points.extend(solved)
     solved = earlier + solved
-    kind = crossing_type(a, b, _behind(a, b, [inner, first] + solved))
+    behind = _behind(a, b, [inner, first] + solved)
+    kind = crossing_type(a, b, behind)
     end = End(0.5 * (a.slope + b.slope), kind, [a.slope, b.slope], lam_inside=a.lam, lam_outside=b.lam,
               x_inside=_x(a), monitors_inside=dict(a.monitors) or None)
+    cz = constraint_zero(behind, a, b) if b.cls in ("no_gait", "unknown") else None
+    if cz is not None and cz[0] == kind:
+        # a constraint end is where its monitor reaches zero (the secant through the two
+        # stable gaits nearest it), inside the final bracket; the gait solve beyond can fail
+        # short of it (Newton's iterates graze the ground first: seen 0.006 deg short)
+        lo, hi = sorted((a.slope, b.slope))
+        end.monitor_zero = cz[1]
+        end.slope = min(max(cz[1], lo), hi)
     if estimate is not None and (kind in STABILITY_TYPES or a.lam > 0.9):
         # (a constraint boundary's slope error is not estimated: the step map's failure
         # rules decide it, not the multiplier; its bracket is what is known. The multiplier

@@ -334,26 +334,48 @@ def _evaluator(spec, map_at, extra_rows):
     """evaluate(slope, warm, full, source) -> Point for boundaries.trace_value: the gait at
     ``slope`` [deg] warm-started from the Point ``warm`` (its fixed point turned with the
     ground, its Jacobian), with multipliers if ``full``; every solve becomes a row."""
-    from .boundaries import point_of
+    from .boundaries import failure_code, point_of
     task, search, record = spec["task"], spec["search"], spec["record"]
 
-    def evaluate(slope, warm, full=True, source="locate"):
+    def evaluate(slope, warm, full=True, source="locate", behind=None):
         slope = float(round(slope, 10))
-        x = warm.gait.fixed_point
         P = map_at(slope)
+        guess = _admissible(P, _predict(slope, warm, behind))
+        stability = search.get("stability", "forward") if full else False
         check_interrupt()
-        # no retry with a fresh Jacobian (shoot refreshes a stale one itself): near a boundary
-        # the failures are the step map's, and a retry doubles their cost (measured: 48 steps)
-        g = find_fixed_point(P, _admissible(P, _shift(x, slope - warm.slope)), tol=search["tol"],
-                             max_iter=min(8, search["seed_max_iter"]), jacobian0=warm.gait.jacobian,
-                             stability=search.get("stability", "forward") if full else False, record=False,
+        g = find_fixed_point(P, guess, tol=search["tol"], max_iter=min(8, search["seed_max_iter"]),
+                             jacobian0=warm.gait.jacobian, stability=stability, record=False,
                              error_estimate=False, stall_tol=search.get("stall_tol"))
+        if not g.converged and failure_code(g.reason) == "no_convergence":
+            # Newton ran out of iterations or stopped descending while every step succeeded:
+            # the warm Jacobian (a Broyden estimate where the warm gait's multipliers were not
+            # computed) can be too poor for that (seen: 1.5e-4 left after 8 iterations, 0.01
+            # deg inside a grazing end); once more with a fresh finite-difference Jacobian.
+            # (No retry after a step-map failure: near a boundary those are the map's, and a
+            # retry doubles their cost, measured: 48 steps.)
+            check_interrupt()
+            g = find_fixed_point(P, guess, tol=search["tol"], max_iter=search["seed_max_iter"],
+                                 stability=stability, record=False, error_estimate=False,
+                                 stall_tol=search.get("stall_tol"))
         row = _row(task, slope, g, source, warm.slope, record)
         if not full and g.converged:
             row.update(stable=None, stability="not_computed")
         extra_rows.append(row)
         return point_of(slope, g, full, row)
     return evaluate
+
+
+def _predict(slope, warm, behind=None):
+    """The guess at ``slope`` [deg] from the gait of the Point ``warm``: the secant through
+    ``behind`` (a gait farther from the target) and ``warm`` where the target lies at most
+    twice their distance beyond ``warm``, else warm's fixed point turned with the ground."""
+    xw = warm.gait.fixed_point
+    xb = getattr(getattr(behind, "gait", None), "fixed_point", None)
+    if xb is not None and behind.slope != warm.slope:
+        f = (slope - warm.slope) / (warm.slope - behind.slope)
+        if 0.0 < f <= 2.0:
+            return np.asarray(xw, float) + f * (np.asarray(xw, float) - np.asarray(xb, float))
+    return _shift(xw, slope - warm.slope)
 
 
 def _estimator(map_at, spec):
