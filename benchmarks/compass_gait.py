@@ -200,17 +200,31 @@ def profile_step(P, x, n=5):
         return sum(v[2] for k, v in st.stats.items() if pred(k)) / n
 
     def is_(fname, func):
-        return lambda k: k[0].endswith(fname) and k[2] == func
+        return lambda k: k[0].replace("\\", "/").endswith(fname) and k[2] == func
 
+    def cum_called_from(pred, caller):
+        """cumulative time of the functions ``pred`` when called by functions ``caller``"""
+        return sum(c[3] for k, v in st.stats.items() if pred(k)
+                   for ck, c in v[4].items() if caller(ck)) / n
+
+    # the step map's Python work (both formulations): the phase integrator and its per-step
+    # callback and event location live in exuwalker/hybrid/phase.py (run_phase, its nested
+    # post_step, _locate's nested trial: one trial step and its witness), the heel-strike
+    # impact in exuwalker/formulations/bodies.py (StepMap.impact; the tree map calls it too),
+    # the local error control in exuwalker/hybrid/error_control.py (called per step from
+    # exuwalker/model.py's post-Newton and accepted-step callbacks)
+    phase = "exuwalker/hybrid/phase.py"
     solve = own(lambda k: "SolveSteps" in k[2] or "SolveStep" in k[2])   # Exudyn C++ time step
-    calls = sum(v[1] for k, v in st.stats.items() if k[0].endswith("step.py") and k[2] == "post_step") / n
+    calls = sum(v[1] for k, v in st.stats.items() if is_(phase, "post_step")(k)) / n
     out = {"total_s": tot, "time_steps": calls,
            "exudyn_cpp_solve_steps_s": solve,
            "exudyn_initialize_solver_s": own(lambda k: "InitializeSolverInitialConditions" in k[2]),
-           "post_step_callback_s": cum(is_("step.py", "post_step")),
-           "event_location_trials_s": cum(is_("step.py", "_trial")),
-           "impact_s": cum(is_("step.py", "impact")),
-           "integrate_phase_s": cum(is_("step.py", "_integrate_phase"))}
+           "post_step_callback_s": cum(is_(phase, "post_step")),
+           "error_control_s": cum_called_from(lambda k: k[0].replace("\\", "/").endswith("exuwalker/hybrid/error_control.py"),
+                                              lambda k: k[0].replace("\\", "/").endswith("exuwalker/model.py")),
+           "event_location_trials_s": cum(is_(phase, "trial")),
+           "impact_s": cum(is_("exuwalker/formulations/bodies.py", "impact")),
+           "integrate_phase_s": cum(is_(phase, "run_phase"))}
     s = io.StringIO()
     pstats.Stats(pr, stream=s).sort_stats("tottime").print_stats(12)
     return out, s.getvalue()

@@ -20,18 +20,21 @@ stance knee within 1 ms of heel strike). The search follows that gait by continu
    design is not on a knife edge.
 
 Every gait is computed with the reference formulation (exuwalker/reference, scipy DOP853 at
-rtol 1e-10, events located exactly): it has error control, which the Exudyn step map does not
-(at its default 1 ms step the free-cap fixed point is off by ~5e-4). Newton tolerance 1e-6 (the
+rtol 1e-10, events located exactly): it is far more accurate than the Exudyn step map on
+its default error control (``solver.tolerance`` 3e-5, which places the nominal's fixed point to
+~1e-5, docs/nominal.md). Newton tolerance 1e-6 (the
 reference step map's noise is ~1e-7), multipliers from central differences with the relative
 step 1e-4 (agrees with rtol 1e-12 to ~1e-5). Then (unless ``--no-verify``) the final design is
-re-solved with the Exudyn model at h = 1e-4 and 5e-5 s, and walked 10 steps from the Fig. 4
-off-orbit start (theta1_dot x 1.05) with the reference formulation.
+walked 10 steps from the Fig. 4 off-orbit start (theta1_dot x 1.05) with the reference
+formulation and re-solved with the Exudyn model: on the default error-controlled step map (the
+one the shipped model runs on) and, as a convergence check, with fixed steps (error control
+off, ``solver.tolerance: null``) of h = 1e-4 and 5e-5 s.
 
 Printed per point: |lambda|max, peak friction need |F_t|/F_n of the stance foot, heel-strike
 impulse ratio |P_t|/P_n, min swing-foot clearance, max stance-knee flexion (deg below the cap)
 and hyperextension (deg above it), period, step length, knee-strike time. Writes
 ``nominal_search.json`` into ``--out`` (default out/nominal_search); ``--write FILE`` writes the
-final model file (``name: nominal``; initial_state = the Exudyn fixed point at h = 1e-4 s);
+final model file (``name: nominal``; initial_state = the Exudyn fixed point at fixed h = 1e-4 s);
 the shipped ``models/nominal.yaml`` is this search's result (``--write models/nominal.yaml``).
 
     nice -n 15 python studies/nominal_search.py [--quick] [--no-verify] [--out DIR] [--write FILE]
@@ -146,15 +149,16 @@ def off_orbit_walk(p, x_star, n=10, factor=1.05):
     return dev, "", ev
 
 
-def exudyn_gait(p, x, h):
-    """Fixed point and metrics of the Exudyn model at step size h from the guess x."""
-    from exuwalker.step import make_step_map
-    ph = p.replace(**{"solver.step_size": h})
-    g = find_fixed_point(make_step_map(ph), x)
-    return g
+def exudyn_gait(p, x, h=None):
+    """Fixed point and metrics of the Exudyn model from the guess x: on the model's default
+    error-controlled step map (h None), or with fixed steps of h [s] (error control off; a
+    ``solver.step_size`` alone would only cap the error-controlled steps)."""
+    from exuwalker.formulations import make_step_map
+    ph = p if h is None else p.replace(**{"solver.step_size": h, "solver.tolerance": None})
+    return find_fixed_point(make_step_map(ph), x)
 
 
-def write_model(path, p, x_star, note):
+def write_model(path, p, x_star, note, default_note="docs/nominal.md compares its fixed point with this one"):
     """The final model file (``name: nominal``), in the style of the shipped models/nominal.yaml."""
     s = p.to_dict()
     xs = [math.degrees(v) if i < 4 else v for i, v in enumerate(x_star)]
@@ -175,7 +179,7 @@ contact: {{scuffing: fail}}
 initial_state:   # {note}
 {init}
 # no solver section: the model runs on the default error-controlled step map (solver.tolerance
-# 3e-5); docs/nominal.md compares its fixed point with this one and the reference formulation's
+# 3e-5); {default_note}
 """
     Path(path).write_text(text)
 
@@ -242,27 +246,36 @@ def main(argv=None):
             print(f"   theta1_dot x {f:.2f}: {basin[f]}")
         report["off_orbit_basin"] = {str(k): v for k, v in basin.items()}
         ver = {}
-        for h in (1e-4, 5e-5):
+        for h in (None, 1e-4, 5e-5):
+            label = "default error-controlled map" if h is None else f"fixed h = {h:g} s"
+            key = "exudyn_default" if h is None else f"exudyn_fixed_h{h:g}"
             ge = exudyn_gait(final, x_star, h)
             if not ge.converged:
-                print(f"Exudyn h = {h:g}: no gait ({ge.reason})")
+                print(f"Exudyn, {label}: no gait ({ge.reason})")
                 continue
             ver[h] = ge
             m = ge.metrics
-            print(f"Exudyn h = {h:g}: max|x* - x*_ref| = {np.abs(ge.fixed_point - x_star).max():.2e}, "
+            print(f"Exudyn, {label}: max|x* - x*_ref| = {np.abs(ge.fixed_point - x_star).max():.2e}, "
                   f"|lambda| {ge.max_multiplier:.4f}, friction {m['friction_needed']:.4f}, "
                   f"clearance {1e3 * m['min_clearance']:.2f} mm")
-            report[f"exudyn_h{h:g}"] = {"fixed_point": [float(v) for v in ge.fixed_point],
-                                        "max_abs_multiplier": ge.max_multiplier,
-                                        "metrics": {k: _plain(v) for k, v in m.items()}}
-        if len(ver) == 2:
+            report[key] = {"fixed_point": [float(v) for v in ge.fixed_point],
+                           "max_abs_multiplier": ge.max_multiplier,
+                           "metrics": {k: _plain(v) for k, v in m.items()}}
+        if 1e-4 in ver and 5e-5 in ver:
             dx = float(np.abs(ver[1e-4].fixed_point - ver[5e-5].fixed_point).max())
-            print(f"Exudyn h = 1e-4 vs 5e-5: max|dx*| = {dx:.2e}")
-            report["exudyn_h1e-4_vs_5e-5"] = dx
+            print(f"Exudyn fixed h = 1e-4 vs 5e-5 s: max|dx*| = {dx:.2e}")
+            report["exudyn_fixed_h1e-4_vs_5e-5"] = dx
+            if None in ver:
+                dd = float(np.abs(ver[None].fixed_point - ver[1e-4].fixed_point).max())
+                print(f"Exudyn default map vs fixed h = 1e-4 s: max|dx*| = {dd:.2e}")
+                report["exudyn_default_vs_fixed_h1e-4"] = dd
             if a.write:
+                kw = {}
+                if None in ver:
+                    kw["default_note"] = f"its fixed point is this one to {dd:.1e}"
                 write_model(a.write, final, ver[1e-4].fixed_point,
                             "the stable period-one gait at -2.6 deg (Exudyn, fixed h = 1e-4 s; reference: "
-                            f"{float(np.abs(ver[1e-4].fixed_point - x_star).max()):.1e})")
+                            f"{float(np.abs(ver[1e-4].fixed_point - x_star).max()):.1e})", **kw)
                 print(f"wrote {a.write}")
     report["wall_s"] = time.perf_counter() - t0
     out = Path(a.out)

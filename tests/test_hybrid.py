@@ -265,8 +265,8 @@ def test_solver_failure_reports_exudyns_own_message():
 def test_constraint_monitors_match_the_recorded_trajectory():
     """The failure rules' monitors, kept from the witnesses during the step, against the
     same margins computed afterwards from the recorded trajectory (consistent-multiplier
-    resampling of every sample): swing-foot clearance while it passes the stance foot, and
-    the stance knee's margin to the collapse limit."""
+    resampling of every sample): swing-foot clearance in single stance from lift-off to the
+    knee strike, and the stance knee's margin to the collapse limit."""
     from exuwalker.hybrid.guards import PASSING
     p = load_model(NOMINAL)
     r = StepMap(p)(np.array(p.x0), record=True)

@@ -504,7 +504,7 @@ class MujocoWalker:
 # ---------------------------------------------------------------------- comparison with a rigid model
 def rigid_walk(p, x0, n_steps: int):
     """The rigid model for the comparison: the reference formulation (exuwalker.reference,
-    DOP853, every event located) walked with :func:`exuwalker.step.walk` (physical legs)."""
+    DOP853, every event located) walked with :func:`exuwalker.hybrid.stepmap.walk` (physical legs)."""
     from ..reference import ReferenceWalker
     from ..hybrid.stepmap import walk
     R = ReferenceWalker(p)
