@@ -128,6 +128,22 @@ def test_boundaries_results_render_and_summarise(traced):
     assert any(",locate," in line for line in csv)
 
 
+def test_the_fig7_table_script_reads_the_results(traced, capsys):
+    """studies/boundaries_table.py prints the window of each sweep with its end types and the
+    counts of the end types, from boundaries.json."""
+    import importlib.util
+    from conftest import ROOT
+    spec = importlib.util.spec_from_file_location("boundaries_table", ROOT / "studies" / "boundaries_table.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    folder, doc = traced
+    assert mod.main([str(folder / "boundaries")]) == 0
+    out = capsys.readouterr().out
+    lo = doc["sweeps"][0]["windows"][0][0]["lo"]["slope"]
+    assert f"{lo:.2f} (PD)" in out and "period_doubling" in out
+    assert mod.main([str(folder / "missing")]) == 2
+
+
 def test_where_a_window_closes_between_two_values_is_bisected(traced):
     """Garcia's window (stable on the shallow side of its period doubling) exists for
     beta = 1e-5 and not for beta = 0.02 (checked point by point in the grid test): two closing
@@ -157,12 +173,12 @@ def test_resume_reuses_tasks_seeds_and_probes(traced, monkeypatch):
 # ---------------------------------------------------------------- a grazing swing foot
 def test_the_nominals_shallow_end_is_its_swing_foot_grazing_the_ground(tmp_path):
     """The consistent nominal (models/nominal.yaml) walks down to about -0.90 deg; there its
-    swing foot's clearance while passing the stance foot reaches zero and, beyond, Newton
-    finds no fixed point (every step succeeds: the touch-down jumps to an early heel strike at
-    the dip). The clearance monitor types the end ``scuffing``. Independent check: the
-    reference formulation (scipy DOP853, its own events and trajectory) computes the
-    clearance of its own fixed points at two slopes inside the end; the secant zero of its
-    clearance must lie within 0.01 deg (the slope tolerance) of the located end."""
+    swing foot's clearance (lift-off to knee strike) reaches zero and, beyond, Newton finds
+    no fixed point (every step succeeds: the touch-down jumps to an early heel strike at the
+    dip). The clearance monitor types the end ``scuffing``. Independent check: the reference
+    formulation (scipy DOP853, its own events and trajectory) computes the clearance of its
+    own fixed points at three slopes inside the end; the secant zero of its clearance through
+    the last two must lie within 0.01 deg (the slope tolerance) of the located end."""
     from conftest import ROOT
     from exuwalker.gait import find_fixed_point
     from exuwalker.params import load_model
