@@ -164,6 +164,45 @@ def test_a_constant_monitor_leaves_the_failure_code_and_bisection():
     assert w.lo.type == "knee_collapse" and abs(w.lo.slope - -4.123) <= TOL
 
 
+class FragileLaw(Law):
+    """A law whose Newton fails (no convergence) when warm-started farther than ``reach`` deg
+    away, wherever that is (the walker's Newton from a distant guess near an end)."""
+
+    def __init__(self, lead, failures, reach, **kw):
+        super().__init__(lead, failures, **kw)
+        self.reach = reach
+
+    def evaluate(self, s, warm, full=True, source="locate", behind=None):
+        if abs(s - warm.slope) > self.reach:
+            self.calls += 1
+            return point_of(s, _gait(None, False, "no convergence to 1e-07 after 8 iterations"), full)
+        return super().evaluate(s, warm, full, source, behind)
+
+
+def test_a_gait_newton_missed_from_afar_is_found_from_near():
+    """Newton from 0.25 deg away fails inside the window (no convergence): the bisection then
+    closes on that false end, and the check from within the final bracket finds a stable gait
+    there, so the search goes on to the real end (scuffing at -0.612 deg)."""
+    law = FragileLaw(lambda s: complex(0.5, 0), [(-0.612, 0.0, "scuffing")], reach=0.2)
+    tr = trace_value(law.coarse(SLOPES), law.evaluate, TOL)
+    hi = tr.windows[0].hi
+    assert hi.type == "scuffing" and min(hi.bracket) <= -0.612 <= max(hi.bracket), hi
+
+
+def test_a_coarse_point_newton_missed_extends_the_window():
+    """The coarse scan reports no gait at -1.0 deg (its solve failed), but a stable gait is
+    there: found from within the final bracket, the window goes on to the real end."""
+    law = FragileLaw(lambda s: complex(0.5, 0), [(-0.612, 0.0, "scuffing")], reach=0.3)
+    coarse = law.coarse(SLOPES)
+    k = next(i for i, p in enumerate(coarse) if p.slope == -1.0)
+    coarse[k] = point_of(-1.0, _gait(None, False, "Newton step failed (no decrease of |P(x) - x|)"))
+    tr = trace_value(coarse, law.evaluate, TOL)
+    assert len(tr.windows) == 1, [(w.lo.slope, w.hi.slope) for w in tr.windows]
+    hi = tr.windows[0].hi
+    assert hi.type == "scuffing" and min(hi.bracket) <= -0.612 <= max(hi.bracket), hi
+    assert any("window goes on" in n for n in tr.notes)
+
+
 def test_a_fold_where_the_branch_turns_back():
     """A stable branch whose leading real multiplier tends to +1 as sqrt(distance) to the end
     of the branch at -4.31 deg, beyond which Newton finds no fixed point."""

@@ -74,7 +74,8 @@ class Point:
     only presumed (converged, multipliers not computed: see :func:`locate`), ``gait`` the
     GaitResult (warm starts), ``row`` its table row, ``monitors`` the constraint monitors of
     its step (finite values of :data:`~exuwalker.hybrid.guards.MONITORS`; empty without a
-    converged step)."""
+    converged step), ``warm_distance`` [deg] how far from its warm start it was solved (inf:
+    a coarse point, or not known)."""
     slope: float
     cls: str
     lam: float = float("nan")
@@ -85,6 +86,7 @@ class Point:
     gait: object = None
     row: Optional[dict] = None
     monitors: dict = field(default_factory=dict)
+    warm_distance: float = math.inf
 
     @property
     def stable(self) -> bool:
@@ -179,7 +181,9 @@ def crossing_type(inside: Point, outside: Point, inner: Optional[Point] = None) 
     kind = constraint_reached(inner, inside, outside)
     if kind is not None:
         return kind
-    if outside.failure != "no_convergence":
+    if outside.failure not in ("no_convergence", "invalid_state"):
+        # (invalid_state: a Newton iterate put a foot below the ground; that says nothing
+        # about the walker)
         return outside.failure
     z = inside.lead
     if z is not None and abs(z.imag) <= 1e-6 * abs(z) and z.real > 0.8:
@@ -203,9 +207,15 @@ def locate(evaluate: Evaluate, a: Point, b: Point, tol: float, presume_below: fl
     |lambda| is below ``presume_below``, the inner points are solved without multipliers (a
     converged gait counts as stable: max |lambda| cannot climb from below 0.85 past 1 inside a
     bracket that short on any walker seen); the final stable end is always solved with them,
-    and if it proves unstable the bracket is searched again with multipliers. Returns
-    (inside, outside, every point solved)."""
+    and if it proves unstable the bracket is searched again with multipliers. An outside end
+    without a gait that was solved from farther than twice the final bracket is solved again
+    from the final stable end (Newton from a distant warm start can fail where a gait exists:
+    seen 0.04 deg short of a grazing end, and a whole coarse step short of a steep end); if a
+    stable gait is found there, the bracket goes on to the outside end before it, or, if it
+    was the first, :class:`_OutsideStable` is raised. Returns (inside, outside, every point
+    solved)."""
     solved = []
+    outs = []                       # the earlier outside ends, the nearest last
     if not a.stable or b.stable:
         raise ValueError("locate needs a stable and a non-stable end")
     side = 0
@@ -215,7 +225,20 @@ def locate(evaluate: Evaluate, a: Point, b: Point, tol: float, presume_below: fl
     a_full = a                      # the last stable end solved with multipliers
     for _ in range(max_evals):
         if abs(b.slope - a.slope) <= tol:
-            break
+            if not (b.cls == "no_gait" and b.warm_distance > 2.0 * abs(b.slope - a.slope) + 1e-12):
+                break
+            c = evaluate(b.slope, a, True, "verify", behind=inner)
+            c.warm_distance = abs(b.slope - a.slope)
+            solved.append(c)
+            if not c.stable:
+                b, fb = c, c.lam - 1.0
+                break
+            inner, a, fa, lam_in, a_full = a, c, c.lam - 1.0, c.lam, c
+            if not outs:
+                raise _OutsideStable(c, solved)
+            b = outs.pop()
+            fb, side = b.lam - 1.0, 0
+            continue
         width = b.slope - a.slope
         s = a.slope + 0.5 * width
         s_rf = None
@@ -237,6 +260,7 @@ def locate(evaluate: Evaluate, a: Point, b: Point, tol: float, presume_below: fl
         # be solved again to verify a presumed end
         full = not (b.cls == "no_gait" and lam_in < presume_below) or abs(s - b.slope) <= tol
         c = evaluate(s, a, full, "locate", behind=inner)
+        c.warm_distance = abs(s - a.slope)
         solved.append(c)
         if c.stable:
             inner = a
@@ -247,6 +271,7 @@ def locate(evaluate: Evaluate, a: Point, b: Point, tol: float, presume_below: fl
                 fb *= 0.5
             side = 1
         else:
+            outs.append(b)
             b, fb = c, c.lam - 1.0
             if side == -1:
                 fa *= 0.5
@@ -259,6 +284,15 @@ def locate(evaluate: Evaluate, a: Point, b: Point, tol: float, presume_below: fl
         else:      # the presumption failed: search on from the last verified end, with multipliers
             raise _Presumption(a_full, c, solved)
     return a, b, solved
+
+
+class _OutsideStable(Exception):
+    """The coarse point outside a window had no gait from its distant warm start, but solved
+    from within the final bracket it is a stable gait (``point``): the window goes on."""
+
+    def __init__(self, point, solved):
+        super().__init__("the coarse point beyond the window is a stable gait")
+        self.point, self.solved = point, solved
 
 
 class _Presumption(Exception):
@@ -414,19 +448,37 @@ def trace_value(coarse: list[Point], evaluate: Evaluate, tol: float, dip_margin:
                              + ("stable gait found" if any(p.stable for p in found) else "no stable gait"))
     out.points.extend(extra)
     pts = sorted(pts + extra, key=lambda p: p.slope)
-    # 3.-4. every end of a stable run
-    for i0, i1 in _runs(pts):
-        ends = []
-        for i_in, i_out in ((i0, i0 - 1), (i1, i1 + 1)):
-            if i_out < 0 or i_out >= len(pts):
-                s = pts[i_in].slope
-                ends.append(End(s, "slope_range", [s, s], lam_inside=pts[i_in].lam, x_inside=_x(pts[i_in])))
-                continue
+    # 3.-4. every end of a stable run (again where a coarse point beyond proves stable)
+    done: dict = {}
+    while True:
+        try:
+            out.windows = [_window(pts, i0, i1, done, evaluate, tol, out, estimate, period_two)
+                           for i0, i1 in _runs(pts)]
+            return out
+        except _OutsideStable as e:
+            out.points.extend(e.solved)
+            k = next(k for k, p in enumerate(pts) if p.slope == e.point.slope)
+            out.notes.append(f"the coarse solve at {pts[k].slope:g} deg found no gait ({pts[k].failure}), "
+                             f"but solved from {e.point.warm_distance:.3g} deg inside there is a stable gait: "
+                             "the window goes on")
+            pts[k] = e.point
+
+
+def _window(pts, i0, i1, done, evaluate, tol, out, estimate, period_two) -> Window:
+    """The located window of the stable run pts[i0..i1] (ends cached in ``done``)."""
+    ends = []
+    for i_in, i_out in ((i0, i0 - 1), (i1, i1 + 1)):
+        if i_out < 0 or i_out >= len(pts):
+            s = pts[i_in].slope
+            ends.append(End(s, "slope_range", [s, s], lam_inside=pts[i_in].lam, x_inside=_x(pts[i_in])))
+            continue
+        key = (pts[i_in].slope, pts[i_out].slope)
+        if key not in done:
             i_behind = 2 * i_in - i_out         # the coarse neighbour farther inside, if stable
             inner = pts[i_behind] if 0 <= i_behind < len(pts) and pts[i_behind].stable and i1 > i0 else None
-            ends.append(_locate_end(evaluate, pts[i_in], pts[i_out], tol, out, estimate, period_two, inner))
-        out.windows.append(Window(ends[0], ends[1]))
-    return out
+            done[key] = _locate_end(evaluate, pts[i_in], pts[i_out], tol, out, estimate, period_two, inner)
+        ends.append(done[key])
+    return Window(ends[0], ends[1])
 
 
 def _behind(a: Point, b: Point, candidates) -> Optional[Point]:
