@@ -147,6 +147,18 @@ def test_a_grazing_swing_foot_is_located_on_its_clearance_monitor():
     assert with_monitor <= 4 < blind.calls, (with_monitor, blind.calls)
 
 
+def test_gaits_pinned_on_the_grazing_surface_do_not_extend_the_window():
+    """Past the clearance zero (-0.6912 deg) Newton finds gaits for 0.02 deg more whose dip
+    sits on the ground (clearance ~1e-12 m), then none: the window of gaits clear of the
+    ground ends at the clearance zero (scuffing), not at the end of the pinned gaits."""
+    s_g = -0.6912
+    clear = lambda s: {"clearance": max(1e-12, 0.006 * (s_g - s) + 0.004 * (s_g - s) ** 2), "knee_margin": 0.17}
+    law = Law(lambda s: complex(0.7, 0.0), [(s_g + 0.02, 0.0, "noconv")], monitors=clear)
+    hi = trace_value(law.coarse(SLOPES), law.evaluate, TOL).windows[0].hi
+    assert hi.type == "scuffing" and abs(hi.slope - s_g) <= TOL, hi
+    assert hi.monitors_inside["clearance"] <= 1e-9 and min(hi.bracket) <= s_g + 0.02 <= max(hi.bracket)
+
+
 def test_a_monitor_whose_zero_lies_far_beyond_the_end_neither_types_nor_misleads():
     """The branch ends (no fixed point, lambda far from +1) at -2.1 deg while the clearance
     would reach zero only at -0.5 deg: branch_end, located by bisection to tolerance."""

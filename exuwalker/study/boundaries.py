@@ -127,14 +127,21 @@ def point_of(slope: float, g, with_stability: bool = True, row=None) -> Point:
                  monitors=mon)
 
 
+#: a monitor at most this small [m or rad] is touching its constraint (a swing foot brushing
+#: the ground: Newton finds gaits whose dip sits on the ground to 1e-12 m, the touch-down
+#: guard there firing and being discarded as spurious in turn)
+TOUCH = 1e-9
+
+
 def monitor_zero(inner: Optional[Point], a: Point, key: str) -> Optional[float]:
     """The slope [deg] where constraint monitor ``key`` reaches zero, by the secant through
     two gaits ``inner`` and ``a`` (``a`` nearer the boundary); None unless both have it, it is
-    positive at ``a`` and falls from ``inner`` to ``a``."""
+    positive at ``inner`` and falls from ``inner`` to ``a`` (at ``a`` it may be touching or
+    below: then the zero lies between them)."""
     if inner is None or inner.slope == a.slope:
         return None
     m0, m1 = inner.monitors.get(key), a.monitors.get(key)
-    if m0 is None or m1 is None or not m1 > 0.0 or not m0 > m1:
+    if m0 is None or m1 is None or not m0 > TOUCH or not m0 > m1:
         return None
     return a.slope + m1 * (a.slope - inner.slope) / (m0 - m1)
 
@@ -364,7 +371,8 @@ class End:
     the stable end (seeds of the neighbouring values), ``monitors_inside`` its constraint
     monitors (``clearance`` [m], ``knee_margin`` [rad]); at a constraint end typed by its
     monitor, ``monitor_zero`` [deg] the monitor's secant zero, and ``slope`` that zero
-    (clipped to the bracket) instead of the bracket's middle."""
+    (clipped to the bracket; where the stable end already touches the constraint, the zero
+    before it, inside the window) instead of the bracket's middle."""
     slope: float
     type: str
     bracket: list
@@ -481,15 +489,33 @@ def _window(pts, i0, i1, done, evaluate, tol, out, estimate, period_two) -> Wind
     return Window(ends[0], ends[1])
 
 
-def _behind(a: Point, b: Point, candidates) -> Optional[Point]:
-    """The stable gait with monitors nearest ``a`` on its side away from ``b``."""
+def _behind(a: Point, b: Point, candidates, clear_of: Optional[str] = None) -> Optional[Point]:
+    """The stable gait with monitors nearest ``a`` on its side away from ``b`` (``clear_of``:
+    one whose monitor of that name is not touching)."""
     d = math.copysign(1.0, b.slope - a.slope)
     best = None
     for c in candidates:
         if c is not None and c.stable and c.monitors and (a.slope - c.slope) * d > 0 \
+                and (clear_of is None or c.monitors.get(clear_of, 0.0) > TOUCH) \
                 and (best is None or abs(a.slope - c.slope) < abs(a.slope - best.slope)):
             best = c
     return best
+
+
+def _touching_zero(a: Point, b: Point, candidates) -> Optional[tuple[str, float]]:
+    """Where the stable end ``a`` touches a constraint (its monitor <= TOUCH: gaits pinned on
+    the grazing surface past the real end): (type, slope [deg]) of the zero of that monitor by
+    the secant through the two nearest stable gaits clear of it, between them and ``a``."""
+    for key, kind in MONITORS.items():
+        if a.monitors.get(key, math.inf) > TOUCH:
+            continue
+        p1 = _behind(a, b, candidates, clear_of=key)
+        p0 = None if p1 is None else _behind(p1, b, candidates, clear_of=key)
+        z = monitor_zero(p0, p1, key)
+        if z is not None and (z - p1.slope) * (b.slope - a.slope) > 0:
+            lo, hi = sorted((p1.slope, a.slope))
+            return kind, min(max(z, lo), hi)
+    return None
 
 
 def _locate_end(evaluate, a, b, tol, out, estimate, period_two, inner=None) -> End:
@@ -507,14 +533,22 @@ def _locate_end(evaluate, a, b, tol, out, estimate, period_two, inner=None) -> E
     kind = crossing_type(a, b, behind)
     end = End(0.5 * (a.slope + b.slope), kind, [a.slope, b.slope], lam_inside=a.lam, lam_outside=b.lam,
               x_inside=_x(a), monitors_inside=dict(a.monitors) or None)
-    cz = constraint_zero(behind, a, b) if b.cls in ("no_gait", "unknown") else None
-    if cz is not None and cz[0] == kind:
+    no_gait_beyond = b.cls in ("no_gait", "unknown")
+    tz = _touching_zero(a, b, [inner, first] + solved) if no_gait_beyond else None
+    cz = constraint_zero(behind, a, b) if no_gait_beyond and tz is None else None
+    if tz is not None:
+        # the stable end touches the constraint: the window of gaits clear of it ends at the
+        # zero of the monitor before (seen: a swing-foot dip pinned on the ground for 0.015
+        # deg past the clearance zero, then no gait)
+        end.type, end.monitor_zero, end.slope = tz[0], tz[1], tz[1]
+    elif cz is not None and cz[0] == kind:
         # a constraint end is where its monitor reaches zero (the secant through the two
         # stable gaits nearest it), inside the final bracket; the gait solve beyond can fail
         # short of it (Newton's iterates graze the ground first: seen 0.006 deg short)
         lo, hi = sorted((a.slope, b.slope))
         end.monitor_zero = cz[1]
         end.slope = min(max(cz[1], lo), hi)
+    kind = end.type
     if estimate is not None and (kind in STABILITY_TYPES or a.lam > 0.9):
         # (a constraint boundary's slope error is not estimated: the step map's failure
         # rules decide it, not the multiplier; its bracket is what is known. The multiplier
