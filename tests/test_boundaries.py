@@ -159,6 +159,20 @@ def test_gaits_pinned_on_the_grazing_surface_do_not_extend_the_window():
     assert hi.monitors_inside["clearance"] <= 1e-9 and min(hi.bracket) <= s_g + 0.02 <= max(hi.bracket)
 
 
+def test_multipliers_across_a_grazing_swing_foot_do_not_make_a_fold():
+    """Within the difference step of the ground the perturbed steps graze it and the
+    multipliers jump (|lambda| 3096 at 0.17 um): that 'unstable' gait is a scuffing end at the
+    clearance zero, not a fold."""
+    s_g = -1.0524
+    clear = lambda s: {"clearance": 0.0072 * (s_g - s) + 1e-12, "knee_margin": 0.17}
+
+    def lead(s):
+        return complex(3096.0, 0.0) if clear(s)["clearance"] < 1e-5 else complex(0.58, 0.0)
+    law = Law(lead, [(s_g + 1e-9, 0.0, "noconv")], monitors=clear)
+    hi = trace_value(law.coarse(SLOPES), law.evaluate, TOL).windows[0].hi
+    assert hi.type == "scuffing" and abs(hi.slope - s_g) <= TOL, hi
+
+
 def test_a_monitor_whose_zero_lies_far_beyond_the_end_neither_types_nor_misleads():
     """The branch ends (no fixed point, lambda far from +1) at -2.1 deg while the clearance
     would reach zero only at -0.5 deg: branch_end, located by bisection to tolerance."""

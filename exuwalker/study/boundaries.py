@@ -131,6 +131,10 @@ def point_of(slope: float, g, with_stability: bool = True, row=None) -> Point:
 #: the ground: Newton finds gaits whose dip sits on the ground to 1e-12 m, the touch-down
 #: guard there firing and being discarded as spurious in turn)
 TOUCH = 1e-9
+#: within this of its constraint [m or rad] a monitor makes the finite-difference multipliers
+#: meaningless: the perturbed steps (relative step 1e-5) cross the constraint (seen: |lambda|
+#: 3096 at a clearance of 0.17 um, 0.003 deg past a stable gait at 0.58)
+FD_REACH = 1e-5
 
 
 def monitor_zero(inner: Optional[Point], a: Point, key: str) -> Optional[float]:
@@ -502,6 +506,20 @@ def _behind(a: Point, b: Point, candidates, clear_of: Optional[str] = None) -> O
     return best
 
 
+def _grazing_unstable(a: Point, b: Point) -> Optional[tuple[str, float]]:
+    """(type, slope [deg]) where an unstable outside end ``b`` lies within FD_REACH of a
+    constraint that falls from ``a`` to ``b``: the constraint's monitor zero by the secant
+    through them (``b``'s slope if it touches)."""
+    if b.cls != "unstable":
+        return None
+    for key, kind in MONITORS.items():
+        mb, ma = b.monitors.get(key), a.monitors.get(key)
+        if mb is not None and ma is not None and mb < FD_REACH and ma > mb:
+            z = monitor_zero(a, b, key)
+            return kind, (b.slope if z is None else z)
+    return None
+
+
 def _touching_zero(a: Point, b: Point, candidates) -> Optional[tuple[str, float]]:
     """Where the stable end ``a`` touches a constraint (its monitor <= TOUCH: gaits pinned on
     the grazing surface past the real end): (type, slope [deg]) of the zero of that monitor by
@@ -536,7 +554,14 @@ def _locate_end(evaluate, a, b, tol, out, estimate, period_two, inner=None) -> E
     no_gait_beyond = b.cls in ("no_gait", "unknown")
     tz = _touching_zero(a, b, [inner, first] + solved) if no_gait_beyond else None
     cz = constraint_zero(behind, a, b) if no_gait_beyond and tz is None else None
-    if tz is not None:
+    fz = _grazing_unstable(a, b)
+    if fz is not None:
+        # an "unstable" gait beyond whose monitor lies within the difference step of its
+        # constraint: the multipliers jumped because the perturbed steps cross it
+        end.type, end.monitor_zero = fz
+        lo, hi = sorted((a.slope, b.slope))
+        end.slope = min(max(fz[1], lo), hi)
+    elif tz is not None:
         # the stable end touches the constraint: the window of gaits clear of it ends at the
         # zero of the monitor before (seen: a swing-foot dip pinned on the ground for 0.015
         # deg past the clearance zero, then no gait)
