@@ -536,6 +536,35 @@ def _touching_zero(a: Point, b: Point, candidates) -> Optional[tuple[str, float]
     return None
 
 
+def _constraint_end(a: Point, b: Point, candidates, behind, kind) -> Optional[tuple[str, float, float]]:
+    """(type, monitor zero [deg], end slope [deg]) of a window end that a constraint monitor
+    decides, from the final bracket (a stable, b not) and the stable gaits solved
+    (``candidates``), else None:
+
+    * b "unstable" with a monitor within FD_REACH of its constraint: the multipliers jumped
+      because the perturbed steps cross it; the end is the monitor's zero (clipped to the
+      bracket);
+    * no gait beyond and a touching a constraint (gaits pinned on the grazing surface past
+      the real end: seen for 0.015 deg, then no gait): the zero of that monitor through the
+      two nearest gaits clear of it, inside the window;
+    * no gait beyond, typed by a monitor (``kind``): that monitor's zero, clipped to the
+      bracket (the solve beyond can fail short of it, Newton's iterates grazing first: seen
+      0.006 deg short)."""
+    lo, hi = sorted((a.slope, b.slope))
+    fz = _grazing_unstable(a, b)
+    if fz is not None:
+        return fz[0], fz[1], min(max(fz[1], lo), hi)
+    if b.cls not in ("no_gait", "unknown"):
+        return None
+    tz = _touching_zero(a, b, candidates)
+    if tz is not None:
+        return tz[0], tz[1], tz[1]
+    cz = constraint_zero(behind, a, b)
+    if cz is not None and cz[0] == kind:
+        return cz[0], cz[1], min(max(cz[1], lo), hi)
+    return None
+
+
 def _locate_end(evaluate, a, b, tol, out, estimate, period_two, inner=None) -> End:
     first, earlier = a, []
     try:
@@ -551,28 +580,9 @@ def _locate_end(evaluate, a, b, tol, out, estimate, period_two, inner=None) -> E
     kind = crossing_type(a, b, behind)
     end = End(0.5 * (a.slope + b.slope), kind, [a.slope, b.slope], lam_inside=a.lam, lam_outside=b.lam,
               x_inside=_x(a), monitors_inside=dict(a.monitors) or None)
-    no_gait_beyond = b.cls in ("no_gait", "unknown")
-    tz = _touching_zero(a, b, [inner, first] + solved) if no_gait_beyond else None
-    cz = constraint_zero(behind, a, b) if no_gait_beyond and tz is None else None
-    fz = _grazing_unstable(a, b)
-    if fz is not None:
-        # an "unstable" gait beyond whose monitor lies within the difference step of its
-        # constraint: the multipliers jumped because the perturbed steps cross it
-        end.type, end.monitor_zero = fz
-        lo, hi = sorted((a.slope, b.slope))
-        end.slope = min(max(fz[1], lo), hi)
-    elif tz is not None:
-        # the stable end touches the constraint: the window of gaits clear of it ends at the
-        # zero of the monitor before (seen: a swing-foot dip pinned on the ground for 0.015
-        # deg past the clearance zero, then no gait)
-        end.type, end.monitor_zero, end.slope = tz[0], tz[1], tz[1]
-    elif cz is not None and cz[0] == kind:
-        # a constraint end is where its monitor reaches zero (the secant through the two
-        # stable gaits nearest it), inside the final bracket; the gait solve beyond can fail
-        # short of it (Newton's iterates graze the ground first: seen 0.006 deg short)
-        lo, hi = sorted((a.slope, b.slope))
-        end.monitor_zero = cz[1]
-        end.slope = min(max(cz[1], lo), hi)
+    placed = _constraint_end(a, b, [inner, first] + solved, behind, kind)
+    if placed is not None:
+        end.type, end.monitor_zero, end.slope = placed
     kind = end.type
     if estimate is not None and (kind in STABILITY_TYPES or a.lam > 0.9):
         # (a constraint boundary's slope error is not estimated: the step map's failure
