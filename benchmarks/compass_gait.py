@@ -34,8 +34,14 @@ Measured:
    reference cycle.
 3. Ours: the step map started at the converted Drake cycle state; the one-step error against
    Drake's reference (post-impact state, period); the median wall time per step walking
-   --steps steps after warm-up, for the default solver settings (h = 1e-3) and for coarser
-   step sizes, with and without the fine restart window (useless here: no kneecap).
+   --steps steps after warm-up. The five-body configurations integrate with FIXED steps
+   (solver.tolerance: null): "default_h1e-3" is h = 1e-3, the default before the
+   error-controlled step map (2026-12-15; today's default is solver.tolerance 3e-5 with
+   steps of at most step_size), "h<h>" the finer (5e-4, 2.5e-4) and coarser (2e-3, 5e-3,
+   1e-2) fixed steps, the coarser ones also without the fine restart window (useless here:
+   no kneecap). The stored benchmarks/results/compass_gait.json (2026-12-14) predates the
+   error control, so it holds fixed-step results under these names. "tree_tol<tol>": the
+   tree formulation's adaptive DOPRI5 at tree_tolerance tol.
 4. The reference formulation (exuwalker.reference, scipy) on the same walker.
 5. A cProfile of our step: Exudyn's C++ stepping vs the Python per-step callback vs event
    location.
@@ -66,8 +72,10 @@ AGREE = 1e-6            # a step agrees if the post-impact state and period matc
 
 def compass_params(step_size=1e-3, **solver):
     """Drake's default compass gait (models/compass_gait.yaml), on the five-body model unless
-    ``solver`` asks for the tree formulation."""
-    over = {"solver.formulation": "bodies", "solver.step_size": step_size}
+    ``solver`` asks for the tree formulation; fixed steps of ``step_size`` (solver.tolerance:
+    null, as when benchmarks/results/compass_gait.json was measured, before the error-controlled
+    map) unless ``solver`` passes a ``tolerance``."""
+    over = {"solver.formulation": "bodies", "solver.step_size": step_size, "solver.tolerance": None}
     over.update({f"solver.{k}": v for k, v in solver.items()})
     return load_model(ROOT / "models" / "compass_gait.yaml", **over)
 
@@ -270,6 +278,8 @@ def main():
     x = drake_to_ours(xs)
     x_ref = drake_to_ours(x1)
     res["ours"] = {}
+    # five bodies on fixed steps h (compass_params: solver.tolerance None); "default_h1e-3" keeps
+    # the name of the stored results: h = 1e-3 was the default before the error control
     configs = [("default_h1e-3", 1e-3, {}), ("h0.0005", 5e-4, {}), ("h0.00025", 2.5e-4, {})]
     for h in (2e-3, 5e-3, 1e-2):
         configs.append((f"h{h:g}", h, {}))
@@ -279,12 +289,14 @@ def main():
         configs.append((f"tree_tol{tol:g}", None, {"formulation": "tree", "tree_tolerance": tol}))
     Ps = {}
     for name, h, extra in configs:
-        P = make_step_map(compass_params(h or 1e-3, **extra))
+        p = compass_params(h or 1e-3, **extra)
+        P = make_step_map(p)
         ex, et, r = ours_error(P, x, x_ref, T)
         med, ts = time_walk(lambda z: P(z, record=False), x, a.steps, a.warmup)
         Ps[name] = P
         e = np.abs(r.x_end - x_ref)
-        res["ours"][name] = {"step_size": h, **extra, "median_s": med, "min_s": min(ts), "all_s": ts,
+        res["ours"][name] = {"step_size": h, "tolerance": p.solver.tolerance, **extra,
+                             "median_s": med, "min_s": min(ts), "all_s": ts,
                              "state_error": ex, "period_error": et,
                              "angle_error": float(e[:4].max()), "rate_error": float(e[4:].max()),
                              "agrees": bool(max(ex, et) <= AGREE)}
