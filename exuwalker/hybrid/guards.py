@@ -141,7 +141,8 @@ class FailureRules:
     multipliers spike for one step after a restart at a switching of eq. (2); measured: -250 N
     for one step at a knee strike), so the rules remember the previous witness of the phase:
     call :meth:`start_phase` at every restart. Along the way they keep the constraint
-    ``monitors`` of the step (:data:`MONITORS`; inf where never observed): call
+    ``monitors`` of the step (:data:`MONITORS`, those of the rules in force: ``clearance``
+    where scuffing fails, ``knee_margin`` for free knees; inf where never observed): call
     :meth:`start_step` when a step starts."""
 
     def __init__(self, params, pen_tol: float):
@@ -160,7 +161,10 @@ class FailureRules:
 
     def start_step(self):
         self._prev = None
-        self.monitors = {k: math.inf for k in MONITORS}
+        # the monitors of the rules in force (a clearance where scuffing is ignored, e.g.
+        # Garcia's walker whose foot passes through the ground, bounds nothing)
+        self.monitors = {k: math.inf for k, on in (("clearance", self.scuff_fails),
+                                                   ("knee_margin", self.knee_free)) if on}
         self._swing_flexed = self._knee_struck = False
 
     def start_phase(self):
@@ -174,7 +178,7 @@ class FailureRules:
                 self._swing_flexed = True
             elif self._swing_flexed:
                 self._knee_struck = True
-        if not w["double"] and w["gap"] < mon["clearance"] and \
+        if self.scuff_fails and not w["double"] and w["gap"] < mon["clearance"] and \
                 clearance_watched(w["ahead"], self.leg_length, self._swing_flexed, self._knee_struck):
             mon["clearance"] = w["gap"]
         if self.knee_free:
