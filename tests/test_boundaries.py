@@ -173,6 +173,17 @@ def test_multipliers_across_a_grazing_swing_foot_do_not_make_a_fold():
     assert hi.type == "scuffing" and abs(hi.slope - s_g) <= TOL, hi
 
 
+def test_pinned_gaits_then_multipliers_across_the_ground_end_at_the_clearance_zero():
+    """Gaits pinned on the ground past the clearance zero (-0.9012), then 'unstable' ones
+    whose perturbed steps cross it: the window of gaits clear of the ground ends at the zero."""
+    s_g = -0.9012
+    clear = lambda s: {"clearance": max(1e-12, 0.006 * (s_g - s)), "knee_margin": 0.17}
+    lead = lambda s: complex(2.5, 0.0) if s > s_g + 0.013 else complex(0.6, 0.0)
+    law = Law(lead, [(s_g + 0.03, 0.0, "noconv")], monitors=clear)
+    hi = trace_value(law.coarse(SLOPES), law.evaluate, TOL).windows[0].hi
+    assert hi.type == "scuffing" and abs(hi.slope - s_g) <= TOL, hi
+
+
 def test_a_monitor_whose_zero_lies_far_beyond_the_end_neither_types_nor_misleads():
     """The branch ends (no fixed point, lambda far from +1) at -2.1 deg while the clearance
     would reach zero only at -0.5 deg: branch_end, located by bisection to tolerance."""

@@ -506,15 +506,21 @@ def _behind(a: Point, b: Point, candidates, clear_of: Optional[str] = None) -> O
     return best
 
 
-def _grazing_unstable(a: Point, b: Point) -> Optional[tuple[str, float]]:
+def _grazing_unstable(a: Point, b: Point, candidates) -> Optional[tuple[str, float]]:
     """(type, slope [deg]) where an unstable outside end ``b`` lies within FD_REACH of a
-    constraint that falls from ``a`` to ``b``: the constraint's monitor zero by the secant
-    through them (``b``'s slope if it touches)."""
+    constraint that falls from ``a`` to ``b`` (or that ``a`` touches too): the constraint's
+    monitor zero, by the secant through a and b, or where ``a`` touches it, through the two
+    nearest gaits clear of it (:func:`_touching_zero`); ``b``'s slope if neither gives one."""
     if b.cls != "unstable":
         return None
     for key, kind in MONITORS.items():
         mb, ma = b.monitors.get(key), a.monitors.get(key)
-        if mb is not None and ma is not None and mb < FD_REACH and ma > mb:
+        if mb is None or ma is None or not mb < FD_REACH:
+            continue
+        if ma <= TOUCH:
+            tz = _touching_zero(a, b, candidates)
+            return kind, (b.slope if tz is None else tz[1])
+        if ma > mb:
             z = monitor_zero(a, b, key)
             return kind, (b.slope if z is None else z)
     return None
@@ -551,9 +557,10 @@ def _constraint_end(a: Point, b: Point, candidates, behind, kind) -> Optional[tu
       bracket (the solve beyond can fail short of it, Newton's iterates grazing first: seen
       0.006 deg short)."""
     lo, hi = sorted((a.slope, b.slope))
-    fz = _grazing_unstable(a, b)
+    fz = _grazing_unstable(a, b, candidates)
     if fz is not None:
-        return fz[0], fz[1], min(max(fz[1], lo), hi)
+        touching = (fz[1] - a.slope) * (b.slope - a.slope) < 0.0     # the zero lies inside
+        return fz[0], fz[1], fz[1] if touching else min(max(fz[1], lo), hi)
     if b.cls not in ("no_gait", "unknown"):
         return None
     tz = _touching_zero(a, b, candidates)
