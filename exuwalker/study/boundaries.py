@@ -764,6 +764,16 @@ def sweep_windows(study, records: dict, seeds: dict):
                                                                  for t in tids]
 
 
+def _unlocated_range_ends(w: dict, slopes) -> None:
+    """An end typed slope_range that is not at the studied slopes' ends is an end a seed or
+    probe trace did not locate (its march stopped there): typed ``unknown``, never drawn as
+    the slope range."""
+    lo, hi = min(slopes), max(slopes)
+    for e in (w["lo"], w["hi"]):
+        if e["type"] == "slope_range" and min(abs(e["slope"] - lo), abs(e["slope"] - hi)) > 1e-6:
+            e["type"] = "unknown"
+
+
 def boundaries_document(study, records: dict, seeds: dict, closings: Optional[list] = None) -> dict:
     """boundaries.json of a study: per sweep the parameter, its values, the windows per value
     (each end with its type, bracket and error; ``uncertain`` windows), the regions and the
@@ -776,6 +786,9 @@ def boundaries_document(study, records: dict, seeds: dict, closings: Optional[li
     slack = study.spec.slopes.step_deg
     out = []
     for i, a, tids, vals, info, per_value in sweep_windows(study, records, seeds):
+        for ws in per_value:
+            for w in ws or []:
+                _unlocated_range_ends(w, study.slopes)
         name = canonical_name(a.parameter)
         notes = []
         for v, t in zip(vals, tids):

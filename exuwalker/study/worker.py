@@ -501,9 +501,14 @@ def _seed_pass(spec) -> dict:
             continue
         below = [p for p in first if p.slope < s and not p.stable]
         above = [p for p in first if p.slope > s and not p.stable]
-        pts = [pt] + ([max(below, key=lambda p: p.slope)] if below else []) + \
-              ([min(above, key=lambda p: p.slope)] if above else [])
-        windows.extend(_trace(pts, evaluate, spec, map_at))
+        if not below or not above:
+            # the first pass has no non-stable gait on a side (it attempted no slope there):
+            # march to the window's end on that side, so that no end is taken for the end of
+            # the slope range (seen: a seeded window -4.5..-3.5 deg with both ends "range")
+            windows.extend(_march_window(pt, evaluate, spec, map_at))
+        else:
+            pts = [pt, max(below, key=lambda p: p.slope), min(above, key=lambda p: p.slope)]
+            windows.extend(_trace(pts, evaluate, spec, map_at))
         notes.append(f"window seeded from value index {h['from']} at {s:g} deg")
     return dict(rows=[], extra_rows=extra_rows, windows=windows, notes=notes, log=[], anchor_converged=True)
 
