@@ -165,16 +165,16 @@ def constraint_zero(inner: Optional[Point], inside: Point, outside: Point) -> Op
     return None if best is None else (best[1], best[2])
 
 
-def constraint_reached(inner: Optional[Point], inside: Point, outside: Point) -> Optional[str]:
-    """The boundary type of :func:`constraint_zero`, else None."""
-    cz = constraint_zero(inner, inside, outside)
-    return None if cz is None else cz[0]
-
-
 def crossing_type(inside: Point, outside: Point, inner: Optional[Point] = None) -> str:
     """The type of the boundary between a stable gait ``inside`` and ``outside`` (module doc);
     ``inner``: the stable gait solved next to ``inside``, farther from the boundary (for the
     constraint monitors' secant)."""
+    placed = _constraint_end(inside, outside, [inner])
+    return placed[0] if placed is not None else _type_without_monitors(inside, outside)
+
+
+def _type_without_monitors(inside: Point, outside: Point) -> str:
+    """The type from the multipliers and the failure code alone (module doc)."""
     if outside.cls == "unstable":
         z = outside.lead
         if abs(z.imag) > 1e-6 * max(abs(z), 1e-300):
@@ -183,15 +183,9 @@ def crossing_type(inside: Point, outside: Point, inner: Optional[Point] = None) 
     if outside.cls == "unknown":
         # a gait whose perturbed steps fail lies within the finite-difference step (1e-5) of
         # that failure's constraint: the boundary is the constraint's
-        return constraint_reached(inner, inside, outside) or outside.failure or "unknown"
+        return outside.failure or "unknown"
     if outside.cls == "stable":
         raise ValueError("both ends of the bracket are stable")
-    # a monitor reaching zero is the physics; the failure code beyond is that of a Newton
-    # iterate, possibly far from any gait (seen: a stance knee "flexed at t = 0" past a
-    # grazing swing foot)
-    kind = constraint_reached(inner, inside, outside)
-    if kind is not None:
-        return kind
     if outside.failure not in ("no_convergence", "invalid_state"):
         # (invalid_state: a Newton iterate put a foot below the ground; that says nothing
         # about the walker)
@@ -542,10 +536,11 @@ def _touching_zero(a: Point, b: Point, candidates) -> Optional[tuple[str, float]
     return None
 
 
-def _constraint_end(a: Point, b: Point, candidates, behind, kind) -> Optional[tuple[str, float, float]]:
+def _constraint_end(a: Point, b: Point, candidates) -> Optional[tuple[str, float, float]]:
     """(type, monitor zero [deg], end slope [deg]) of a window end that a constraint monitor
     decides, from the final bracket (a stable, b not) and the stable gaits solved
-    (``candidates``), else None:
+    (``candidates``), else None (the multipliers and the failure code decide; the monitors
+    come first because the failure code beyond is that of a Newton iterate):
 
     * b "unstable" with a monitor within FD_REACH of its constraint: the multipliers jumped
       because the perturbed steps cross it; the end is the monitor's zero (clipped to the
@@ -553,9 +548,10 @@ def _constraint_end(a: Point, b: Point, candidates, behind, kind) -> Optional[tu
     * no gait beyond and a touching a constraint (gaits pinned on the grazing surface past
       the real end: seen for 0.015 deg, then no gait): the zero of that monitor through the
       two nearest gaits clear of it, inside the window;
-    * no gait beyond, typed by a monitor (``kind``): that monitor's zero, clipped to the
-      bracket (the solve beyond can fail short of it, Newton's iterates grazing first: seen
-      0.006 deg short)."""
+    * no gait beyond and a monitor whose secant zero lies inside the bracket or at most one
+      bracket width beyond it (:func:`constraint_zero`): that zero, clipped to the bracket
+      (the solve beyond can fail short of it, Newton's iterates grazing first: seen 0.006 deg
+      short)."""
     lo, hi = sorted((a.slope, b.slope))
     fz = _grazing_unstable(a, b, candidates)
     if fz is not None:
@@ -566,8 +562,8 @@ def _constraint_end(a: Point, b: Point, candidates, behind, kind) -> Optional[tu
     tz = _touching_zero(a, b, candidates)
     if tz is not None:
         return tz[0], tz[1], tz[1]
-    cz = constraint_zero(behind, a, b)
-    if cz is not None and cz[0] == kind:
+    cz = constraint_zero(_behind(a, b, candidates), a, b)
+    if cz is not None:
         return cz[0], cz[1], min(max(cz[1], lo), hi)
     return None
 
@@ -583,14 +579,11 @@ def _locate_end(evaluate, a, b, tol, out, estimate, period_two, inner=None) -> E
                               inner=_behind(p.inside, p.outside, [inner, first] + p.solved))
     out.points.extend(solved)
     solved = earlier + solved
-    behind = _behind(a, b, [inner, first] + solved)
-    kind = crossing_type(a, b, behind)
-    end = End(0.5 * (a.slope + b.slope), kind, [a.slope, b.slope], lam_inside=a.lam, lam_outside=b.lam,
-              x_inside=_x(a), monitors_inside=dict(a.monitors) or None)
-    placed = _constraint_end(a, b, [inner, first] + solved, behind, kind)
-    if placed is not None:
-        end.type, end.monitor_zero, end.slope = placed
-    kind = end.type
+    placed = _constraint_end(a, b, [inner, first] + solved)
+    kind = placed[0] if placed is not None else _type_without_monitors(a, b)
+    end = End(0.5 * (a.slope + b.slope) if placed is None else placed[2], kind, [a.slope, b.slope],
+              lam_inside=a.lam, lam_outside=b.lam, x_inside=_x(a), monitors_inside=dict(a.monitors) or None,
+              monitor_zero=None if placed is None else placed[1])
     if estimate is not None and (kind in STABILITY_TYPES or a.lam > 0.9):
         # (a constraint boundary's slope error is not estimated: the step map's failure
         # rules decide it, not the multiplier; its bracket is what is known. The multiplier
