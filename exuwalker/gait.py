@@ -137,6 +137,16 @@ def multipliers(J) -> np.ndarray:
     return lam[np.argsort(-np.abs(lam))]
 
 
+#: stage one of a frozen-schedule solve stops at this multiple of ``tol``: the fixed point moves
+#: by the integration error (~1e-5 for the walkers at their default tolerance) when the
+#: schedule chosen at it replaces the guess's, so stage two redoes any closer convergence
+FIRST_STAGE_TOL_FACTOR = 100.0
+
+#: a stability Jacobian computed at stage two's start is reused for the multipliers when
+#: Newton moved x by at most this (relative to max(1, |x|)); beyond, it is computed again
+STABILITY_REUSE_STEP = 1e-4
+
+
 def find_fixed_point(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
                      eps: float = 1e-7, jacobian0=None, stability="central",
                      stability_eps: float = 1e-5, record: bool = True,
@@ -144,29 +154,36 @@ def find_fixed_point(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
     """Newton shooting for P^k(x) = x (see :func:`shoot`). On an error-controlled step map
     (one with ``frozen_at(x)``, whose step schedule depends on x and would make it jump where
     a step is just accepted or rejected), the solve runs on a frozen step schedule: first the
-    one chosen at x0, then, if x moved, the one chosen at the found point, from which the
-    final fixed point, multipliers and error estimates are computed."""
+    one chosen at x0 (converged to ``FIRST_STAGE_TOL_FACTOR * tol`` only), then the one chosen
+    at the found point, to ``tol``, from which the final fixed point, multipliers and error
+    estimates are computed. With ``stability="forward"`` stage two starts from the
+    forward-difference Jacobian at its start point (the multipliers' own, reused if Newton
+    moves x by at most ``STABILITY_REUSE_STEP``): stage one's Broyden estimate took ~3
+    iterations there, this one takes one."""
     freeze = getattr(P, "frozen_at", None)
     if freeze is None:
         return shoot(P, x0, k, tol, max_iter, eps, jacobian0, stability, stability_eps, record, error_estimate,
                      stall_tol=stall_tol)
     x0 = np.asarray(x0, float)
+    tol1 = FIRST_STAGE_TOL_FACTOR * tol
     with freeze(x0) as r0:
-        g = shoot(P, x0, k, tol, max_iter, eps, jacobian0, False, stability_eps, False, False,
+        g = shoot(P, x0, k, tol1, max_iter, eps, jacobian0, False, stability_eps, False, False,
                   first=r0 if k == 1 else None, stall_tol=stall_tol)
     if not g.converged:
         return g
     x1, J1 = g.fixed_point, g.jacobian
+    first_j = stability == "forward"
     with freeze(x1) as r1:
-        g = shoot(P, x1, k, tol, max_iter, eps, J1, stability, stability_eps, record, error_estimate,
-                  first=r1 if k == 1 else None, stall_tol=stall_tol)
+        g = shoot(P, x1, k, tol, max_iter, eps, J1, stability, stability_eps, record,
+                  error_estimate, first=r1 if k == 1 else None, stall_tol=stall_tol, stability_first=first_j)
     return g
 
 
 def shoot(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
           eps: float = 1e-7, jacobian0=None, stability="central",
           stability_eps: float = 1e-5, record: bool = True,
-          error_estimate: bool = True, first=None, stall_tol: Optional[float] = None) -> GaitResult:
+          error_estimate: bool = True, first=None, stall_tol: Optional[float] = None,
+          stability_first: bool = False) -> GaitResult:
     """Newton shooting for P^k(x) = x from the guess x0 (``first``: the StepResult P(x0) if
     already computed, e.g. by ``frozen_at``, whose controlled step differs from the frozen
     replay by ~1e-12). The Jacobian is computed by finite
@@ -185,7 +202,10 @@ def shoot(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
     multiplier within its error of the unit circle "uncertain" (:meth:`GaitResult.judge`).
     ``stall_tol``: a Newton iteration that stops decreasing |P(x) - x| below it (but above
     ``tol``: the map's non-smoothness on a frozen schedule, ~1e-7, sets a floor) counts as
-    converged, with the stall in ``reason``; None: only ``tol`` counts."""
+    converged, with the stall in ``reason``; None: only ``tol`` counts. ``stability_first``
+    (with ``stability="forward"``): the multipliers' Jacobian is computed at x0 and drives
+    Newton (``jacobian0`` only if a perturbed step fails); it is the multipliers' if Newton moves x by at most
+    ``STABILITY_REUSE_STEP``, else it is computed again at the fixed point."""
     x = np.asarray(x0, float).copy()
     if first is not None and k == 1:
         fx, res = (first.x_end if first.ok else None), [first]
@@ -196,7 +216,10 @@ def shoot(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
         r = res[-1]
         return GaitResult(False, reason=f"initial guess: {r.failure}: {r.reason}", period_k=k, step=r)
     F = fx - x
-    J = jacobian0 if jacobian0 is not None else jacobian(P, x, k, eps, fx=fx)
+    x_start, J_start = x.copy(), None
+    if stability_first and stability == "forward":
+        J_start = jacobian(P, x, k, eps=stability_eps, fx=fx)
+    J = J_start if J_start is not None else jacobian0 if jacobian0 is not None else jacobian(P, x, k, eps, fx=fx)
     if J is None:
         return GaitResult(False, reason="a perturbed step failed while computing the Jacobian", period_k=k)
     A = J - np.eye(len(x))
@@ -263,7 +286,11 @@ def shoot(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
     else:
         fwd = stability == "forward"
         fails: list = []
-        Jc = jacobian(P, x, k, eps=stability_eps, central=not fwd, fx=(x + F) if fwd else None, failures=fails)
+        moved = float(np.max(np.abs(x - x_start) / np.maximum(1.0, np.abs(x_start))))
+        if J_start is not None and moved <= STABILITY_REUSE_STEP:
+            Jc = J_start        # at x_start, within `moved` of x: below the forward difference's error
+        else:
+            Jc = jacobian(P, x, k, eps=stability_eps, central=not fwd, fx=(x + F) if fwd else None, failures=fails)
         if Jc is None:
             f = fails[-1] if fails else None
             out.reason = "stability unknown: a perturbed step failed" + (f" ({f.failure}: {f.reason})" if f else "") \

@@ -115,7 +115,9 @@ def _admissible(P, x):
     return x
 
 
-def _solve(P, guess, J, search, max_iter=None, stability=None, estimate=True):
+def _solve(P, guess, J, search, max_iter=None, stability=None, estimate=True, retry=True):
+    """The gait from ``guess`` (warm Jacobian ``J``); once more with a fresh Jacobian where a
+    warm one failed (``retry``)."""
     mi = max_iter or search["max_iter"]
     if stability is None:
         stability = search.get("stability", "forward")
@@ -123,7 +125,7 @@ def _solve(P, guess, J, search, max_iter=None, stability=None, estimate=True):
     guess = _admissible(P, guess)
     g = find_fixed_point(P, guess, tol=search["tol"], max_iter=mi, jacobian0=J, stability=stability,
                          record=False, error_estimate=estimate, stall_tol=search.get("stall_tol"))
-    if not g.converged and J is not None and g.reason.startswith(("Newton step failed", "singular")):
+    if retry and not g.converged and J is not None and g.reason.startswith(("Newton step failed", "singular")):
         # a stale warm-start Jacobian: retry with a fresh finite-difference one
         check_interrupt()
         g2 = find_fixed_point(P, guess, tol=search["tol"], max_iter=mi, stability=stability, record=False,
@@ -273,8 +275,14 @@ def _scan(spec) -> _Scan:
             maps[j] = step_map(_params(spec["base"], spec["base_dir"], {**changes, "slope_deg": slopes[j]}))
         return maps[j]
 
-    def attempt(j, guess, J_, source, from_j, max_iter=None):
-        g = _solve(P_at(j), guess, J_, search, max_iter=max_iter, estimate=estimate)
+    # method: boundaries locates every end between a found gait and a failed coarse solve
+    # and solves again from within 0.01 deg before it takes "no gait" (boundaries._locate_end):
+    # one attempt per continued coarse slope is enough there (a failed one cost 4 solves,
+    # measured: a quarter of a value's steps); seeds keep their retry
+    thrifty = spec.get("method") == "boundaries"
+
+    def attempt(j, guess, J_, source, from_j, max_iter=None, retry=True):
+        g = _solve(P_at(j), guess, J_, search, max_iter=max_iter, estimate=estimate, retry=retry)
         tried[j] = (g, source, slopes[from_j] if from_j is not None else s0)
         if g.converged:
             found[j] = g
@@ -288,13 +296,13 @@ def _scan(spec) -> _Scan:
             Jw = a.jacobian
             if b is not None:
                 guess = 2 * a.fixed_point - b.fixed_point          # secant (equal spacing)
-                g = attempt(j, guess, Jw, "continuation", j - direction)
-                if not g.converged:
+                g = attempt(j, guess, Jw, "continuation", j - direction, retry=not thrifty)
+                if not g.converged and not thrifty:
                     g = attempt(j, _shift(a.fixed_point, slopes[j] - slopes[j - direction]), Jw,
                                 "continuation", j - direction)
             else:
                 g = attempt(j, _shift(a.fixed_point, slopes[j] - slopes[j - direction]), Jw,
-                            "continuation", j - direction)
+                            "continuation", j - direction, retry=not thrifty)
             if not g.converged:
                 break
             j += direction
