@@ -147,6 +147,15 @@ FIRST_STAGE_TOL_FACTOR = 100.0
 STABILITY_REUSE_STEP = 1e-4
 
 
+#: where a perturbed step of the multipliers' Jacobian fails (the gait clears a constraint by
+#: less than the perturbation moves it: seen within 0.02 deg of a scuffing end, 53 um of
+#: clearance), the Jacobian is computed once more with the difference step times this, if
+#: that stays at or above MIN_STABILITY_EPS (the frozen map's ~1e-10 jumps over 1e-6 give
+#: ~1e-4 in the multipliers)
+SMALLER_STABILITY_EPS = 0.1
+MIN_STABILITY_EPS = 1e-6
+
+
 def find_fixed_point(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
                      eps: float = 1e-7, jacobian0=None, stability="central",
                      stability_eps: float = 1e-5, record: bool = True,
@@ -291,6 +300,15 @@ def shoot(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
             Jc = J_start        # at x_start, within `moved` of x: below the forward difference's error
         else:
             Jc = jacobian(P, x, k, eps=stability_eps, central=not fwd, fx=(x + F) if fwd else None, failures=fails)
+        if Jc is None and stability_eps * SMALLER_STABILITY_EPS >= MIN_STABILITY_EPS:
+            # the gait clears a constraint (e.g. the ground, by tens of um) that a perturbed
+            # step crosses: once more with a smaller difference step
+            Jc = jacobian(P, x, k, eps=stability_eps * SMALLER_STABILITY_EPS, central=not fwd,
+                          fx=(x + F) if fwd else None, failures=fails)
+            if Jc is not None:
+                out.reason = f"multipliers with the difference step {stability_eps * SMALLER_STABILITY_EPS:g} " \
+                             f"({stability_eps:g} crossed a constraint: {fails[-1].failure})" \
+                             + (f"; {out.reason}" if out.reason else "")
         if Jc is None:
             f = fails[-1] if fails else None
             out.reason = "stability unknown: a perturbed step failed" + (f" ({f.failure}: {f.reason})" if f else "") \

@@ -40,7 +40,8 @@ class Law:
                     return _gait(None, False, f"no convergence to 1e-07 after 8 iterations")
                 if code.startswith("perturbed:"):
                     c = code.split(":")[1]
-                    return _gait(None, True, f"stability unknown: a perturbed step failed ({c}: because)")
+                    return _gait(None, True, f"stability unknown: a perturbed step failed ({c}: because)",
+                                 monitors=None if self.monitors is None else self.monitors(s))
                 return _gait(None, False, f"Newton step failed ({code}: swing foot touched the ground)")
         return _gait(self.lead(s), monitors=None if self.monitors is None else self.monitors(s))
 
@@ -106,6 +107,50 @@ def test_regula_falsi_on_the_multiplier_needs_few_solves():
     a, b, solved = locate(law.evaluate, pts[0], pts[1], TOL)
     assert abs(a.slope - b.slope) <= TOL and min(a.slope, b.slope) <= -3.237 <= max(a.slope, b.slope)
     assert law.calls <= 3
+
+
+def _curved_period_doubling(s_pd):
+    """|lambda| climbing through 1 at s_pd along a curve (as the walker's does over 1 deg)."""
+    def lead(s):
+        d = s_pd - s
+        return complex(-(1.0 + 0.3 * d + 0.15 * d * d + 0.02 * d ** 3), 0.0)
+    return lead
+
+
+def test_a_curved_multiplier_closes_on_the_parabola_through_three_gaits():
+    """From a 1 deg coarse bracket with a stable gait behind it, the parabola through the
+    three multipliers puts the first solve within ~0.01 deg of the period doubling: the
+    bracket closes in 2 solves, where regula falsi on the two ends needs 4."""
+    s_pd = -3.6371
+    law = Law(_curved_period_doubling(s_pd), [])
+    inner, a, b = law.coarse([-2.5, -3.5, -4.5])
+    law.calls = 0
+    a2, b2, _ = locate(law.evaluate, a, b, TOL, inner=inner)
+    assert abs(a2.slope - b2.slope) <= TOL and min(a2.slope, b2.slope) <= s_pd <= max(a2.slope, b2.slope)
+    with_parabola = law.calls
+    law.calls = 0
+    a3, b3, _ = locate(law.evaluate, a, b, TOL)
+    assert min(a3.slope, b3.slope) <= s_pd <= max(a3.slope, b3.slope)
+    assert with_parabola <= 2 < law.calls, (with_parabola, law.calls)
+
+
+def test_gaits_whose_multipliers_fail_beside_the_ground_close_the_bracket_beside_them():
+    """Within 0.0075 deg of the clearance zero the perturbed steps of the gaits scuff (their
+    multipliers fail), and 0.003 deg before it Newton finds none: once such a gait is the
+    bracket's outer end, the next solve is placed beside it and closes the bracket (bisection
+    toward the stable end took 3 more solves; seen at M = 1.17 kg, first design)."""
+    s_g = -1.5077
+    clear = lambda s: {"clearance": 0.0047 * (s_g - s), "knee_margin": 0.17}
+    law = Law(lambda s: complex(0.59, 0.0), [(s_g - 0.003, 0.0, "scuffing"),
+                                             (s_g - 0.0075, s_g - 0.003, "perturbed:scuffing")], monitors=clear)
+    a = point_of(-1.5677, law.gait(-1.5677))
+    inner = point_of(-2.5, law.gait(-2.5))
+    b = point_of(-1.5133, law.gait(-1.5133))            # a gait, its multipliers failed
+    assert b.cls == "unknown" and b.monitors["clearance"] > 0
+    law.calls = 0
+    a2, b2, _ = locate(law.evaluate, a, b, TOL, inner=inner)
+    assert a2.stable and abs(a2.slope - b2.slope) <= TOL and a2.slope <= s_g - 0.0075
+    assert law.calls <= 2, law.calls
 
 
 @pytest.mark.parametrize("code", ["knee_collapse", "slip", "fall"])

@@ -249,15 +249,31 @@ def locate(evaluate: Evaluate, a: Point, b: Point, tol: float, presume_below: fl
         s_rf = None
         if math.isfinite(fa) and math.isfinite(fb) and fb != fa and b.cls == "unstable":
             s_rf = a.slope - fa * width / (fb - fa)
+            third = inner if inner is not None and not inner.presumed and math.isfinite(inner.lam) else None
+            s_q = _quadratic_zero(third, a, b, 3.0 * tol)
+            if s_q is not None:
+                s_rf = s_q
         elif b.cls in ("no_gait", "unknown"):
             zs = [z for z in (monitor_zero(inner, a, k) for k in MONITORS) if z is not None]
-            zs = [z for z in zs if 0.0 < (z - a.slope) / width < 1.0]
-            if zs:
-                s_rf = min(zs, key=lambda z: abs(z - a.slope))
+            fs = [(z - a.slope) / width for z in zs]
+            if any(0.0 < f < 1.0 for f in fs):
+                s_rf = min((z for z, f in zip(zs, fs) if 0.0 < f < 1.0), key=lambda z: abs(z - a.slope))
+            elif b.monitors and abs(width) > tol and any(1.0 <= f <= 2.0 for f in fs):
+                # b is a gait whose multipliers failed (its perturbed steps reach the
+                # constraint, seen: 27 um of clearance) and the constraint's zero lies beyond
+                # it: the window reaches b; the next solve closes the bracket beside it
+                # (bisection took 3-4 solves there)
+                s_rf, side = b.slope - 0.9 * tol * math.copysign(1.0, width), 0
         if s_rf is not None:
-            # step over the estimate by 0.45 tol to the side that did not move last, so that a
-            # good estimate closes the bracket with the next solve
-            s_rf += 0.45 * tol * math.copysign(1.0, width) * side
+            d = math.copysign(1.0, width)
+            if abs(s_rf - a.slope) < 0.9 * tol:
+                s_rf = a.slope + 0.95 * tol * d      # just past an estimate this near an end: a
+            elif abs(b.slope - s_rf) < 0.9 * tol:    # good one closes the bracket with this solve
+                s_rf = b.slope - 0.95 * tol * d
+            else:
+                # step over the estimate by 0.45 tol to the side that did not move last, so
+                # that a good estimate closes the bracket with the next solve
+                s_rf += 0.45 * tol * d * side
             lo, hi = sorted((a.slope, b.slope))
             if lo + 0.05 * tol < s_rf < hi - 0.05 * tol:
                 s = s_rf
@@ -289,6 +305,36 @@ def locate(evaluate: Evaluate, a: Point, b: Point, tol: float, presume_below: fl
         else:      # the presumption failed: search on from the last verified end, with multipliers
             raise _Presumption(a_full, c, solved)
     return a, b, solved
+
+
+def _quadratic_zero(p0: Optional[Point], a: Point, b: Point, min_gap: float) -> Optional[float]:
+    """The zero of max |lambda| - 1 on the parabola through three gaits (``p0`` farther
+    inside than the stable ``a``, ``b`` unstable) if it lies inside (a, b), else None; only
+    with the points at least ``min_gap`` [deg] apart (the multipliers' ~1e-3 noise would tilt
+    a parabola through close points). A 1 deg coarse bracket of a period doubling closes to
+    ~0.01 deg in one solve this way (secant: ~0.03 deg)."""
+    if p0 is None or not all(math.isfinite(p.lam) for p in (p0, a, b)):
+        return None
+    x = [p0.slope, a.slope, b.slope]
+    if min(abs(x[0] - x[1]), abs(x[1] - x[2]), abs(x[0] - x[2])) < min_gap:
+        return None
+    y = [p0.lam - 1.0, a.lam - 1.0, b.lam - 1.0]
+    d01 = (y[1] - y[0]) / (x[1] - x[0])
+    q = ((y[2] - y[1]) / (x[2] - x[1]) - d01) / (x[2] - x[0])       # Newton's divided differences
+    # y(s) = y0 + d01 (s - x0) + q (s - x0)(s - x1) = q s^2 + B s + C
+    B = d01 - q * (x[0] + x[1])
+    C = y[0] - d01 * x[0] + q * x[0] * x[1]
+    if q == 0.0:
+        roots = [-C / B] if B else []
+    else:
+        disc = B * B - 4.0 * q * C
+        if disc < 0.0:
+            return None
+        r = math.sqrt(disc)
+        roots = [(-B - r) / (2.0 * q), (-B + r) / (2.0 * q)]
+    lo, hi = sorted((a.slope, b.slope))
+    roots = [z for z in roots if lo < z < hi]
+    return roots[0] if len(roots) == 1 else None
 
 
 class _OutsideStable(Exception):

@@ -276,9 +276,10 @@ def _scan(spec) -> _Scan:
         return maps[j]
 
     # method: boundaries locates every end between a found gait and a failed coarse solve
-    # and solves again from within 0.01 deg before it takes "no gait" (boundaries._locate_end):
-    # one attempt per continued coarse slope is enough there (a failed one cost 4 solves,
-    # measured: a quarter of a value's steps); seeds keep their retry
+    # and solves again from within 0.01 deg before it takes "no gait" (boundaries.locate),
+    # and its seed pass starts every value's windows from its neighbours' (_seed_pass): one
+    # attempt per coarse slope is enough there (a failed one cost up to 4 solves, measured: a
+    # quarter of a value's steps)
     thrifty = spec.get("method") == "boundaries"
 
     def attempt(j, guess, J_, source, from_j, max_iter=None, retry=True):
@@ -327,7 +328,7 @@ def _scan(spec) -> _Scan:
         else:
             j = min(todo, key=lambda i: (abs(i - j0), i))
             src, xg, Jg = None, _shift(x, slopes[j] - s0), J
-        g = attempt(j, xg, Jg, "seed", src, max_iter=search["seed_max_iter"])
+        g = attempt(j, xg, Jg, "seed", src, max_iter=search["seed_max_iter"], retry=not thrifty)
         if g.converged:
             sweep(j, +1)
             sweep(j, -1)
@@ -445,6 +446,7 @@ def _from_neighbour(spec, h, slope, map_at):
     axes) without the continuation missed a 0.43 deg window (I_a = 0.0199)."""
     search = spec["search"]
     x = _shift(h["x"], slope - h["x_slope"])
+    J = None                # each substep starts from the last one's Jacobian (a fresh one on failure)
     src = h.get("from_changes")
     if src:
         changes, axes = spec["task"]["changes"], spec["task"]["axes"]
@@ -453,11 +455,11 @@ def _from_neighbour(spec, h, slope, map_at):
             for (name, v), ax in zip(changes.items(), axes):
                 a = src.get(name, v)
                 ch[name] = float(a * (v / a) ** f) if ax["log"] and a > 0 and v > 0 else float(a + (v - a) * f)
-            g = _solve(_map_at(spec, ch)(slope), x, None, search, stability=False, estimate=False)
+            g = _solve(_map_at(spec, ch)(slope), x, J, search, stability=False, estimate=False)
             if not g.converged:
                 break
-            x = g.fixed_point
-    return _solve(map_at(slope), x, None, search, max_iter=search["max_iter"], estimate=False)
+            x, J = g.fixed_point, g.jacobian
+    return _solve(map_at(slope), x, J, search, max_iter=search["max_iter"], estimate=False)
 
 
 def _seed_pass(spec) -> dict:
