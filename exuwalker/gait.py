@@ -131,6 +131,53 @@ def jacobian(P, x, k=1, eps=1e-7, central=False, fx=None, failures=None):
     return J
 
 
+def eigenpair_residual(P, x, k, J, fx, eps) -> Optional[float]:
+    """|P^k'(x) u - lambda u| for the leading eigenpair (lambda, u, |u| = 1) of the Jacobian
+    J, with P^k'(x) u by a forward difference along u (its real and imaginary parts: 1 or 2
+    steps) from fx = P^k(x), step eps * max(1, |x|_inf); None if a step fails. A Jacobian
+    column spoilt by a jump of the frozen map (seen: a ~1e-4 jump within a 1e-5 perturbation,
+    the leading multiplier 0.72 instead of 1.2) leaves a residual of order 1; a sound one, the
+    differencing error (~1e-3)."""
+    lam, V = np.linalg.eig(J)
+    i = int(np.argmax(np.abs(lam)))
+    u = V[:, i] / np.linalg.norm(V[:, i])
+    h = eps * max(1.0, float(np.max(np.abs(x))))
+    Pu = np.zeros(len(x), complex)
+    for part, unit in ((u.real, 1.0), (u.imag, 1j)):
+        if np.linalg.norm(part) < 1e-12:
+            continue
+        fp, _ = _iterate(P, np.asarray(x, float) + h * part, k)
+        if fp is None:
+            return None
+        Pu += unit * (fp - fx) / h
+    return float(np.linalg.norm(Pu - lam[i] * u))
+
+
+def checked_jacobian(P, x, k, fx, eps, central=False, first=None):
+    """The multipliers' finite-difference Jacobian of P^k at x with its leading eigenpair
+    checked (:func:`eigenpair_residual` <= ``EIGENPAIR_TOL``): at ``eps`` (``first``: one
+    already computed there), else at ``eps * SMALLER_STABILITY_EPS`` (if at least
+    ``MIN_STABILITY_EPS``). Returns (J, note, "") or (None, "", reason why stability is
+    unknown); a note says when the smaller step was needed and why."""
+    tried, fails = [], []
+    for e in (eps, eps * SMALLER_STABILITY_EPS):
+        if e != eps and e < MIN_STABILITY_EPS:
+            break
+        J = first if (first is not None and e == eps) else \
+            jacobian(P, x, k, eps=e, central=central, fx=None if central else fx, failures=fails)
+        if J is None:
+            f = fails[-1] if fails else None
+            tried.append(("a perturbed step failed" + (f" ({f.failure}: {f.reason})" if f else "")))
+            continue
+        res = eigenpair_residual(P, x, k, J, fx, e)
+        if res is not None and res <= EIGENPAIR_TOL:
+            note = "" if e == eps else f"multipliers with the difference step {e:g} (at {eps:g}: {tried[-1]})"
+            return J, note, ""
+        tried.append("a step along the leading eigenvector failed" if res is None
+                     else f"the leading eigenpair is inconsistent (residual {res:.2g} > {EIGENPAIR_TOL:g})")
+    return None, "", "stability unknown: " + tried[-1] + (f" (at {eps:g}: {tried[0]})" if len(tried) > 1 else "")
+
+
 def multipliers(J) -> np.ndarray:
     """Eigenvalues of the step map's Jacobian, sorted by decreasing modulus."""
     lam = np.linalg.eigvals(J)
@@ -154,6 +201,12 @@ STABILITY_REUSE_STEP = 1e-4
 #: ~1e-4 in the multipliers)
 SMALLER_STABILITY_EPS = 0.1
 MIN_STABILITY_EPS = 1e-6
+
+#: largest residual of the multipliers' leading eigenpair (:func:`eigenpair_residual`) that
+#: passes: sound Jacobians measured at 5e-6..1e-3 (first design at -1.5, -2.6, -3.3 deg, the
+#: free-cap nominal at -1, -2.6, -5 deg; differences 1e-5 and 1e-6), a spoilt one at 1.05
+#: (first design with M = 3.15 kg at -3.5 deg: 0.72 for a leading multiplier of 1.20)
+EIGENPAIR_TOL = 0.02
 
 
 def find_fixed_point(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
@@ -294,25 +347,14 @@ def shoot(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
         out.jacobian = A + np.eye(len(x))
     else:
         fwd = stability == "forward"
-        fails: list = []
         moved = float(np.max(np.abs(x - x_start) / np.maximum(1.0, np.abs(x_start))))
-        if J_start is not None and moved <= STABILITY_REUSE_STEP:
-            Jc = J_start        # at x_start, within `moved` of x: below the forward difference's error
-        else:
-            Jc = jacobian(P, x, k, eps=stability_eps, central=not fwd, fx=(x + F) if fwd else None, failures=fails)
-        if Jc is None and stability_eps * SMALLER_STABILITY_EPS >= MIN_STABILITY_EPS:
-            # the gait clears a constraint (e.g. the ground, by tens of um) that a perturbed
-            # step crosses: once more with a smaller difference step
-            Jc = jacobian(P, x, k, eps=stability_eps * SMALLER_STABILITY_EPS, central=not fwd,
-                          fx=(x + F) if fwd else None, failures=fails)
-            if Jc is not None:
-                out.reason = f"multipliers with the difference step {stability_eps * SMALLER_STABILITY_EPS:g} " \
-                             f"({stability_eps:g} crossed a constraint: {fails[-1].failure})" \
-                             + (f"; {out.reason}" if out.reason else "")
+        reuse = J_start if J_start is not None and moved <= STABILITY_REUSE_STEP else None
+        # (J_start is at x_start, within `moved` of x: below the forward difference's error)
+        Jc, note, unknown = checked_jacobian(P, x, k, x + F, stability_eps, central=not fwd, first=reuse)
+        if note:
+            out.reason = note + (f"; {out.reason}" if out.reason else "")
         if Jc is None:
-            f = fails[-1] if fails else None
-            out.reason = "stability unknown: a perturbed step failed" + (f" ({f.failure}: {f.reason})" if f else "") \
-                + (f"; {out.reason}" if out.reason else "")
+            out.reason = unknown + (f"; {out.reason}" if out.reason else "")
         else:
             out.jacobian = Jc
             out.multipliers = multipliers(Jc)

@@ -134,3 +134,40 @@ def test_newton_that_stalls_on_the_maps_noise_floor():
     assert g.converged and "Newton stalled" in g.reason
     assert 1e-7 <= g.residual < 1e-6
     assert np.max(np.abs(g.fixed_point - 0.3)) < 2e-6
+
+
+def _jumping_map(A, jump_at, jump=1e-4):
+    """P(x) = A x + a jump of ``jump`` in every component where x[0] passes ``jump_at`` (a
+    frozen step schedule's jump, seen ~1e-4 within a 1e-5 perturbation)."""
+    from exuwalker.results import StepResult
+
+    def P(x, record=False):
+        x = np.asarray(x, float)
+        return StepResult(x_start=x, ok=True, x_end=A @ x + (jump if x[0] > jump_at else 0.0), period=1.0,
+                          step_length=0.1, speed=0.1)
+    return P
+
+
+def test_a_jacobian_spoilt_by_a_jump_of_the_map_is_caught_and_differenced_again():
+    """The leading multiplier of A is 1.2 (real). A jump 5e-6 beyond x[0] = 0.3 spoils the
+    forward difference of column 0 at 1e-5 (|lambda| comes out far from 1.2); the check of
+    the leading eigenpair along its eigenvector catches it and the difference at 1e-6 (which
+    does not reach the jump) gives 1.2; with the jump within 1e-7 stability is unknown."""
+    from exuwalker.gait import checked_jacobian, eigenpair_residual, jacobian, multipliers
+    rng = np.random.default_rng(3)
+    Q = np.linalg.qr(rng.normal(size=(8, 8)))[0]
+    A = Q @ np.diag([1.2, 0.5, 0.4, 0.3, 0.2, 0.1, 0.05, 0.0]) @ Q.T
+    x = np.full(8, 0.3)
+    P = _jumping_map(A, 0.3 + 5e-6)
+    fx = P(x).x_end
+    J5 = jacobian(P, x, eps=1e-5, fx=fx)
+    assert abs(abs(multipliers(J5)[0]) - 1.2) > 0.1                 # spoilt
+    assert eigenpair_residual(P, x, 1, J5, fx, 1e-5) > 0.1
+    J, note, unknown = checked_jacobian(P, x, 1, fx, 1e-5)
+    assert J is not None and abs(abs(multipliers(J)[0]) - 1.2) < 1e-6 and "difference step 1e-06" in note
+    assert eigenpair_residual(P, x, 1, J, fx, 1e-6) < 1e-6
+    J, note, unknown = checked_jacobian(_jumping_map(A, 0.3 + 5e-8), x, 1, fx, 1e-5)
+    assert J is None and unknown.startswith("stability unknown: the leading eigenpair is inconsistent")
+    # a smooth map passes at once
+    J, note, unknown = checked_jacobian(_jumping_map(A, 10.0), x, 1, fx, 1e-5)
+    assert J is not None and note == "" and abs(abs(multipliers(J)[0]) - 1.2) < 1e-6
