@@ -113,6 +113,30 @@ def test_grid_points_agree_with_the_traced_windows(traced, tmp_path):
                 assert (r["stable"] is True) == inside, (sw["parameter"], v, s_, r.get("stability"), ws)
                 checked += 1
     assert checked >= 20
+    # the same check as studies/compare_grid_boundaries.py makes it (on summary.json, points.csv)
+    cmp = _script("compare_grid_boundaries")
+    out = cmp.compare(tmp_path / "grid", folder / "boundaries")
+    assert out["cell_deg"] == pytest.approx(0.05) and out["counts"]["values"] == 4
+    assert out["counts"]["disagree"] == 0 and out["counts"]["agree"] >= 20, out
+
+
+def _script(name):
+    import importlib.util
+    from conftest import ROOT
+    spec = importlib.util.spec_from_file_location(name, ROOT / "studies" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_multiplier_audit_passes_the_traced_period_doubling(traced):
+    """studies/audit_multipliers.py re-differences the stable side of every stability
+    boundary with the checked Jacobian: on Garcia's walker the stored multiplier stands."""
+    folder, _ = traced
+    out = _script("audit_multipliers").audit(folder / "boundaries.yaml", folder / "boundaries",
+                                             {"period_doubling", "neimark_sacker", "fold"})
+    assert out["ends"] >= 2 and out["not_stable_now"] == 0
+    assert out["max_abs_difference"] < 0.02, out["rows"]
 
 
 def test_boundaries_results_render_and_summarise(traced):
