@@ -7,7 +7,7 @@ leading eigenpair verified along its eigenvector, differenced again at 1e-6 if i
 
 For each end of the chosen types (default: the stability boundaries), the gait stored as the
 end's stable side (``x_inside`` at the inside slope of its bracket) is differenced again on
-its own step schedule; the stored max|lambda| (``lam_inside``) is compared with the new one.
+its own step schedule (error-controlled maps); the stored max|lambda| (``lam_inside``) is compared with the new one.
 An end whose inside gait is not stable by the new multipliers (or whose stability is now
 unknown) was placed on a spoilt Jacobian: its window end is wrong. Prints the counts and
 every such end; exit status 1 if there is one. Costs ~10 walking steps per end.
@@ -15,6 +15,7 @@ every such end; exit status 1 if there is one. Costs ~10 walking steps per end.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 from pathlib import Path
@@ -48,7 +49,9 @@ def audit(study_file: Path, folder: Path, types: set, sweeps=None) -> dict:
                     s_in, x = float(e["bracket"][0]), np.asarray(e["x_inside"], float)
                     worker.check_interrupt()
                     P = map_at(s_in)
-                    with P.frozen_at(x) as r:
+                    # on the step schedule chosen at x (an error-controlled map), else as it is
+                    freeze = getattr(P, "frozen_at", None)
+                    with (freeze(x) if freeze is not None else contextlib.nullcontext(P(x, record=False))) as r:
                         J, note, unknown = checked_jacobian(P, x, 1, r.x_end, 1e-5) if r.ok else (None, "", r.reason)
                     lam = None if J is None else float(abs(multipliers(J)[0]))
                     row = dict(parameter=sw["parameter"], value=sw["values"][j], side=side, type=e["type"],

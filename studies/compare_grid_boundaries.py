@@ -5,7 +5,7 @@
 Every grid point (``points.csv`` of the grid study: a parameter value, a slope, and whether
 the gait found there is stable) is classified by the traced windows of the same value
 (``summary.json`` of the boundaries study: inside a window = stable). Points within one grid
-cell of a traced window end are left out (the grid cannot place an end closer than that);
+cell of a traced window end are left out (an end where the studied slopes end is no boundary) (the grid cannot place an end closer than that);
 the rest must agree. Prints the counts and every disagreement; exit status 1 if there is any
 (or if the two studies share no value). Grid points whose stability is unknown are counted
 apart. Reads only the two results folders.
@@ -36,14 +36,17 @@ def _grid_points(folder: Path):
 
 
 def _traced_windows(folder: Path):
-    """{(parameter, value): [(lo, hi), ...]} from the boundaries study's summary.json."""
+    """{(parameter, value): [(lo, hi, ends), ...]} from the boundaries study's summary.json;
+    ``ends``: the window's ends that are boundaries (not where the studied slopes end)."""
     doc = json.loads((folder / "summary.json").read_text())
     out = {}
     for sw in doc["summary"]:
         for v in sw["values"]:
             if v.get("failed"):
                 continue
-            out[(sw["parameter"], float(v["value"]))] = [(min(w[0], w[1]), max(w[0], w[1])) for w in v["windows"]]
+            out[(sw["parameter"], float(v["value"]))] = [
+                (min(w[0], w[1]), max(w[0], w[1]), [e for e, t in ((w[0], w[2]), (w[1], w[3])) if t != "slope_range"])
+                for w in v["windows"]]
     return out
 
 
@@ -68,7 +71,7 @@ def compare(grid_folder: Path, traced_folder: Path, cell: float | None = None) -
         if ws is None:
             continue
         n["values"] += 1
-        ends = [e for w in ws for e in w]
+        ends = [e for w in ws for e in w[2]]
         for s, stable in pts:
             if stable is None:
                 n["unknown"] += 1
@@ -76,13 +79,13 @@ def compare(grid_folder: Path, traced_folder: Path, cell: float | None = None) -
             if any(abs(s - e) <= cell + 1e-9 for e in ends):
                 n["near_end"] += 1
                 continue
-            inside = any(lo <= s <= hi for lo, hi in ws)
+            inside = any(lo - 1e-9 <= s <= hi + 1e-9 for lo, hi, _ in ws)
             if inside == stable:
                 n["agree"] += 1
             else:
                 n["disagree"] += 1
                 bad.append(dict(parameter=key[0], value=key[1], slope=s, grid_stable=stable,
-                                windows=[list(w) for w in ws]))
+                                windows=[[lo, hi] for lo, hi, _ in ws]))
     return dict(cell_deg=cell, counts=n, disagreements=bad)
 
 

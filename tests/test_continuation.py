@@ -46,8 +46,11 @@ def garcia_branch(garcia_factory):
 def test_garcia_period_doubling(garcia_factory, garcia_branch):
     """Every point converges; the gait is stable up to 0.0145 and the first unstable point is
     flagged "period_doubling" (a real multiplier through -1). The crossing is refined by four
-    bisections on the slope (to 0.5e-3 / 16 = 3e-5 rad). Measured: flag at 0.015, crossing
-    0.01478 (multiplier -1.049 at 0.015, -1.160 at 0.0155; reference -0.980, -1.087).
+    bisections of max|lambda| - 1 on the slope (to 0.5e-3 / 16 = 3e-5 rad). Measured: flag at
+    0.015, crossing 0.01478 (multiplier -1.049 at 0.015, -1.160 at 0.0155; reference -0.980,
+    -1.087); at 0.0145 and 0.01475 the multipliers need the difference step 1e-6 (at 1e-5 the
+    leading eigenpair fails its check: |lambda| 0.66 instead of 0.98, which once made the
+    bisection land near 0.0149 by accident).
 
     Tolerance 5e-4 rad (one continuation step near the crossing): the multipliers come from
     a finite-difference Jacobian whose entries are ~7 while the multipliers are ~1, and the
@@ -79,7 +82,9 @@ def test_garcia_period_doubling(garcia_factory, garcia_branch):
         mid = 0.5 * (lo.value + hi.value)
         bp = continue_branch(garcia_factory, lo.gait.fixed_point, [mid])[0]
         assert bp.gait.converged, bp.gait.reason
-        lo, hi = (bp, hi) if bp.gait.stable else (lo, bp)
+        # on the multiplier itself: "uncertain" (|lambda| within its error estimate of 1, up to
+        # 0.54 on this crude h = 0.01 map) is a judgement, not a side of the crossing
+        lo, hi = (bp, hi) if bp.gait.max_multiplier < 1.0 else (lo, bp)
     gamma_pd = 0.5 * (lo.value + hi.value)
     assert gamma_pd == pytest.approx(GAMMA_PD, abs=5e-4)
     assert gamma_pd == pytest.approx(0.0151, abs=5e-4)          # Garcia et al. (1998)
@@ -90,7 +95,8 @@ def test_garcia_period_two_gait(garcia_factory, garcia_branch):
     """Past the doubling (0.0155) the period-two gait found with find_fixed_point(P, x, k=2)
     from the period-one point displaced along the eigenvector of the multiplier near -1
     (gait.find_period_two) is a genuine period-two orbit: |P(x) - x| ~ 1e-2 (measured 0.013),
-    |P^2(x) - x| < 1e-8, and stable. Its two heel-strike angles agree with the beta -> 0
+    |P^2(x) - x| < 1e-8, its multiplier below 1 (measured 0.82 at the difference step 1e-6,
+    where 1e-5 fails the eigenpair check). Its two heel-strike angles agree with the beta -> 0
     reference within 2e-4 (measured 8e-5; the doubling sits 3e-4 rad early here, and the
     orbit's amplitude grows like sqrt(gamma - gamma_pd)), its two-step period within 0.01."""
     P = garcia_factory(0.0155)
@@ -104,7 +110,11 @@ def test_garcia_period_two_gait(garcia_factory, garcia_branch):
     assert r1.ok and r2.ok
     assert np.linalg.norm(r1.x_end - x) > 5e-3                  # not the period-one gait
     assert np.linalg.norm(r2.x_end - x) < 1e-8                  # P^2(x) = x
-    assert g2.stable and g2.max_multiplier < 1
+    # the reference's P^2 multipliers: |lambda| 0.614, 0.142 (benchmarks/garcia_continuation.py);
+    # this crude h = 0.01 map estimates its own multiplier error at ~0.5, so the gait is
+    # "uncertain" rather than "stable", its multiplier below 1 and within that error of 0.614
+    assert g2.stability in ("stable", "uncertain") and g2.max_multiplier < 1
+    assert abs(g2.max_multiplier - 0.614) <= g2.error_estimate["multipliers"]
     thetas = sorted([x[0], r1.x_end[0]], reverse=True)           # slope-frame theta = Garcia's theta
     assert thetas == pytest.approx(P2_THETA, abs=2e-4)
     assert g2.metrics["period"] == pytest.approx(P2_PERIOD, abs=0.01)
