@@ -51,6 +51,8 @@ import re
 from dataclasses import dataclass, field
 from typing import Callable, Optional
 
+import numpy as np
+
 from ..hybrid.guards import MONITORS
 
 __all__ = ["Point", "point_of", "crossing_type", "locate", "trace_value", "assemble", "missing_windows",
@@ -318,22 +320,9 @@ def _quadratic_zero(p0: Optional[Point], a: Point, b: Point, min_gap: float) -> 
     x = [p0.slope, a.slope, b.slope]
     if min(abs(x[0] - x[1]), abs(x[1] - x[2]), abs(x[0] - x[2])) < min_gap:
         return None
-    y = [p0.lam - 1.0, a.lam - 1.0, b.lam - 1.0]
-    d01 = (y[1] - y[0]) / (x[1] - x[0])
-    q = ((y[2] - y[1]) / (x[2] - x[1]) - d01) / (x[2] - x[0])       # Newton's divided differences
-    # y(s) = y0 + d01 (s - x0) + q (s - x0)(s - x1) = q s^2 + B s + C
-    B = d01 - q * (x[0] + x[1])
-    C = y[0] - d01 * x[0] + q * x[0] * x[1]
-    if q == 0.0:
-        roots = [-C / B] if B else []
-    else:
-        disc = B * B - 4.0 * q * C
-        if disc < 0.0:
-            return None
-        r = math.sqrt(disc)
-        roots = [(-B - r) / (2.0 * q), (-B + r) / (2.0 * q)]
+    c = np.polyfit(x, [p0.lam - 1.0, a.lam - 1.0, b.lam - 1.0], 2)      # exact through 3 points
     lo, hi = sorted((a.slope, b.slope))
-    roots = [z for z in roots if lo < z < hi]
+    roots = [float(z.real) for z in np.roots(c) if abs(z.imag) < 1e-12 and lo < z.real < hi]
     return roots[0] if len(roots) == 1 else None
 
 
