@@ -67,6 +67,15 @@ class CallbackGuard:
             raise e
 
 
+def _kkt(M, J, top, bottom):
+    """Solve [M J^T; J 0] [z; mu] = [top; bottom] -> (z, mu)."""
+    n, k = M.shape[0], J.shape[0]
+    A = np.zeros((n + k, n + k))
+    A[:n, :n], A[:n, n:], A[n:, :n] = M, J.T, J
+    sol = np.linalg.solve(A, np.concatenate([top, bottom]))
+    return sol[:n], sol[n:]
+
+
 def solve_steps(mbs, solver, settings, callbacks: CallbackGuard, post_step=None):
     """Run Exudyn's low-level ``SolveSteps`` from the initial state set in ``mbs`` with
     ``post_step(t)`` (False stops) after every step: returns (ok, Exudyn's message if it failed).
@@ -283,6 +292,13 @@ class ExudynWalker:
         ti.newton.absoluteTolerance = 1e-12
         ti.newton.maxIterations = 25
         ti.adaptiveStep = True
+        # after a step reduction Exudyn grows the step again every adaptiveStepRecoverySteps
+        # steps, but only if that step took at most adaptiveStepRecoveryIterations Newton
+        # iterations (default 7): a state-dependent count that made the replay of a frozen step
+        # schedule (hybrid.error_control.ScheduledControl) drift off it. Growth after a fixed
+        # number of steps keeps the step sequence a function of the schedule alone (our error
+        # control still rejects a grown step that is too long)
+        ti.adaptiveStepRecoveryIterations = 1_000_000
         ti.minimumStepSize = 1e-12
         ti.stepInformation = 0
         ss.solution.file.write = False
@@ -422,6 +438,14 @@ class ExudynWalker:
     def consistent_multipliers(self, q, v, t=0.0):
         """Lagrange multipliers consistent with the state (q, v) and the current modes, from
         Exudyn's initial-acceleration solve (resets the integrator: not inside a step)."""
+        return self._initial_solve(q, v, t)[0]
+
+    def consistent_accelerations(self, q, v, t=0.0):
+        """Accelerations of the body coordinates consistent with (q, v) and the current modes
+        (the same solve as :meth:`consistent_multipliers`: the integrator's start-up values)."""
+        return self._initial_solve(q, v, t)[1]
+
+    def _initial_solve(self, q, v, t):
         sd = self.mbs.systemData
         sd.SetODE2Coordinates(q, exu.ConfigurationType.Initial)
         sd.SetODE2Coordinates_t(v, exu.ConfigurationType.Initial)
@@ -430,7 +454,7 @@ class ExudynWalker:
         self.mbs.SetPostStepUserFunction(0)
         self.solver.InitializeSolverInitialConditions(self.mbs, self.settings)
         self.callbacks.reraise()
-        return np.array(sd.GetAECoordinates())
+        return np.array(sd.GetAECoordinates()), np.array(sd.GetODE2Coordinates_tt())
 
     def time(self):
         return self.mbs.systemData.GetTime()
@@ -439,6 +463,10 @@ class ExudynWalker:
         """(q, v, lam) at the current time."""
         sd = self.mbs.systemData
         return sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t(), sd.GetAECoordinates()
+
+    def current_accelerations(self):
+        """The integrator's accelerations of the body coordinates at the current time."""
+        return self.mbs.systemData.GetODE2Coordinates_tt()
 
     # ------------------------------------------------------------------ physics at a state
     def energy(self, q, v):
@@ -478,6 +506,31 @@ class ExudynWalker:
         self.solver.ComputeODE2RHS(self.mbs)
         self.callbacks.reraise()
         return np.array(self.solver.GetSystemResidual())[:self.n_ode2]
+
+    def constraint_residual(self):
+        """Position-level residuals of all algebraic equations at the current state (0 for
+        inactive connectors), from Exudyn: shape (n_AE,)."""
+        self.solver.ComputeAlgebraicEquations(self.mbs, velocityLevel=False)
+        return np.array(self.solver.GetSystemResidual())[-self.n_ae:]
+
+    def onto_constraints(self, q, v):
+        """(q, v) moved M-orthogonally onto the active constraints (joints, feet in contact):
+        one Newton step on the positions (for states within ~1e-8 of them, e.g. interpolated
+        ones: the step leaves ~1e-16), then the velocities onto the velocity level J v = 0 (KKT
+        systems: massless nodes, e.g. of rolling feet, are fixed by their constraints).
+        Overwrites the current configuration; raises numpy's LinAlgError if the active
+        constraints are dependent."""
+        q, v = np.array(q, float), np.array(v, float)
+        self.set_current(q, v)
+        M = self.mass_matrix()
+        J = self.constraint_jacobian()
+        rows = np.any(J != 0.0, axis=1)
+        q = q + _kkt(M, J[rows], np.zeros(len(q)), -self.constraint_residual()[rows])[0]
+        self.set_current(q, v)
+        J = self.constraint_jacobian()[rows]          # at the new positions
+        v = _kkt(M, J, M @ v, np.zeros(J.shape[0]))[0]
+        self.set_current(q, v)
+        return q, v
 
     def set_current(self, q, v):
         """Overwrite the current configuration (for mass matrix / Jacobian evaluations)."""

@@ -95,8 +95,11 @@ def test_garcia_period_two_gait(garcia_factory, garcia_branch):
     """Past the doubling (0.0155) the period-two gait found with find_fixed_point(P, x, k=2)
     from the period-one point displaced along the eigenvector of the multiplier near -1
     (gait.find_period_two) is a genuine period-two orbit: |P(x) - x| ~ 1e-2 (measured 0.013),
-    |P^2(x) - x| < 1e-8, its multiplier below 1 (measured 0.82 at the difference step 1e-6,
-    where 1e-5 fails the eigenpair check). Its two heel-strike angles agree with the beta -> 0
+    |P^2(x) - x| < 1e-8, stable, its multiplier within 0.01 of the beta -> 0 reference 0.6143
+    (measured 0.6117 since events are located on the step's interpolant; 0.82 before, from a
+    step map that jumped where an event crossed a grid point; the reference's multiplier falls
+    by 0.013 per 1e-5 rad of slope here, so 0.01 is a 1e-5 rad shift of the cascade). Its two
+    heel-strike angles agree with the beta -> 0
     reference within 2e-4 (measured 8e-5; the doubling sits 3e-4 rad early here, and the
     orbit's amplitude grows like sqrt(gamma - gamma_pd)), its two-step period within 0.01."""
     P = garcia_factory(0.0155)
@@ -110,11 +113,9 @@ def test_garcia_period_two_gait(garcia_factory, garcia_branch):
     assert r1.ok and r2.ok
     assert np.linalg.norm(r1.x_end - x) > 5e-3                  # not the period-one gait
     assert np.linalg.norm(r2.x_end - x) < 1e-8                  # P^2(x) = x
-    # the reference's P^2 multipliers: |lambda| 0.614, 0.142 (benchmarks/garcia_continuation.py);
-    # this crude h = 0.01 map estimates its own multiplier error at ~0.5, so the gait is
-    # "uncertain" rather than "stable", its multiplier below 1 and within that error of 0.614
-    assert g2.stability in ("stable", "uncertain") and g2.max_multiplier < 1
-    assert abs(g2.max_multiplier - 0.614) <= g2.error_estimate["multipliers"]
+    # the reference's P^2 multipliers: |lambda| 0.6143, 0.1421 (benchmarks/garcia_continuation.py)
+    assert g2.stability == "stable", (g2.max_multiplier, g2.error_estimate)
+    assert abs(g2.max_multiplier - 0.6143) <= 0.01
     thetas = sorted([x[0], r1.x_end[0]], reverse=True)           # slope-frame theta = Garcia's theta
     assert thetas == pytest.approx(P2_THETA, abs=2e-4)
     assert g2.metrics["period"] == pytest.approx(P2_PERIOD, abs=0.01)

@@ -10,7 +10,8 @@ from exuwalker.formulations.bodies import StepMap
 from exuwalker.hybrid.guards import (DOWN, UP, FailureRules, cap_guard, classify_touchdown, toe_off_guard,
                                      touchdown_guard)
 from exuwalker.hybrid.impact import ImpactError, OneSided, plastic_impact
-from exuwalker.hybrid.phase import PhaseBackend, Window, locate_crossing, run_phase
+from exuwalker.hybrid.phase import PhaseBackend, Window, hermite3, locate_crossing, run_phase
+from exuwalker.formulations.bodies import main_window_end
 from exuwalker.params import load_model
 
 from conftest import NOMINAL
@@ -121,6 +122,63 @@ def _bar(m=2.0, L=0.8):
     end A at +L/2 and end B at -L/2, ground-normal rows d(y_end)/dq."""
     I = m * L * L / 12.0
     return np.diag([m, m, I]), np.array([[0.0, 1.0, L / 2]]), np.array([[0.0, 1.0, -L / 2]])
+
+
+def test_hermite3_is_exact_for_cubics_and_fourth_order():
+    """The dense output that locates events: exact on a cubic, error falling 16x per halved step
+    (O(h^4)) on exp."""
+    c = [0.7, -1.3, 0.4, 2.0]
+    f, df = (lambda t: np.polyval(c, t)), (lambda t: np.polyval(np.polyder(c), t))
+    q, v = hermite3(0.2, f(0.2), df(0.2), 0.9, f(0.9), df(0.9), 0.47)
+    assert abs(q - f(0.47)) < 1e-14 and abs(v - df(0.47)) < 1e-13
+    e = math.exp
+    err = [abs(hermite3(0.3, e(0.3), e(0.3), 0.3 + h, e(0.3 + h), e(0.3 + h), 0.3 + h / 3)[0] - e(0.3 + h / 3))
+           for h in (0.2, 0.1)]
+    assert 12 < err[0] / err[1] < 20, err
+
+
+@pytest.mark.parametrize("t_start", [0.0, 0.1234567, 0.35305254, 3.9991])
+def test_main_window_steps_are_the_step_size_whatever_the_start(t_start):
+    """The main window of a phase holds a whole number of steps h, so its largest step is h
+    itself (ending at max_step_time exactly made it vary with the phase's start time, which
+    broke the replay of frozen schedules)."""
+    h = 1e-3
+    end = main_window_end(t_start, 4.0, h)
+    n = round((end - t_start) / h)
+    assert end >= 4.0 - 1e-12 and end - 4.0 < h
+    assert abs((end - t_start) / n - h) < 1e-15
+
+
+#: a state near the first design's gait with M = 3.15 kg at -3.5 deg (from a Newton solve,
+#: 2026-12-20); the frozen map along psi2 from here moves a kneecap switch at 0.22 ms across a
+#: point of the 2e-5 s restart grid
+X_M315 = [0.2069329254827449, 2.7349352168079e-05, -0.47454544833615425, 0.0009055126579864167,
+          -1.6268248435876622, 0.0, 0.2924734714694526, -3.5467423182582234]
+
+
+def test_frozen_step_map_is_smooth_where_an_event_crosses_a_grid_point():
+    """On a frozen step schedule the step map must be a smooth function of x (the multipliers'
+    finite differences and Newton rely on it): along psi2 (41 points over +-3e-5 rad), no
+    second difference of P above 3x their median, and every replayed step on its schedule.
+    Before events were located on the step's interpolant, a trial step restarted from a sample
+    made P jump where the kneecap switch moved across a grid point (measured: max 3.3e-5 against
+    a median of 1.2e-7); before the main window's step was made independent of the phase's
+    start, the replay drifted off the schedule by Exudyn's 0.75 h rule."""
+    p = load_model(NOMINAL.parent / "nominal_stop.yaml", M=3.15, slope_deg=-3.5)
+    P = StepMap(p)
+    x = np.array(X_M315)
+    out, off = [], []
+    with P.frozen_at(x):
+        for s in np.linspace(-3e-5, 3e-5, 41):
+            xx = x.copy()
+            xx[3] += s
+            r = P(xx, record=False)
+            assert r.ok, r.reason
+            out.append(r.x_end)
+            off.append(r.info["off_schedule_steps"])
+    d2 = np.abs(np.diff(np.array(out), 2, axis=0)).max(axis=1)
+    assert d2.max() < 3 * np.median(d2), (d2.max(), np.median(d2))
+    assert max(off) == 0
 
 
 def test_impact_of_a_falling_bar_end_by_hand():

@@ -26,6 +26,7 @@ every engaged kneecap as a rigid stop (kept only if its impulse opposes hyperext
 """
 from __future__ import annotations
 
+import math
 
 import numpy as np
 
@@ -34,7 +35,7 @@ from contextlib import contextmanager
 
 from ..hybrid.error_control import RecordingControl, ScheduledControl
 from ..hybrid.impact import ImpactError, OneSided, kkt_solve, plastic_impact
-from ..hybrid.phase import PhaseBackend, Window, run_phase
+from ..hybrid.phase import PhaseBackend, Window, hermite3, run_phase
 from ..hybrid.stepmap import StepFailure, finish_step, relabel
 from ..kinematics import PENETRATION_TOL
 from ..model import ExudynWalker
@@ -48,6 +49,16 @@ PEN_TOL = PENETRATION_TOL   # [m] a section state may have the trailing foot thi
                      # (finite-difference perturbations leave the heel-strike surface)
 CAP_ENGAGED_TOL = 1e-9      # [rad] a kneecap counts as engaged in the impact from psi0 - this
 DT_MIN = 2e-7        # [s] shortest trial step Exudyn's index-3 Newton solves reliably
+
+
+def main_window_end(t_start: float, t_max: float, h: float) -> float:
+    """End [s] of a phase's main window from ``t_start``: the first whole number of steps h [s]
+    at or after ``t_max``. Its largest step is then h itself, whatever the phase's start time;
+    ending at ``t_max`` exactly made it (t_max - t_start) / n, which varies with the start
+    (by 1.7e-6 relative for an event moved by 3.4 us, by 1/n when n changes) and broke the
+    replay of frozen schedules (:class:`~exuwalker.hybrid.error_control.ScheduledControl`)."""
+    n = max(1, math.ceil((t_max - t_start) / h - 1e-9))
+    return t_start + n * h
 
 
 class StepMap:
@@ -69,6 +80,8 @@ class StepMap:
         self.tolerance = tolerance
         self.rules = FailureRules(params, PEN_TOL)
         self._frozen = None                  # step schedule per phase, replayed while frozen
+        self.off_schedule_steps = 0          # replayed steps of the last call off the schedule
+        self._interp_ends = None             # (a, b, end accelerations) of the step last interpolated
         self.last_schedule = {}              # the schedule the last error-controlled call took
 
     # ------------------------------------------------------------ pieces of the hybrid system
@@ -149,6 +162,7 @@ class StepMap:
         samples = []                                     # (t, q, v, lam, double, cap modes)
         t = 0.0
         self.rules.start_step()
+        self.off_schedule_steps = 0
         try:
             q, v, double = self.initial_coordinates(x)
             m.set_foot_active(0, True, q)
@@ -209,6 +223,8 @@ class StepMap:
                              speed=hip_adv / t, info=dict(double_stance_start=bool(samples[0][4])))
         except StepFailure as f:
             res = f.result(x)
+        if self._frozen is not None:
+            res.info["off_schedule_steps"] = self.off_schedule_steps
         return finish_step(res, events, record, lambda: self._trajectory(samples), self.rules.monitors)
 
     def _phase(self, samples, double, fine, k_phase=0):
@@ -222,12 +238,14 @@ class StepMap:
         control = None if double else self._control(k_phase)
         t_fine = min(t + s.restart_window, s.max_step_time)
         windows = []
+        t_main = t
         if fine and s.restart_window > 0 and s.restart_step_size < self.h:
             # the index-3 start-up transient after a restart (velocities and multipliers settle
             # within ~1 ms) is resolved by the fixed fine steps; a local error estimate would
             # read it as error and drive the step to its minimum (measured: 1e-6 s for 0.1 ms)
             windows.append(Window(t_fine, s.restart_step_size, controlled=False))
-        windows.append(Window(s.max_step_time, self.h))
+            t_main = t_fine
+        windows.append(Window(main_window_end(t_main, s.max_step_time, self.h), self.h))
 
         def integrate(s_, t_end, h, post_step, controlled=True):
             return m.integrate(s_[1], s_[2], s_[0], t_end, h, post_step, control=control if controlled else None)
@@ -242,10 +260,14 @@ class StepMap:
 
         backend = PhaseBackend(integrate=integrate, current=current, trial=trial,
                                witness=lambda s_: self.witness(s_[1], s_[2], s_[3], double),
-                               error=m.last_error)
-        return run_phase(samples, backend, self.guards(double), self.rules, windows,
-                         s.event_tolerance, DT_MIN, classify=self._classify,
-                         bracket_from_previous=True, settled_after=t_fine)
+                               error=m.last_error,
+                               interpolate=self._interpolate if self.tolerance is not None else None)
+        try:
+            return run_phase(samples, backend, self.guards(double), self.rules, windows,
+                             s.event_tolerance, DT_MIN, classify=self._classify,
+                             bracket_from_previous=True, settled_after=t_fine)
+        finally:
+            self.off_schedule_steps += getattr(control, "n_off_schedule", 0)
 
     def _classify(self, guard, w, t, located=False):
         """A fired guard's action; a touch-down is a heel strike, a scuffing failure or a graze."""
@@ -305,6 +327,33 @@ class StepMap:
             yield r
         finally:
             self._frozen = saved
+
+    def _interpolate(self, a, b, t):
+        """The sample at time t [s] inside the time step from sample a to sample b, for locating
+        events under error control: positions on the cubic Hermite interpolant of the
+        integrator's q and v, velocities on that of v and the accelerations consistent with the
+        end states (:func:`~exuwalker.hybrid.phase.hermite3`; the integrator's own index-3
+        accelerations oscillate from step to step), then moved onto the active constraints
+        (:meth:`~exuwalker.model.ExudynWalker.onto_constraints`: the interpolant leaves them by
+        its O(h^4) error, ~4e-9 rad in Garcia's walker at h = 0.01), multipliers linear.
+        Measured against tolerance/512 solutions (2026-12-20), the step map's error is that of
+        trial steps (free caps 5.2e-5 against 5.1e-5, nominal 5.7e-5 against 5.0e-5, first
+        design 2.0e-5 against 7.0e-6, non-circular sole 2.9e-5 against 3.0e-5), a walking step
+        costs 62 ms instead of 72 (no trial solves), and the located state is continuous where
+        the crossing moves to the next step. Called only after the phase's integration has
+        stopped (the consistent solves reset the integrator)."""
+        m = self.model
+        ends = self._interp_ends
+        if ends is None or ends[0] is not a or ends[1] is not b:     # the samples themselves: times recur
+            acc = [m.consistent_accelerations(s_[1], s_[2], s_[0]) for s_ in (a, b)]
+            self._interp_ends = (a, b, acc)
+        acc = self._interp_ends[2]
+        q = hermite3(a[0], a[1], a[2], b[0], b[1], b[2], t)[0]
+        v = hermite3(a[0], a[2], acc[0], b[0], b[2], acc[1], t)[0]
+        q, v = m.onto_constraints(q, v)
+        w = (t - a[0]) / (b[0] - a[0])
+        lam = (1.0 - w) * np.asarray(a[3]) + w * np.asarray(b[3])
+        return (t, q, v, lam, a[4], a[5])
 
     def _trial(self, q, v, t, dt):
         """One trial step of length dt from (q, v) at t; if Newton fails on the switching force law, the same interval is retried in 4

@@ -84,25 +84,38 @@ class ScheduledControl:
     of the state, so that the step map is a smooth function of its start state while the
     schedule is frozen (Newton shooting, Jacobians): an adaptive step sequence would jump with x
     where a step is just accepted or rejected. (By step number, not by time: a lookup by time
-    flips where a replayed grid point falls within rounding of a recorded one.)"""
+    flips where a replayed grid point falls within rounding of a recorded one.)
+
+    The replay is exact only if the integrator proposes the recorded steps: Exudyn repeats a
+    rejected step with min(0.75 h, requested), so a request above 0.75 h (a proposal just longer
+    than the schedule's step) takes 0.75 h and every later step drifts off the schedule, by the
+    integration error (~1e-4 in the walker's map, measured). ``n_off_schedule`` counts accepted
+    steps that differ from the schedule's (relative ``REL_TOL``); the step map reports them."""
+
+    REL_TOL = 1e-9
 
     def __init__(self, schedule: list):
         self.steps = list(schedule)
         self._t = None
         self.i = 0
         self.n_rejected = 0
+        self.n_off_schedule = 0
+
+    def _h_s(self):
+        return self.steps[min(self.i, len(self.steps) - 1)]
 
     def check(self, t, q, a):
         if self._t is None or not self.steps:
             return None
-        h = t - self._t
-        h_s = self.steps[min(self.i, len(self.steps) - 1)]
-        if h > h_s * (1.0 + 1e-6):       # (the window's largest step varies ~1e-7 with its start)
+        h, h_s = t - self._t, self._h_s()
+        if h > h_s * (1.0 + self.REL_TOL):
             self.n_rejected += 1
             return h_s
         return None
 
     def accept(self, t, q, v, a):
         if self._t is not None and t > self._t:
+            if self.steps and self.i < len(self.steps) and abs(t - self._t - self._h_s()) > self.REL_TOL * self._h_s():
+                self.n_off_schedule += 1
             self.i += 1
         self._t = t

@@ -15,10 +15,12 @@ import math
 from dataclasses import dataclass
 from typing import Callable, Optional, Sequence
 
+import numpy as np
+
 from .guards import FailureRules, Guard
 from .stepmap import StepFailure
 
-__all__ = ["PhaseBackend", "PhaseEnd", "Window", "run_phase", "locate_crossing"]
+__all__ = ["PhaseBackend", "PhaseEnd", "Window", "run_phase", "locate_crossing", "hermite3"]
 
 
 @dataclass
@@ -40,12 +42,15 @@ class PhaseBackend:
     raises programming errors and interrupts). ``current(t) -> sample`` reads the solver's
     state. ``trial(sample, dt) -> sample`` one trial step of length dt (raises StepFailure if
     it cannot be solved). ``witness(sample) -> dict``. ``error(t) -> str`` the solver's message
-    after a failed integration."""
+    after a failed integration. ``interpolate(a, b, t) -> sample`` (optional): the state at
+    time t inside the time step from sample a to sample b (e.g. on :func:`hermite3`); with it an
+    event is located on the step's interpolant instead of by trial steps."""
     integrate: Callable
     current: Callable
     trial: Callable
     witness: Callable
     error: Callable[[], str]
+    interpolate: Optional[Callable] = None
 
 
 @dataclass
@@ -141,7 +146,8 @@ def run_phase(samples: list, backend: PhaseBackend, guards: Sequence[Guard], rul
 
 
 def _locate(samples, first, backend, guard, action, wa, wb, rules, tol, dt_min, classify, from_previous):
-    """Locate the crossing of ``guard`` inside the last time step (regula falsi on its length)."""
+    """Locate the crossing of ``guard`` inside the last time step (regula falsi on its length):
+    on the step's interpolant if the backend has one, else by trial steps."""
     end = samples.pop()
     a = samples[-1]
     t_a, t_b = a[0], end[0]
@@ -152,18 +158,41 @@ def _locate(samples, first, backend, guard, action, wa, wb, rules, tol, dt_min, 
         # integrator's noisy ones) has not crossed: no event; the phase restarts from here
         samples.append(end)
         return PhaseEnd(guard, "spurious", end, wb, t_b)
-    if from_previous and len(samples) - 2 >= first and t_a > samples[first][0]:
-        a = samples[-2]
-        lo_off = t_a - a[0]
+    lo_off = 0.0
+    k = len(samples) - 1
+    if backend.interpolate is not None:
+        # a step of zero length (a sample reported twice at one time): interpolate from the
+        # last sample before it; none in this phase: trial steps (below)
+        while samples[k][0] >= t_b and k > first:
+            k -= 1
+    if backend.interpolate is not None and samples[k][0] < t_b:
+        if samples[k] is not a:
+            a = samples[k]
+            ga = loc(backend.witness(a), a)
         t_a = a[0]
-    else:
-        lo_off = 0.0
+        # the located state is a smooth function of the start state as long as the crossing
+        # stays in this step, and continuous where it moves to the next (both interpolants pass
+        # through the shared grid point); a trial step restarted from a sample jumped there by
+        # the restart's error (measured: 3e-7 rad in the walker's map where a kneecap switch
+        # moved across a 2e-5 s grid point), which spoilt finite-difference Jacobians
+        dt_min = 0.0
 
-    def trial(dt):
-        s_ = backend.trial(a, dt)
-        w = backend.witness(s_)
-        g = loc(w, s_)
-        return g, guard.beyond(g), (s_, w)
+        def trial(dt):
+            s_ = backend.interpolate(a, end, t_a + dt)
+            w = backend.witness(s_)
+            g = loc(w, s_)
+            return g, guard.beyond(g), (s_, w)
+    else:
+        if from_previous and len(samples) - 2 >= first and t_a > samples[first][0]:
+            a = samples[-2]
+            lo_off = t_a - a[0]
+            t_a = a[0]
+
+        def trial(dt):
+            s_ = backend.trial(a, dt)
+            w = backend.witness(s_)
+            g = loc(w, s_)
+            return g, guard.beyond(g), (s_, w)
 
     hi, res = locate_crossing(trial, lo_off, t_b - t_a, ga, gb, tol, dt_min)
     if hi <= 0.0:
@@ -182,6 +211,17 @@ def _locate(samples, first, backend, guard, action, wa, wb, rules, tol, dt_min, 
     if classify is not None:
         action = classify(guard, w, te, located=True) or "graze"
     return PhaseEnd(guard, action, s_, w, te)
+
+
+def hermite3(t0, q0, v0, t1, q1, v1, t):
+    """(q, dq/dt) at time t [s] in [t0, t1] on the cubic Hermite interpolant of q and its rate v
+    at both ends (error O(h^4) in q, h = t1 - t0): dense output for an integrator without one."""
+    h = t1 - t0
+    s = (t - t0) / h
+    b = (2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2)
+    d = (6 * s**2 - 6 * s, 3 * s**2 - 4 * s + 1, -6 * s**2 + 6 * s, 3 * s**2 - 2 * s)
+    terms = [np.asarray(q0, float), h * np.asarray(v0, float), np.asarray(q1, float), h * np.asarray(v1, float)]
+    return sum(c * z for c, z in zip(b, terms)), sum(c * z for c, z in zip(d, terms)) / h
 
 
 def locate_crossing(trial, lo, hi, f_lo, f_hi, tol, dt_min=0.0, max_iter=60):
