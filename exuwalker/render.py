@@ -645,7 +645,11 @@ def boundary_maps(doc, out_png, ncols: int = 4, title=None, dpi=150) -> Path:
                     bar_at(v0, a0, b0, UNCERTAIN_COLOR, 2)
                 any_uncertain = True
                 continue
-            if len(v) > 1:
+            if len(v) > 1 and reg.get("lo_path") and reg.get("hi_path"):
+                # the region between its traced sides (arclength points between the values)
+                poly = np.asarray(reg["lo_path"] + reg["hi_path"][::-1], float)
+                ax.fill(poly[:, 0], poly[:, 1], color=STABLE_COLOR, lw=0, zorder=1)
+            elif len(v) > 1:
                 ax.fill_between(v, lo, hi, color=STABLE_COLOR, lw=0, zorder=1)
             else:
                 bar_at(v[0], lo[0], hi[0], STABLE_COLOR, 1)
@@ -658,8 +662,10 @@ def boundary_maps(doc, out_png, ncols: int = 4, title=None, dpi=150) -> Path:
                 continue
             st = BOUNDARY_STYLES.get(c["type"], dict(_OTHER_STYLE, label=c["type"].replace("_", " ")))
             seen[c["type"]] = st
-            pts = np.asarray(c["points"], float)
-            ax.plot(pts[:, 0], pts[:, 1], ls=st["ls"], color=st["color"], lw=1.6, marker="o", ms=2.5, zorder=3)
+            pts = np.asarray(c["points"], float)           # located at the values: markers
+            path = np.asarray(c.get("path") or c["points"], float)
+            ax.plot(path[:, 0], path[:, 1], ls=st["ls"], color=st["color"], lw=1.6, zorder=3)
+            ax.plot(pts[:, 0], pts[:, 1], ls="none", color=st["color"], marker="o", ms=2.5, zorder=3)
         if log:
             ax.set_xscale("log")
             _log_axis(ax.xaxis, vals)

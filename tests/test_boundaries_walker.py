@@ -91,6 +91,33 @@ def test_hip_inertia_does_not_move_the_boundary(traced):
     assert len(pd) == 1 and len(pd[0]["points"]) == 2
 
 
+def test_the_period_doubling_curve_is_traced_between_the_values(traced):
+    """Pseudo-arclength continuation (boundaries.arclength_steps) traces the period doubling
+    between neighbouring beta values: every piece lands on the end located at the next value
+    (independently, at fixed beta) within 2 x 0.01 deg, and an interior point of the traced
+    curve lies on the boundary: solved there at fixed beta (outside the study code), the gait
+    0.02 deg steeper is unstable and the one 0.02 deg shallower stable. (Measured: landings
+    within 0.0033 deg, two solves per piece.)"""
+    from exuwalker.formulations import make_step_map
+    from exuwalker.gait import find_fixed_point
+    from exuwalker.params import load_model
+    folder, doc = traced
+    beta = doc["sweeps"][0]
+    arcs = [a for a in beta["arcs"] if a["type"] == "period_doubling"]
+    assert arcs and all(a["end"] == "reached" and a["agrees"] for a in arcs), beta["arcs"]
+    assert all(abs(a["landing_error"]) <= 0.02 for a in arcs)
+    pd = next(c for c in beta["curves"] if c["type"] == "period_doubling")
+    located = {round(v, 12) for v, _ in pd["points"]}
+    inner = [q for q in pd["path"] if round(q[0], 12) not in located]
+    assert inner, pd
+    p_m, s_m = inner[0]
+    for ds, stable in ((-0.02, False), (0.02, True)):
+        p = load_model(folder / "garcia.yaml", **{"shank.mass": p_m, "slope_deg": s_m + ds})
+        g = find_fixed_point(make_step_map(p), p.x0, stability="forward", record=False, error_estimate=False)
+        assert g.converged, g.reason
+        assert (g.max_multiplier < 1.0) == stable, (p_m, s_m + ds, g.max_multiplier)
+
+
 def test_grid_points_agree_with_the_traced_windows(traced, tmp_path):
     """A 0.05 deg grid of the same sweeps: every grid point is stable iff it lies inside a
     traced window, except within one grid cell of a traced boundary."""

@@ -697,14 +697,8 @@ def assemble(values: list[float], per_value: list[Optional[list[dict]]], slack: 
     {(value index, window index): [(value, window), ...]} adds windows found between values
     (closing probes) to the region of that window. Curves: {type, side (lo: the steeper end,
     hi: the end nearer level ground), region, points [[value, slope_deg], ...]}."""
-    ws = [w or [] for w in per_value]
-    regions = match_windows(ws, slack)
     curves, regs = [], []
-    for r, chain in enumerate(regions):
-        members = [(values[j], ws[j][k]) for j, k in chain]
-        for key in chain:
-            members += (extensions or {}).get(key, [])
-        members.sort(key=lambda m: m[0])
+    for r, chain, members in _region_members(values, per_value, slack, extensions):
         vals = [v for v, _ in members]
         los = [w["lo"] for _, w in members]
         his = [w["hi"] for _, w in members]
@@ -714,6 +708,42 @@ def assemble(values: list[float], per_value: list[Optional[list[dict]]], slack: 
             for c in _segments(vals, ends):
                 curves.append({**c, "side": side, "region": r})
     return {"regions": regs, "curves": curves}
+
+
+def _region_members(values, per_value, slack, extensions=None):
+    """(region id, chain of (value index, window index), [(value, window), ...] by value) of
+    one sweep, as :func:`assemble` matches them."""
+    ws = [w or [] for w in per_value]
+    for r, chain in enumerate(match_windows(ws, slack)):
+        members = [(values[j], ws[j][k]) for j, k in chain]
+        for key in chain:
+            members += (extensions or {}).get(key, [])
+        members.sort(key=lambda m: m[0])
+        yield r, chain, members
+
+
+#: the boundary types a curve is traced for between values (:mod:`.arclength`), and the
+#: constraint monitor of each constraint type
+ARC_TYPES = STABILITY_TYPES + ("scuffing", "knee_collapse")
+ARC_MONITOR = {"scuffing": "clearance", "knee_collapse": "knee_margin"}
+
+
+def arc_segments(values: list[float], per_value: list[Optional[list[dict]]], slack: float,
+                 extensions: Optional[dict] = None) -> list[dict]:
+    """The curve pieces to trace by pseudo-arclength continuation between neighbouring values
+    of one sweep (values in increasing order): per region and side, each pair of neighbouring
+    members whose ends have the same traceable type (:data:`ARC_TYPES`) and a stable gait at
+    the start ({region, side, type, p: [p_a, p_b], ends: [end_a, end_b]}), both directions'
+    start the lower value."""
+    out = []
+    for r, _, members in _region_members(values, per_value, slack, extensions):
+        for side in ("lo", "hi"):
+            for (va, wa), (vb, wb) in zip(members, members[1:]):
+                ea, eb = wa[side], wb[side]
+                if va == vb or ea["type"] != eb["type"] or ea["type"] not in ARC_TYPES or ea.get("x_inside") is None:
+                    continue
+                out.append(dict(region=r, side=side, type=ea["type"], p=[va, vb], ends=[ea, eb]))
+    return out
 
 
 def missing_windows(per_value: list[Optional[list[dict]]], slack: float) -> dict[int, list[dict]]:
@@ -802,13 +832,54 @@ def _unlocated_range_ends(w: dict, slopes) -> None:
             e["type"] = "unknown"
 
 
-def boundaries_document(study, records: dict, seeds: dict, closings: Optional[list] = None) -> dict:
+def arc_agrees(a: dict, tol: float) -> bool:
+    """Whether an arclength piece reached the next value within 2 ``tol`` [deg] of the end
+    located there (the located end is within tol / 2 of its boundary, the landing within tol)."""
+    return a.get("end") == "reached" and a.get("landing_error") is not None and abs(a["landing_error"]) <= 2 * tol
+
+
+def _with_arcs(values, slopes, pieces: dict, tol: float):
+    """The path [[p, slope], ...] through the located points (values, slopes) with the interior
+    points of every agreeing arclength piece {(p_a, p_b): arc} inserted between them."""
+    path = []
+    for j, (v, s_) in enumerate(zip(values, slopes)):
+        path.append([v, s_])
+        if j + 1 < len(values):
+            a = pieces.get((v, values[j + 1]))
+            if a is not None and arc_agrees(a, tol):
+                path.extend([list(q) for q in a["points"][1:-1]])
+    return path
+
+
+def _apply_arcs(traced: dict, arcs: list, tol: float) -> list:
+    """Densify the regions' sides (``lo_path``, ``hi_path``) and the curves (``path``) of one
+    sweep with its arclength pieces; returns the pieces' checks [{region, side, type, between,
+    end, landing_error, reason, agrees, points}]."""
+    by = {}
+    for a in arcs:
+        by.setdefault((a["region"], a["side"]), {})[tuple(a["p"])] = a
+    for reg in traced["regions"]:
+        for side in ("lo", "hi"):
+            reg[f"{side}_path"] = _with_arcs(reg["values"], reg[side], by.get((reg["id"], side), {}), tol)
+    for c in traced["curves"]:
+        pts = c["points"]
+        c["path"] = _with_arcs([q[0] for q in pts], [q[1] for q in pts], by.get((c["region"], c["side"]), {}), tol)
+    return [dict(region=a["region"], side=a["side"], type=a["type"], between=a["p"], end=a["end"],
+                 landing_error=a.get("landing_error"), reason=a.get("reason", ""), agrees=arc_agrees(a, tol),
+                 points=len(a["points"]), evals=a.get("evals")) for a in arcs]
+
+
+def boundaries_document(study, records: dict, seeds: dict, closings: Optional[list] = None,
+                        arcs: Optional[list] = None) -> dict:
     """boundaries.json of a study: per sweep the parameter, its values, the windows per value
     (each end with its type, bracket and error; ``uncertain`` windows), the regions and the
     labelled curves (over the values and the closing probes that found the region's window),
     where each region closes (``closings``: side, and the parameter interval between the last
-    value with the window and the first without), and the notes of the tasks (dips searched,
-    windows seeded)."""
+    value with the window and the first without), the arclength pieces (``arcs``: each curve
+    piece between neighbouring values traced by pseudo-arclength continuation, whether its
+    landing agrees with the end located at the next value; the agreeing pieces' points are in
+    the curves' ``path`` and the regions' ``lo_path`` / ``hi_path``), and the notes of the
+    tasks (dips searched, windows seeded)."""
     from .maps import LABELS, _SYMBOLS
     from .tasks import canonical_name
     slack = study.spec.slopes.step_deg
@@ -829,12 +900,17 @@ def boundaries_document(study, records: dict, seeds: dict, closings: Optional[li
         for c in mine:
             ext.setdefault((c["j_in"], c["k_in"]), []).extend((v, w) for v, w in c["found"])
         traced = assemble([vals[j] for j in order], [per_value[j] for j in order], slack, ext)
+        checks = _apply_arcs(traced, [r["arc"] for r in (arcs or []) if r["status"] == "ok" and r["arc"]["sweep"] == i],
+                             study.spec.boundaries.slope_tol_deg)
+        failed_arcs = [f"{r['id']}: {r.get('reason', '')}" for r in (arcs or [])
+                       if r["status"] != "ok" and r.get("arc_spec", {}).get("sweep") == i]
         by_key = {tuple(k): reg["id"] for reg in traced["regions"] for k in reg["chain"]}
         out.append(dict(index=i, parameter=a.parameter, symbol=_SYMBOLS.get(name, a.parameter),
                         label=a.label or LABELS.get(name, a.parameter), nominal=info["nominal"], log=info["log"],
                         values=vals, failed=[w is None for w in per_value], windows=[w or [] for w in per_value],
                         **traced, closings=[dict(region=by_key.get((c["j_in"], c["k_in"])), side=c["side"],
-                                                 between=c["between"]) for c in mine], notes=notes))
+                                                 between=c["between"]) for c in mine],
+                        arcs=checks, notes=notes + [f"arclength piece failed: {f}" for f in failed_arcs]))
     return dict(method="boundaries", study=study.spec.name, slope_tol_deg=study.spec.boundaries.slope_tol_deg,
                 slopes_deg=[study.slopes[0], study.slopes[-1]], coarse_step_deg=study.spec.slopes.step_deg,
                 nominal_slope_deg=math.degrees(study.base.slope), types=list(BOUNDARY_TYPES), sweeps=out)

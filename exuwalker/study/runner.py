@@ -92,12 +92,14 @@ def run_study(study: Study, out=None, workers: Optional[int] = None, scheduler: 
             if traced:
                 seeds = _seed_passes(ex, study, store, records, summary)
                 closings, probes = _closing_passes(ex, study, store, records, seeds, summary)
+                arcs = _arc_pass(ex, study, store, records, seeds, closings, summary)
+                probes = probes + arcs
                 summary.wall_s = time.perf_counter() - t0
         finally:
             ex.close()
         summary.failed = {tid: r.get("reason", "") for tid, r in records.items() if r["status"] != "ok"}
         if traced:
-            store.write_boundaries(study, records, seeds, closings)
+            store.write_boundaries(study, records, seeds, closings, arcs)
         store.write_points(study, records, seeds if traced else None, probes if traced else None)
     return summary
 
@@ -222,6 +224,50 @@ def _closing_passes(ex, study, store, records, seeds, summary) -> tuple[list, li
     closings = [dict(sweep=c["sweep"], j_in=c["j_in"], k_in=c["k_in"], side=c["side"],
                      between=[c["p_in"], c["p_out"]], found=c["found"]) for c in active]
     return closings, probes
+
+
+def _arc_pass(ex, study, store, records, seeds, closings, summary) -> list:
+    """The arclength pass of ``method: boundaries`` (``boundaries.arclength``): every piece of
+    a stability or constraint curve between two neighbouring values (boundaries.arc_segments)
+    is traced from the lower value's located end by pseudo-arclength continuation
+    (worker._arc), landing on the upper value, where the landing is compared with the end
+    located there. Stored under tasks/seeds/ and reused on resume when the piece is the same.
+    Returns the arc records ({id, arc: {sweep, region, side, type, p, points, end, landing,
+    located, landing_error, ...}, extra_rows})."""
+    from .boundaries import arc_segments, sweep_windows
+    b = study.spec.boundaries
+    if not b.arclength_steps:
+        return []
+    slack = study.spec.slopes.step_deg
+    specs, done = [], []
+    for i, a, tids, vals, info, per_value in sweep_windows(study, records, seeds):
+        order = sorted(range(len(vals)), key=lambda j: vals[j])
+        ext = {}
+        for c in closings:
+            if c["sweep"] == i:
+                ext.setdefault((c["j_in"], c["k_in"]), []).extend((v, w) for v, w in c["found"])
+        for n, seg in enumerate(arc_segments([vals[j] for j in order], [per_value[j] for j in order], slack, ext)):
+            arc = dict(sweep=i, parameter=a.parameter, log=bool(info["log"]), n_sub=b.arclength_steps,
+                       **{k: seg[k] for k in ("region", "side", "type", "p")},
+                       ends=[{k: e.get(k) for k in ("slope", "type", "bracket", "lam_inside", "lam_outside",
+                                                    "x_inside", "monitors_inside", "monitor_zero")} for e in seg["ends"]])
+            aid = f"sweep{i}-r{seg['region']}-{seg['side']}{n}~arc"
+            old = store.read_seed(aid, study.digest)
+            if old is not None and old.get("arc_spec") == arc:
+                done.append(old)
+                continue
+            task = dict(id=aid, kind="arc", index=i, changes={a.parameter: seg["p"][0]}, axes=[info], pos=[-1])
+            sp = study.task_spec(task)
+            sp["arc"] = arc
+            specs.append(sp)
+    if specs:
+        print(f"arclength pass: {len(specs)} curve pieces between values", file=sys.stderr, flush=True)
+    new = _run_stored(ex, study, store, specs, summary, lambda sp: {"arc_spec": sp["arc"]})
+    out = done + list(new.values())
+    for r in out:
+        if r["status"] == "ok":
+            r["arc"].update({k: r["arc_spec"][k] for k in ("sweep", "region", "side", "type", "p")})
+    return out
 
 
 def _run(ex, study, store, todo, records, summary, progress):

@@ -116,13 +116,17 @@ class Boundaries(_Strict):
     of each sweep, or ``none``: a check costs about as much as the rest of the value); ``seed_rounds``: passes that seed a value from
     its neighbours' windows that it lacks; ``closing_bisections``: where a window is seen at
     one value and not at the next, the parameter interval is halved this many times to find
-    where it closes (each half a probe at an intermediate value)."""
+    where it closes (each half a probe at an intermediate value); ``arclength_steps``: every
+    stability or constraint curve is traced between neighbouring values by pseudo-arclength
+    continuation in about this many steps (the last lands on the next value and is compared
+    with the end located there; 0: no tracing, the curves are polylines through the values)."""
     slope_tol_deg: float = Field(default=0.01, gt=0, le=1.0)
     dip_margin: float = Field(default=0.05, ge=0, le=1.0)
     error_estimate: bool = True
     period_two: Literal["all", "nominal", "none"] = "all"
     seed_rounds: int = Field(default=2, ge=0, le=10)
     closing_bisections: int = Field(default=2, ge=0, le=6)
+    arclength_steps: int = Field(default=2, ge=0, le=20)
 
 
 class StudyFile(_Strict):

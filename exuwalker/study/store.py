@@ -208,10 +208,10 @@ class ResultsStore:
         self.seeds_dir.mkdir(exist_ok=True)
         return write_json(self.seeds_dir / f"{rec['id']}.json", rec)
 
-    def write_boundaries(self, study, records: dict, seeds: dict, closings: list) -> None:
+    def write_boundaries(self, study, records: dict, seeds: dict, closings: list, arcs: Optional[list] = None) -> None:
         """boundaries.json (curves and windows per sweep) and summary.json (windows per value)."""
         from .boundaries import boundaries_document, boundaries_summary
-        doc = boundaries_document(study, records, seeds, closings)
+        doc = boundaries_document(study, records, seeds, closings, arcs)
         write_json(self.out / "boundaries.json", doc)
         write_json(self.out / "summary.json", boundaries_summary(doc))
 
@@ -243,9 +243,10 @@ def point_table(tasks, slopes, records: dict, seeds: Optional[dict] = None, prob
             continue
         more = [r for s_ in (seeds or {}).get(t["id"], []) for r in s_.get("extra_rows", [])]
         rows.extend(_point_row(t["id"], "ok", pv, r) for r in rec["rows"] + rec.get("extra_rows", []) + more)
-    for p in probes or []:                   # closing probes at intermediate parameter values
+    for p in probes or []:                   # closing probes and arclength pieces between values
         name, val = next(iter(p["task"]["changes"].items()))
-        rows.extend(_point_row(p["id"], p["status"], [name, val, None, None], r) for r in p.get("extra_rows", []))
+        rows.extend(_point_row(p["id"], p["status"], [name, r.get("v0", val), None, None], r)
+                    for r in p.get("extra_rows", []))
     k_max = max((len(m) for _, m in rows), default=0)
     header = POINT_COLUMNS + [f"multiplier_abs_{i + 1}" for i in range(k_max)]
     return header, [base + mods + [None] * (k_max - len(mods)) for base, mods in rows]

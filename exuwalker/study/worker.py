@@ -195,6 +195,8 @@ def _row(task, slope, g, source, from_slope, record):
 
 def _compute(spec) -> dict:
     """One task: the slope scan, and for ``method: boundaries`` the located window ends."""
+    if spec.get("arc") is not None:
+        return _arc(spec)
     if spec.get("probe_hints") is not None:
         return _probe(spec)
     if spec.get("seed_hints") is not None:
@@ -578,6 +580,64 @@ def _probe(spec) -> dict:
         if pt.stable:
             windows.extend(_march_window(pt, evaluate, spec, map_at))
     return dict(rows=[], extra_rows=extra_rows, windows=windows, notes=[], log=[], anchor_converged=True)
+
+
+def _arc(spec) -> dict:
+    """A curve piece of the arclength pass (``arc``: boundaries.arc_segments): the boundary of
+    type ``type`` traced from its located end at p_a to the next value p_b by pseudo-arclength
+    continuation (:func:`.arclength.trace_arc`) in the plane (axis coordinate of p: log10 on
+    log axes, slope [deg]); every gait solved becomes a row. Returns rows and ``arc``: points
+    [[p, slope], ...], how it ended, the landing slope at p_b against the end located there."""
+    from .arclength import ArcPoint, trace_arc
+    from .boundaries import ARC_MONITOR, point_of
+    arc, task, search, record = spec["arc"], spec["task"], spec["search"], spec["record"]
+    param, kind, log = arc["parameter"], arc["type"], arc["log"]
+    ea, eb = arc["ends"]
+    to_axis = (lambda v: math.log10(v)) if log else (lambda v: v)
+    from_axis = (lambda c: 10.0 ** c) if log else (lambda c: c)
+    extra_rows: list = []
+    tol = spec["boundaries"]["slope_tol_deg"]
+    monitor = ARC_MONITOR.get(kind)
+    outward = math.copysign(1.0, ea["bracket"][1] - ea["bracket"][0])     # slope direction out of the window
+
+    def boundary(pc, slope, warm, behind):
+        p = from_axis(pc)
+        slope = float(round(slope, 10))
+        P = step_map(_params(spec["base"], spec["base_dir"], {param: p, "slope_deg": slope}))
+        x_w, s_w, J_w = warm
+        guess = _admissible(P, _shift(x_w, slope - s_w))
+        check_interrupt()
+        g = find_fixed_point(P, guess, tol=search["tol"], max_iter=search["seed_max_iter"], jacobian0=J_w,
+                             stability=search.get("stability", "forward"), record=False, error_estimate=False,
+                             stall_tol=search.get("stall_tol"))
+        row = _row(dict(task, changes={param: p}), slope, g, "arclength", s_w, record)
+        extra_rows.append(row)
+        pt = point_of(slope, g, True, row)
+        if not pt.converged or pt.cls == "unknown":
+            return None
+        w = (g.fixed_point, slope, g.jacobian)
+        if monitor is None:
+            return pt.lam - 1.0, w
+        if not pt.stable or monitor not in pt.monitors:
+            return None                          # the constraint no longer bounds stable gaits here
+        return pt.monitors[monitor], w
+
+    if monitor is None:
+        dB_ds = (ea["lam_outside"] - ea["lam_inside"]) / (ea["bracket"][1] - ea["bracket"][0]) \
+            if ea.get("lam_outside") is not None and ea.get("lam_inside") is not None else 0.3 * outward
+        inside = -1.0
+    else:
+        m_in = (ea.get("monitors_inside") or {}).get(monitor)
+        z = ea.get("monitor_zero") if ea.get("monitor_zero") is not None else ea["slope"]
+        dB_ds = -m_in / (z - ea["bracket"][0]) if m_in and z != ea["bracket"][0] else -1e-3 * outward
+        inside = 1.0
+    start = ArcPoint(to_axis(arc["p"][0]), ea["slope"], warm=(np.asarray(ea["x_inside"], float), ea["bracket"][0], None))
+    tr = trace_arc(boundary, start, (to_axis(arc["p"][1]), eb["slope"]), dB_ds, tol, inside=inside,
+                   n_sub=arc.get("n_sub", 2), max_points=arc.get("max_points", 12))
+    res = dict(points=[[from_axis(pt.p), pt.slope] for pt in tr.points], end=tr.end, reason=tr.reason,
+               landing=tr.landing, located=eb["slope"], evals=tr.evals,
+               landing_error=None if tr.landing is None else tr.landing - eb["slope"])
+    return dict(rows=[], extra_rows=extra_rows, arc=res, windows=[], notes=[], log=[], anchor_converged=True)
 
 
 def _point_from_row(r):

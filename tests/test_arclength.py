@@ -1,0 +1,71 @@
+"""Pseudo-arclength continuation of a boundary in the (parameter, slope) plane
+(exuwalker.study.arclength) on boundary functions with known curves: every traced point lies
+on the curve to the slope tolerance, the trace lands on the known slope at the next
+parameter value, follows a curve that turns back in p (and says so), and finds a constraint
+boundary at the edge of the admissible gaits (no boundary value beyond it)."""
+import math
+
+import numpy as np
+import pytest
+
+from exuwalker.study.arclength import ArcPoint, trace_arc
+
+TOL = 0.01     # deg
+
+
+def _counted(f):
+    calls = []
+
+    def boundary(p, s, warm, behind):
+        calls.append((p, s))
+        v = f(p, s)
+        return None if v is None else (v, (p, s))
+    return boundary, calls
+
+
+@pytest.mark.parametrize("curve", [lambda p: -3.0 + 0.5 * p, lambda p: -3.0 + 0.8 * math.sin(2.5 * p)])
+def test_points_lie_on_the_curve_and_the_trace_lands_on_the_next_value(curve):
+    """A stability-type boundary (B = max|lambda| - 1 like: negative on the stable side,
+    here above the curve) from p = 0 to p = 1."""
+    boundary, calls = _counted(lambda p, s: 0.3 * (curve(p) - s))
+    tr = trace_arc(boundary, ArcPoint(0.0, curve(0.0)), (1.0, curve(1.0)), dB_ds=-0.3, tol=TOL)
+    assert tr.end == "reached", tr.reason
+    assert abs(tr.landing - curve(1.0)) < TOL
+    for pt in tr.points:
+        assert abs(pt.slope - curve(pt.p)) < TOL, (pt.p, pt.slope)
+    assert len(tr.points) >= 3                    # it traced between the values
+    assert tr.evals <= 3 * len(tr.points)         # a few solves per point (measured: 27 for 11 on the sine)
+
+
+def test_a_curve_that_turns_back_in_p_is_followed_to_its_turning_point():
+    """An ellipse (p - 0.5)^2 / 0.25 + (s + 3)^2 = 1 traced from its top (0.5, -2) toward
+    p = 1.5: the curve turns at p = 1 (s = -3) before reaching it."""
+    B = lambda p, s: (p - 0.5) ** 2 / 0.25 + (s + 3.0) ** 2 - 1.0
+    boundary, calls = _counted(B)
+    tr = trace_arc(boundary, ArcPoint(0.5, -2.0), (1.5, -2.5), dB_ds=2.0, tol=TOL, n_sub=4, max_points=30)
+    assert tr.end == "turned", (tr.end, tr.reason)
+    assert tr.points[-1].p > 0.9
+    for pt in tr.points:
+        r = math.hypot((pt.p - 0.5) / 0.5, pt.slope + 3.0)
+        assert abs(r - 1.0) < 2 * TOL, (pt.p, pt.slope, r)
+
+
+def test_a_constraint_boundary_is_found_at_the_edge_of_the_gaits():
+    """A constraint-type boundary: the monitor (positive inside, zero on the curve) exists
+    only on the admissible side; beyond it there is no gait (None). The trace stays on the
+    curve from inside and never reports a point beyond it."""
+    curve = lambda p: -1.5 + 0.3 * p * p
+    B = lambda p, s: (s - curve(p)) * 0.02 if s >= curve(p) else None      # inside: s above the curve
+    boundary, calls = _counted(B)
+    tr = trace_arc(boundary, ArcPoint(0.0, curve(0.0)), (1.0, curve(1.0)), dB_ds=0.02, tol=TOL, inside=1.0)
+    assert tr.end == "reached", tr.reason
+    assert abs(tr.landing - curve(1.0)) < TOL
+    for pt in tr.points:
+        assert -TOL < pt.slope - curve(pt.p) < TOL
+
+
+def test_no_gait_anywhere_near_the_predictor_is_lost_with_a_reason():
+    boundary, _ = _counted(lambda p, s: None if p > 0.2 else 0.3 * (-3.0 - s))
+    tr = trace_arc(boundary, ArcPoint(0.0, -3.0), (1.0, -3.0), dB_ds=-0.3, tol=TOL)
+    assert tr.end == "lost" and tr.reason
+    assert all(pt.p <= 0.2 for pt in tr.points)
