@@ -40,9 +40,10 @@ where the type changes. A window seen at one value and not at its neighbour is s
 there from the neighbour's gaits (the driver's seed pass, :func:`missing_windows`), so that a
 window the coarse grid steps over at one value is found from either side.
 
-The slope is the corrector's free variable at fixed parameter values (natural-parameter
-continuation of each boundary along the sweep, predicted by the neighbours' windows); where a
-window closes between two values the curves end there (the closing point is not refined).
+At every value the slope is the free variable (natural-parameter location, predicted by the
+neighbours' windows); between the values the driver's arclength pass follows each stability
+and constraint curve by pseudo-arclength continuation (:mod:`.arclength`, :func:`arc_segments`)
+and checks that it lands on the end located at the next value (:func:`arc_agrees`).
 """
 from __future__ import annotations
 
