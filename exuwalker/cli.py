@@ -524,6 +524,8 @@ def cmd_study(args):
     rate = 60 * s.points / s.wall_s if s.wall_s > 0 else float("nan")
     print(f"{len(s.computed)} tasks computed, {len(s.skipped)} already done, {len(s.failed)} failed; "
           f"{s.points} gait points ({s.stable_points} stable) in {s.wall_s:.1f} s ({rate:.0f} points/min)")
+    if s.pass_s:
+        print("passes: " + ", ".join(f"{k} {v:.1f} s" for k, v in s.pass_s.items()))
     for tid, why in s.failed.items():
         print(f"  failed {tid}: {why}")
     files = "boundaries.json, summary.json, points.csv" if st.spec.method == "boundaries" else "points.csv"

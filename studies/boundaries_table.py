@@ -84,6 +84,22 @@ def statistics_text(doc: dict) -> str:
         lines.append("period-two gaits past period doublings: " + ", ".join(f"{k} {v}" for k, v in p2.items()))
     multi = [(sw["symbol"], v) for sw in doc["sweeps"] for v, ws in zip(sw["values"], sw["windows"]) if len(ws) > 1]
     lines.append("values with more than one window: " + (", ".join(f"{s} = {v:.4g}" for s, v in multi) or "none"))
+    arcs = [a for sw in doc["sweeps"] for a in sw.get("arcs", [])]
+    if arcs:
+        ends = Counter(a["end"] for a in arcs)
+        land = [abs(a["landing_error"]) for a in arcs if a.get("landing_error") is not None]
+        lines.append(f"arclength pieces between values: {len(arcs)} ("
+                     + ", ".join(f"{k} {v}" for k, v in ends.most_common())
+                     + f"), agreeing with the next value's located end: {sum(a['agrees'] for a in arcs)}")
+        if land:
+            lines.append(f"landing error [deg]: median {statistics.median(land):.4f}, max {max(land):.3f}; "
+                         f"solves per piece: median {statistics.median(a['evals'] or 0 for a in arcs):g}")
+        for a in arcs:
+            if not a["agrees"]:
+                sw = next(sw for sw in doc["sweeps"] if a in sw.get("arcs", []))
+                err = "" if a.get("landing_error") is None else f", landing off by {a['landing_error']:+.3f} deg"
+                lines.append(f"  {sw['symbol']} {a['between'][0]:.4g}..{a['between'][1]:.4g} {a['side']} {a['type']}: "
+                             f"{a['end']}{err}{': ' + a['reason'] if a.get('reason') else ''}")
     return "\n".join(lines)
 
 

@@ -69,3 +69,40 @@ def test_no_gait_anywhere_near_the_predictor_is_lost_with_a_reason():
     tr = trace_arc(boundary, ArcPoint(0.0, -3.0), (1.0, -3.0), dB_ds=-0.3, tol=TOL)
     assert tr.end == "lost" and tr.reason
     assert all(pt.p <= 0.2 for pt in tr.points)
+
+
+def _end(slope, kind, x=(0.0,) * 8):
+    return dict(slope=slope, type=kind, bracket=[slope + 0.005, slope - 0.005], x_inside=list(x))
+
+
+def _win(lo, hi, lo_type="period_doubling", hi_type="scuffing"):
+    return dict(lo=_end(lo, lo_type), hi=_end(hi, hi_type))
+
+
+def test_arc_segments_pair_neighbouring_ends_of_one_traceable_type():
+    """Pieces between neighbouring values of a region, per side, only where both ends have
+    the same traceable type (not slope_range, not a type change) and a gait to start from."""
+    from exuwalker.study.boundaries import arc_segments
+    per_value = [[_win(-3.3, -1.4)], [_win(-3.1, -1.3)], [_win(-2.9, -1.2, hi_type="slope_range")], None]
+    segs = arc_segments([1.0, 2.0, 3.0, 4.0], per_value, slack=1.0)
+    got = sorted((s_["side"], s_["type"], tuple(s_["p"])) for s_ in segs)
+    assert got == [("hi", "scuffing", (1.0, 2.0)), ("lo", "period_doubling", (1.0, 2.0)),
+                   ("lo", "period_doubling", (2.0, 3.0))]
+
+
+def test_only_agreeing_pieces_add_points_to_the_drawn_curves():
+    """A piece that reached the next value within 2 tol adds its interior points to the
+    curve's path and the region's side; one that landed 0.05 deg off (or was lost) adds none."""
+    from exuwalker.study.boundaries import _apply_arcs, assemble
+    per_value = [[_win(-3.3, -1.4)], [_win(-3.1, -1.3)], [_win(-2.9, -1.2)]]
+    traced = assemble([1.0, 2.0, 3.0], per_value, slack=1.0)
+    good = dict(region=0, side="lo", type="period_doubling", p=[1.0, 2.0], end="reached", landing_error=0.004,
+                points=[[1.0, -3.3], [1.5, -3.22], [2.0, -3.104]])
+    off = dict(good, p=[2.0, 3.0], landing_error=0.05, points=[[2.0, -3.1], [2.5, -2.95], [3.0, -2.95]])
+    checks = _apply_arcs(traced, [good, off], tol=0.01)
+    assert [c["agrees"] for c in checks] == [True, False]
+    reg = traced["regions"][0]
+    assert reg["lo_path"] == [[1.0, -3.3], [1.5, -3.22], [2.0, -3.1], [3.0, -2.9]]
+    assert reg["hi_path"] == [[1.0, -1.4], [2.0, -1.3], [3.0, -1.2]]
+    pd = next(c for c in traced["curves"] if c["type"] == "period_doubling")
+    assert pd["path"] == reg["lo_path"] and len(pd["points"]) == 3

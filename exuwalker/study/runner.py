@@ -24,7 +24,8 @@ class StudySummary:
     """What a run did: task ids ``computed`` now, ``skipped`` (done before), ``failed`` (all
     failed tasks of the study after this run, {id: reason}), ``recomputed`` ({id: why} task
     files that were incomplete and were computed again), gait ``points`` and
-    ``stable_points`` computed now, ``wall_s``."""
+    ``stable_points`` computed now, ``wall_s``, ``pass_s`` the wall time of each pass [s] of
+    ``method: boundaries`` (tasks, seeds, closings, arclength)."""
     out: Path
     computed: list = field(default_factory=list)
     skipped: list = field(default_factory=list)
@@ -33,6 +34,7 @@ class StudySummary:
     points: int = 0
     stable_points: int = 0
     wall_s: float = 0.0
+    pass_s: dict = field(default_factory=dict)
 
 
 def _check_resume(store: ResultsStore, study: Study, resume: bool):
@@ -90,11 +92,18 @@ def run_study(study: Study, out=None, workers: Optional[int] = None, scheduler: 
             t0 = time.perf_counter()
             _run(ex, study, store, todo, records, summary, progress)
             if traced:
+                marks = [("tasks", time.perf_counter())]
                 seeds = _seed_passes(ex, study, store, records, summary)
+                marks.append(("seeds", time.perf_counter()))
                 closings, probes = _closing_passes(ex, study, store, records, seeds, summary)
+                marks.append(("closings", time.perf_counter()))
                 arcs = _arc_pass(ex, study, store, records, seeds, closings, summary)
+                marks.append(("arclength", time.perf_counter()))
                 probes = probes + arcs
                 summary.wall_s = time.perf_counter() - t0
+                prev = t0
+                for name, t in marks:
+                    summary.pass_s[name], prev = t - prev, t
         finally:
             ex.close()
         summary.failed = {tid: r.get("reason", "") for tid, r in records.items() if r["status"] != "ok"}

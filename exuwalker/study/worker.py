@@ -623,8 +623,9 @@ def _arc(spec) -> dict:
         return pt.monitors[monitor], w
 
     if monitor is None:
-        dB_ds = (ea["lam_outside"] - ea["lam_inside"]) / (ea["bracket"][1] - ea["bracket"][0]) \
-            if ea.get("lam_outside") is not None and ea.get("lam_inside") is not None else 0.3 * outward
+        width = ea["bracket"][1] - ea["bracket"][0]
+        dB_ds = (ea["lam_outside"] - ea["lam_inside"]) / width \
+            if ea.get("lam_outside") is not None and ea.get("lam_inside") is not None and width else 0.3 * outward
         inside = -1.0
     else:
         m_in = (ea.get("monitors_inside") or {}).get(monitor)
