@@ -33,11 +33,13 @@ def _fmt_windows(ws) -> str:
     return "; ".join(parts)
 
 
-def _closing(sw, side_values) -> str:
+def _closing(sw, side) -> str:
+    """Where the regions close toward one end of the sweep (``side``: "up" toward higher
+    values, "down" toward lower), between the last value with the window and the first without."""
     out = []
     for c in sw.get("closings") or []:
-        a, b = c["between"]
-        if min(a, b) <= max(side_values) and max(a, b) >= min(side_values):
+        if c["side"] == side:
+            a, b = sorted(c["between"])
             out.append(f"closes between {a:.4g} and {b:.4g}")
     return ", ".join(out)
 
@@ -51,10 +53,10 @@ def table(doc: dict) -> str:
         j_nom = min(order, key=lambda j: abs(math.log(vals[j] / sw["nominal"])) if sw["log"] else abs(vals[j] - sw["nominal"]))
         cells = []
         nb_lo, nb_hi = (order[1], order[-2]) if len(order) > 1 else (None, None)
-        for j, nb in ((j_lo, nb_lo), (j_nom, None), (j_hi, nb_hi)):
+        for j, nb, side in ((j_lo, nb_lo, "down"), (j_nom, None, None), (j_hi, nb_hi, "up")):
             c = f"{vals[j]:.4g}: " + _fmt_windows(wins[j]) if j != j_nom else _fmt_windows(wins[j])
             if nb is not None and not wins[j]:
-                cl = _closing(sw, [vals[j], vals[nb]] + [vals[k] for k in order])
+                cl = _closing(sw, side)
                 c += f" ({cl})" if cl else ""
             cells.append(c)
         rows.append(f"| {sw['symbol']} ({sw['nominal']:.4g}) | " + " | ".join(cells) + " |")

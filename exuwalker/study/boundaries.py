@@ -730,10 +730,10 @@ ARC_MONITOR = {"scuffing": "clearance", "knee_collapse": "knee_margin"}
 
 
 def arc_segments(values: list[float], per_value: list[Optional[list[dict]]], slack: float,
-                 extensions: Optional[dict] = None) -> list[dict]:
+                 extensions: Optional[dict] = None, types=ARC_TYPES) -> list[dict]:
     """The curve pieces to trace by pseudo-arclength continuation between neighbouring values
     of one sweep (values in increasing order): per region and side, each pair of neighbouring
-    members whose ends have the same traceable type (:data:`ARC_TYPES`) and a stable gait at
+    members whose ends have the same traceable type (``types``, of :data:`ARC_TYPES`) and a stable gait at
     the start ({region, side, type, p: [p_a, p_b], ends: [end_a, end_b]}), both directions'
     start the lower value."""
     out = []
@@ -741,7 +741,7 @@ def arc_segments(values: list[float], per_value: list[Optional[list[dict]]], sla
         for side in ("lo", "hi"):
             for (va, wa), (vb, wb) in zip(members, members[1:]):
                 ea, eb = wa[side], wb[side]
-                if va == vb or ea["type"] != eb["type"] or ea["type"] not in ARC_TYPES or ea.get("x_inside") is None:
+                if va == vb or ea["type"] != eb["type"] or ea["type"] not in types or ea.get("x_inside") is None:
                     continue
                 out.append(dict(region=r, side=side, type=ea["type"], p=[va, vb], ends=[ea, eb]))
     return out

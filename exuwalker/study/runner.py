@@ -255,7 +255,8 @@ def _arc_pass(ex, study, store, records, seeds, closings, summary) -> list:
         for c in closings:
             if c["sweep"] == i:
                 ext.setdefault((c["j_in"], c["k_in"]), []).extend((v, w) for v, w in c["found"])
-        for n, seg in enumerate(arc_segments([vals[j] for j in order], [per_value[j] for j in order], slack, ext)):
+        for n, seg in enumerate(arc_segments([vals[j] for j in order], [per_value[j] for j in order], slack, ext,
+                                             types=tuple(b.arclength_types))):
             arc = dict(sweep=i, parameter=a.parameter, log=bool(info["log"]), n_sub=b.arclength_steps,
                        **{k: seg[k] for k in ("region", "side", "type", "p")},
                        ends=[{k: e.get(k) for k in ("slope", "type", "bracket", "lam_inside", "lam_outside",

@@ -119,7 +119,11 @@ class Boundaries(_Strict):
     where it closes (each half a probe at an intermediate value); ``arclength_steps``: every
     stability or constraint curve is traced between neighbouring values by pseudo-arclength
     continuation in about this many steps (the last lands on the next value and is compared
-    with the end located there; 0: no tracing, the curves are polylines through the values)."""
+    with the end located there; 0: no tracing, the curves are polylines through the values),
+    for the boundary types in ``arclength_types`` (default the stability types; the constraint
+    types scuffing and knee_collapse can be added: on the first design's Fig. 7 75 of 100
+    scuffing pieces agreed, the others failed because a Newton guess from a gait at zero
+    clearance scuffs at the next parameter value, and they cost 73 % of the pass)."""
     slope_tol_deg: float = Field(default=0.01, gt=0, le=1.0)
     dip_margin: float = Field(default=0.05, ge=0, le=1.0)
     error_estimate: bool = True
@@ -127,6 +131,8 @@ class Boundaries(_Strict):
     seed_rounds: int = Field(default=2, ge=0, le=10)
     closing_bisections: int = Field(default=2, ge=0, le=6)
     arclength_steps: int = Field(default=2, ge=0, le=20)
+    arclength_types: list[Literal["fold", "period_doubling", "neimark_sacker", "scuffing", "knee_collapse"]] = \
+        ["fold", "period_doubling", "neimark_sacker"]
 
 
 class StudyFile(_Strict):
