@@ -600,12 +600,26 @@ def _arc(spec) -> dict:
     monitor = ARC_MONITOR.get(kind)
     outward = math.copysign(1.0, ea["bracket"][1] - ea["bracket"][0])     # slope direction out of the window
 
+    pc_a, pc_b = to_axis(arc["p"][0]), to_axis(arc["p"][1])
+    x_a, x_b = (np.asarray(e["x_inside"], float) if e.get("x_inside") is not None else None for e in (ea, eb))
+
+    def _guess(pc, slope):
+        # the fixed point interpolated between the gaits at the two located ends (second order
+        # in the parameter step, where the previous curve point alone is first order: near a
+        # constraint a first-order guess's first step already violates it), turned to the slope
+        f = (pc - pc_a) / (pc_b - pc_a)
+        if x_b is None:
+            return _shift(x_a, slope - ea["bracket"][0])
+        s_lin = ea["bracket"][0] + f * (eb["bracket"][0] - ea["bracket"][0])
+        return _shift(x_a + f * (x_b - x_a), slope - s_lin)
+
     def boundary(pc, slope, warm, behind):
         p = from_axis(pc)
         slope = float(round(slope, 10))
         P = step_map(_params(spec["base"], spec["base_dir"], {param: p, "slope_deg": slope}))
-        x_w, s_w, J_w = warm
-        guess = _admissible(P, _shift(x_w, slope - s_w))
+        x_w, s_w, J_w, pc_w = warm
+        near = pc_w is not None and abs(pc - pc_w) < 0.05 * abs(pc_b - pc_a)     # the corrector's own last solve
+        guess = _admissible(P, _shift(x_w, slope - s_w) if near else _guess(pc, slope))
         check_interrupt()
         g = find_fixed_point(P, guess, tol=search["tol"], max_iter=search["seed_max_iter"], jacobian0=J_w,
                              stability=search.get("stability", "forward"), record=False, error_estimate=False,
@@ -615,7 +629,7 @@ def _arc(spec) -> dict:
         pt = point_of(slope, g, True, row)
         if not pt.converged or pt.cls == "unknown":
             return None
-        w = (g.fixed_point, slope, g.jacobian)
+        w = (g.fixed_point, slope, g.jacobian, pc)
         if monitor is None:
             return pt.lam - 1.0, w
         if not pt.stable or monitor not in pt.monitors:
@@ -632,7 +646,7 @@ def _arc(spec) -> dict:
         z = ea.get("monitor_zero") if ea.get("monitor_zero") is not None else ea["slope"]
         dB_ds = -m_in / (z - ea["bracket"][0]) if m_in and z != ea["bracket"][0] else -1e-3 * outward
         inside = 1.0
-    start = ArcPoint(to_axis(arc["p"][0]), ea["slope"], warm=(np.asarray(ea["x_inside"], float), ea["bracket"][0], None))
+    start = ArcPoint(to_axis(arc["p"][0]), ea["slope"], warm=(np.asarray(ea["x_inside"], float), ea["bracket"][0], None, None))
     tr = trace_arc(boundary, start, (to_axis(arc["p"][1]), eb["slope"]), dB_ds, tol, inside=inside,
                    n_sub=arc.get("n_sub", 2), max_points=arc.get("max_points", 12))
     res = dict(points=[[from_axis(pt.p), pt.slope] for pt in tr.points], end=tr.end, reason=tr.reason,
