@@ -67,15 +67,6 @@ class CallbackGuard:
             raise e
 
 
-def _kkt(M, J, top, bottom):
-    """Solve [M J^T; J 0] [z; mu] = [top; bottom] -> (z, mu)."""
-    n, k = M.shape[0], J.shape[0]
-    A = np.zeros((n + k, n + k))
-    A[:n, :n], A[:n, n:], A[n:, :n] = M, J.T, J
-    sol = np.linalg.solve(A, np.concatenate([top, bottom]))
-    return sol[:n], sol[n:]
-
-
 def solve_steps(mbs, solver, settings, callbacks: CallbackGuard, post_step=None):
     """Run Exudyn's low-level ``SolveSteps`` from the initial state set in ``mbs`` with
     ``post_step(t)`` (False stops) after every step: returns (ok, Exudyn's message if it failed).
@@ -464,10 +455,6 @@ class ExudynWalker:
         sd = self.mbs.systemData
         return sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t(), sd.GetAECoordinates()
 
-    def current_accelerations(self):
-        """The integrator's accelerations of the body coordinates at the current time."""
-        return self.mbs.systemData.GetODE2Coordinates_tt()
-
     # ------------------------------------------------------------------ physics at a state
     def energy(self, q, v):
         """Total mechanical energy [J]: kinetic + gravity + kneecap spring (eq. 2 potential)."""
@@ -520,15 +507,22 @@ class ExudynWalker:
         systems: massless nodes, e.g. of rolling feet, are fixed by their constraints).
         Overwrites the current configuration; raises numpy's LinAlgError if the active
         constraints are dependent."""
+        from .hybrid.impact import kkt_solve
         q, v = np.array(q, float), np.array(v, float)
         self.set_current(q, v)
         M = self.mass_matrix()
         J = self.constraint_jacobian()
         rows = np.any(J != 0.0, axis=1)
-        q = q + _kkt(M, J[rows], np.zeros(len(q)), -self.constraint_residual()[rows])[0]
+        dq = kkt_solve(M, J[rows], np.zeros(len(q)), -self.constraint_residual()[rows])
+        if dq is None:
+            raise np.linalg.LinAlgError("onto_constraints: dependent active constraints")
+        q = q + dq[0]
         self.set_current(q, v)
         J = self.constraint_jacobian()[rows]          # at the new positions
-        v = _kkt(M, J, M @ v, np.zeros(J.shape[0]))[0]
+        vp = kkt_solve(M, J, M @ v)
+        if vp is None:
+            raise np.linalg.LinAlgError("onto_constraints: dependent active constraints")
+        v = vp[0]
         self.set_current(q, v)
         return q, v
 

@@ -16,7 +16,7 @@ TOL = 0.01     # deg
 def _counted(f):
     calls = []
 
-    def boundary(p, s, warm, behind):
+    def boundary(p, s, warm):
         calls.append((p, s))
         v = f(p, s)
         return None if v is None else (v, (p, s))

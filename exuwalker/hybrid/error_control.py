@@ -115,7 +115,9 @@ class ScheduledControl:
 
     def accept(self, t, q, v, a):
         if self._t is not None and t > self._t:
-            if self.steps and self.i < len(self.steps) and abs(t - self._t - self._h_s()) > self.REL_TOL * self._h_s():
-                self.n_off_schedule += 1
+            if self.i < len(self.steps):
+                h_s = self.steps[self.i]
+                if abs(t - self._t - h_s) > self.REL_TOL * h_s:
+                    self.n_off_schedule += 1
             self.i += 1
         self._t = t

@@ -47,14 +47,15 @@ class ImpactResult:
     impulses: dict = field(default_factory=dict)
 
 
-def kkt_solve(M, J, rhs):
-    """Solve [M J^T; J 0] [v; Lambda] = [rhs; 0]; None if singular or not finite."""
+def kkt_solve(M, J, rhs, rhs_constraints=None):
+    """Solve [M J^T; J 0] [v; Lambda] = [rhs; rhs_constraints (default 0)]; None if singular
+    or not finite."""
     n, k = M.shape[0], J.shape[0]
     A = np.zeros((n + k, n + k))
     A[:n, :n] = M
     A[:n, n:] = J.T
     A[n:, :n] = J
-    b = np.concatenate([rhs, np.zeros(k)])
+    b = np.concatenate([rhs, np.zeros(k) if rhs_constraints is None else rhs_constraints])
     try:
         sol = np.linalg.solve(A, b)
     except np.linalg.LinAlgError:

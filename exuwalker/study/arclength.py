@@ -64,8 +64,8 @@ class ArcTrace:
     evals: int = 0
 
 
-#: evaluate(p, slope_deg, warm, behind) -> (B, warm') or None where no gait exists
-BoundaryFn = Callable[[float, float, object, object], Optional[tuple]]
+#: boundary(p, slope_deg, warm) -> (B, warm') or None where no gait exists
+BoundaryFn = Callable[[float, float, object], Optional[tuple]]
 
 
 def trace_arc(boundary: BoundaryFn, start: ArcPoint, target: tuple, dB_ds: float, tol: float,
@@ -93,7 +93,6 @@ def trace_arc(boundary: BoundaryFn, start: ArcPoint, target: tuple, dB_ds: float
     step = chord / n_sub
     dB_du_s = dB_ds * sigma_s
     g_tau = None                                  # dB/dtau along the normal, from the last corrector
-    behind = None
     while len(out.points) <= max_points:
         n = np.array([-t[1], t[0]])
         if g_tau is None:
@@ -108,7 +107,7 @@ def trace_arc(boundary: BoundaryFn, start: ArcPoint, target: tuple, dB_ds: float
         else:
             line, g_line = n, g_tau
         pt, g_found, evals, why = _correct(boundary, u_pred, line, g_line, scale, tol, inside,
-                                           out.points[-1].warm, behind, max_evals, max_move=step)
+                                           out.points[-1].warm, max_evals, max_move=step)
         out.evals += evals
         if pt is None:
             if step > 0.15 * chord and not landing:
@@ -133,13 +132,12 @@ def trace_arc(boundary: BoundaryFn, start: ArcPoint, target: tuple, dB_ds: float
         turn = math.acos(max(-1.0, min(1.0, float(t_new @ t))))
         t = t_new
         step *= 0.5 if (turn > MAX_TURN or evals >= 5) else (1.5 if evals <= 2 and turn < 0.3 * MAX_TURN else 1.0)
-        behind = out.points[-2].warm
         u_k = u_new
     out.end = "max_points"
     return out
 
 
-def _correct(boundary, u_pred, n, g, scale, tol, inside, warm, behind, max_evals, max_move=1.0):
+def _correct(boundary, u_pred, n, g, scale, tol, inside, warm, max_evals, max_move=1.0):
     """Solve B(u_pred + tau n) = 0 for tau: a secant iteration from tau = 0 with dB/dtau ~ g at
     first, no move longer than ``max_move`` (the predictor's step: a flat secant would throw
     it far off); where no gait exists, bisection toward the admissible side. Returns
@@ -149,7 +147,7 @@ def _correct(boundary, u_pred, n, g, scale, tol, inside, warm, behind, max_evals
     tau, last_warm = 0.0, warm
     for evals in range(1, max_evals + 1):
         p, s = (u_pred + tau * n) * scale
-        res = boundary(float(p), float(s), last_warm, behind)
+        res = boundary(float(p), float(s), last_warm)
         if res is None:
             bad.append(tau)
         else:

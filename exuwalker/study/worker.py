@@ -613,7 +613,7 @@ def _arc(spec) -> dict:
         s_lin = ea["bracket"][0] + f * (eb["bracket"][0] - ea["bracket"][0])
         return _shift(x_a + f * (x_b - x_a), slope - s_lin)
 
-    def boundary(pc, slope, warm, behind):
+    def boundary(pc, slope, warm):
         p = from_axis(pc)
         slope = float(round(slope, 10))
         P = step_map(_params(spec["base"], spec["base_dir"], {param: p, "slope_deg": slope}))
