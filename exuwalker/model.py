@@ -186,7 +186,7 @@ class ExudynWalker:
         weakref.finalize(self, _free_mode_names.append, self._mode_names)
         self._build()
         self.mbs.Assemble()
-        sd = self.mbs.systemData
+        sd = self._sd = self.mbs.systemData     # read after every time step: fetched once (1 us a call)
         self.n_ode2 = sd.ODE2Size()
         self.n_ae = sd.AEsize()
         self.idx = [np.array(sd.GetNodeLTGODE2(n), dtype=int) for n in self.nodes]
@@ -405,15 +405,25 @@ class ExudynWalker:
         if control is None:
             ok, self._error = solve_steps(self.mbs, self.solver, self.settings, self.callbacks, post_step)
             return ok
-        get_q, get_v, get_a = sd.GetODE2Coordinates, sd.GetODE2Coordinates_t, sd.GetODE2Coordinates_tt
+        check, accept = control.check, control.accept
+        if control.needs_state:
+            get_q, get_v, get_a = sd.GetODE2Coordinates, sd.GetODE2Coordinates_t, sd.GetODE2Coordinates_tt
 
-        def post_newton(mbs, t):
-            h_new = control.check(t, get_q(), get_a())
-            return [0.0, -1.0] if h_new is None else [2.0, h_new]
+            def post_newton(mbs, t):
+                h_new = check(t, get_q(), get_a())
+                return [0.0, -1.0] if h_new is None else [2.0, h_new]
 
-        def accepted(t):
-            control.accept(t, get_q(), get_v(), get_a())
-            return True if post_step is None else post_step(t)
+            def accepted(t):
+                accept(t, get_q(), get_v(), get_a())
+                return True if post_step is None else post_step(t)
+        else:
+            def post_newton(mbs, t):
+                h_new = check(t, None, None)
+                return [0.0, -1.0] if h_new is None else [2.0, h_new]
+
+            def accepted(t):
+                accept(t, None, None, None)
+                return True if post_step is None else post_step(t)
 
         self.mbs.SetPostNewtonUserFunction(self.callbacks.wrap(post_newton))
         try:
@@ -452,7 +462,7 @@ class ExudynWalker:
 
     def current(self):
         """(q, v, lam) at the current time."""
-        sd = self.mbs.systemData
+        sd = self._sd
         return sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t(), sd.GetAECoordinates()
 
     # ------------------------------------------------------------------ physics at a state

@@ -31,7 +31,10 @@ class LocalErrorControl:
     error per unit step, ``h_min`` [s] the smallest step it asks for. :meth:`accept` with every
     accepted state (the integrator's report of its start state included), :meth:`check` on every
     tentative step (returns None to accept or the step size to repeat it with). ``n_rejected``
-    and ``n_accepted`` count the steps."""
+    and ``n_accepted`` count the steps. ``needs_state``: the integrator passes the states
+    (q, v, a); a control without it is called with None for them (it decides by time alone)."""
+
+    needs_state = True
 
     def __init__(self, tol: float, h_min: float = 1e-6):
         self.tol, self.h_min = float(tol), float(h_min)
@@ -90,9 +93,12 @@ class ScheduledControl:
     rejected step with min(0.75 h, requested), so a request above 0.75 h (a proposal just longer
     than the schedule's step) takes 0.75 h and every later step drifts off the schedule, by the
     integration error (~1e-4 in the walker's map, measured). ``n_off_schedule`` counts accepted
-    steps that differ from the schedule's (relative ``REL_TOL``); the step map reports them."""
+    steps that differ from the schedule's (relative ``REL_TOL``); the step map reports them.
+    It decides by time alone (``needs_state`` False: the integrator does not read the states
+    for it, 3 us of a 35 us time step)."""
 
     REL_TOL = 1e-9
+    needs_state = False
 
     def __init__(self, schedule: list):
         self.steps = list(schedule)
