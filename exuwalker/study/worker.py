@@ -250,9 +250,11 @@ def _scan(spec) -> _Scan:
         if psi0_key is not None:            # knees sit on their caps: move psi with psi0
             guess = np.array(x, float)
             guess[[1, 3]] += math.radians(ch[psi0_key] - psi0_now)
-        g = _solve(step_map(p), guess, J, search, stability=False)
+        g = _solve(step_map(p), guess, J, search, stability=False, retry=False)
         if g.converged:
             x, f_done = g.fixed_point, f
+            if g.jacobian is not None:
+                J = g.jacobian      # the next substep starts from this one's (Broyden) Jacobian
             if psi0_key is not None:
                 psi0_now = ch[psi0_key]
             halvings = max(0, halvings - 1)
@@ -457,7 +459,7 @@ def _from_neighbour(spec, h, slope, map_at):
             for (name, v), ax in zip(changes.items(), axes):
                 a = src.get(name, v)
                 ch[name] = float(a * (v / a) ** f) if ax["log"] and a > 0 and v > 0 else float(a + (v - a) * f)
-            g = _solve(_map_at(spec, ch)(slope), x, J, search, stability=False, estimate=False)
+            g = _solve(_map_at(spec, ch)(slope), x, J, search, stability=False, estimate=False, retry=False)
             if not g.converged:
                 break
             x, J = g.fixed_point, g.jacobian
