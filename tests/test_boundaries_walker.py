@@ -269,3 +269,25 @@ def test_the_nominals_shallow_end_is_its_swing_foot_grazing_the_ground(tmp_path)
     assert clear[-0.95] > clear[-0.925] > clear[-0.91] > 0
     s_zero = -0.91 + clear[-0.91] * 0.015 / (clear[-0.925] - clear[-0.91])
     assert abs(s_zero - s_end) < 0.01, (s_zero, s_end, clear, summary)
+
+
+def test_a_coexistence_seed_that_finds_the_values_own_gait_skips_its_multipliers(tmp_path):
+    """The seed pass's coexistence check (worker._from_neighbour with ``known``): a seed that
+    converges to the gait the value already has is that gait, and its multipliers are not
+    computed a second time; one that converges elsewhere (here: "known" is moved by 0.01, as
+    a second branch would be) gets its own multipliers, which agree with the gait's own."""
+    from exuwalker.study import worker
+    from exuwalker.gait import find_fixed_point
+    st = _study(tmp_path, "boundaries", 0.1, [dict(parameter="shank.mass", values=[1e-5])])
+    spec = st.task_spec(st.tasks[0])
+    slope = -0.8
+    P = worker._map_at(spec)(slope)
+    own = find_fixed_point(P, st.base.x0, stability="forward", record=False, error_estimate=False)
+    assert own.converged, own.reason
+    hint = dict(x=own.fixed_point + 1e-4, x_slope=slope, from_changes=dict(spec["task"]["changes"]))
+    same = worker._from_neighbour(spec, hint, slope, worker._map_at(spec), known=own.fixed_point)
+    assert same.converged and same.multipliers is None
+    assert worker._distance(same.fixed_point, own.fixed_point) <= worker.SAME_GAIT
+    other = worker._from_neighbour(spec, hint, slope, worker._map_at(spec), known=own.fixed_point + 0.01)
+    assert other.converged and other.multipliers is not None
+    assert abs(other.max_multiplier - own.max_multiplier) < 1e-3

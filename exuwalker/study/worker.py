@@ -441,13 +441,15 @@ def _boundaries(spec, scan) -> dict:
     return dict(extra_rows=extra_rows, windows=[w.to_dict() for w in tr.windows], notes=tr.notes)
 
 
-def _from_neighbour(spec, h, slope, map_at):
+def _from_neighbour(spec, h, slope, map_at, known=None):
     """The gait at this task's parameters and ``slope`` [deg] from a neighbour's fixed point
     (hint ``h``: x at x_slope, found at the parameters ``from_changes``): turned with the ground
     to the slope and solved there at the neighbour's parameters, then continued in the
     parameters in three substeps (geometric on log axes; Newton without multipliers), then
     solved with multipliers. A seed across a whole parameter step (up to 19% on the Fig. 7
-    axes) without the continuation missed a 0.43 deg window (I_a = 0.0199)."""
+    axes) without the continuation missed a 0.43 deg window (I_a = 0.0199). ``known``: a gait
+    this value already has at the slope (its fixed point); a seed that converges to it
+    (within ``SAME_GAIT``) is returned without multipliers (they are that gait's)."""
     search = spec["search"]
     x = _shift(h["x"], slope - h["x_slope"])
     J = None                # each substep starts from the last one's Jacobian (a fresh one on failure)
@@ -463,7 +465,21 @@ def _from_neighbour(spec, h, slope, map_at):
             if not g.converged:
                 break
             x, J = g.fixed_point, g.jacobian
-    return _solve(map_at(slope), x, J, search, max_iter=search["max_iter"], estimate=False)
+    if known is None:
+        return _solve(map_at(slope), x, J, search, max_iter=search["max_iter"], estimate=False)
+    g = _solve(map_at(slope), x, J, search, max_iter=search["max_iter"], stability=False, estimate=False)
+    if not g.converged or _distance(g.fixed_point, known) <= SAME_GAIT:
+        return g
+    return _solve(map_at(slope), g.fixed_point, g.jacobian, search, max_iter=search["max_iter"], estimate=False)
+
+
+#: [rad, rad/s] a seeded gait this close to the value's own gait at that slope is that gait
+SAME_GAIT = 1e-3
+
+
+def _distance(x, y) -> float:
+    """max |x - y| of two section states [rad, rad/s]."""
+    return float(np.max(np.abs(np.asarray(x, float) - np.asarray(y, float))))
 
 
 def _seed_pass(spec) -> dict:
@@ -494,16 +510,20 @@ def _seed_pass(spec) -> dict:
         kind = h.get("kind", "missing")
         if inside(s, {kind} if kind == "coexistence" else {"missing"}):
             continue
-        g = _from_neighbour(spec, h, s, map_at)
+        other = rows_at.get(s) if kind == "coexistence" else None
+        g = _from_neighbour(spec, h, s, map_at, known=None if other is None else other["fixed_point"])
         row = _row(task, s, g, "seed_neighbour" if kind == "missing" else "seed_coexistence", s, record)
+        if g.converged and g.multipliers is None and other is not None:
+            row.update(stable=None, stability="not_computed",
+                       reason=f"the first pass's gait at this slope (|dx| = {_distance(g.fixed_point, other['fixed_point']):.1e}); "
+                              "multipliers not computed again")
         extra_rows.append(row)
         pt = point_of(s, g, True, row)
         if kind == "coexistence":
-            other = rows_at.get(s)
             if other is None or not g.converged:
                 continue
-            dx = float(np.max(np.abs(np.asarray(other["fixed_point"]) - g.fixed_point)))
-            if dx <= 1e-3:
+            dx = _distance(other["fixed_point"], g.fixed_point)
+            if dx <= SAME_GAIT:
                 continue
             notes.append(f"a second gait at {s:g} deg (|dx| = {dx:.3g} from the first pass's), {pt.cls}, "
                          f"seeded from value index {h['from']}")
