@@ -106,3 +106,38 @@ def test_only_agreeing_pieces_add_points_to_the_drawn_curves():
     assert reg["hi_path"] == [[1.0, -1.4], [2.0, -1.3], [3.0, -1.2]]
     pd = next(c for c in traced["curves"] if c["type"] == "period_doubling")
     assert pd["path"] == reg["lo_path"] and len(pd["points"]) == 3
+
+
+def test_a_landing_predictor_far_beyond_a_constraint_still_lands():
+    """A strongly bent constraint curve: the secant predictor of the landing lies ~1 deg
+    beyond it, where no gait exists; the corrector's inward search needs 7 evaluations there
+    (no gait: cheap, the step map fails in its first step) before it finds gaits, and those
+    do not count against its budget of solves with a gait (before they did: lost)."""
+    curve = lambda p: -1.5 + 2.0 * p * p
+    B = lambda p, s: (s - curve(p)) * 0.02 if s >= curve(p) else None
+    boundary, calls = _counted(B)
+    tr = trace_arc(boundary, ArcPoint(0.0, curve(0.0)), (1.0, curve(1.0)), dB_ds=0.02, tol=TOL, inside=1.0)
+    assert tr.end == "reached", tr.reason
+    assert abs(tr.landing - curve(1.0)) < TOL
+    at_landing = [(p, s) for p, s in calls if p == 1.0]
+    assert sum(B(p, s) is None for p, s in at_landing) > 6       # more than the old budget was spent without gaits
+    for pt in tr.points:
+        assert -TOL < pt.slope - curve(pt.p) < TOL
+
+
+def test_confirm_ends_the_trace_where_the_constraint_stops_bounding_stable_gaits():
+    """``confirm``: a constraint curve whose gaits are unstable beyond p = 0.6 (there the
+    monitor still has a zero, but it no longer bounds stable gaits): the trace ends before
+    the first point that fails the check, and says why."""
+    curve = lambda p: -1.5 + 0.3 * p
+    boundary, _ = _counted(lambda p, s: (s - curve(p)) * 0.02 if s >= curve(p) else None)
+    checked = []
+
+    def confirm(pt):
+        checked.append(pt.p)
+        return "unstable there" if pt.p > 0.6 else ""
+    tr = trace_arc(boundary, ArcPoint(0.0, curve(0.0)), (1.0, curve(1.0)), dB_ds=0.02, tol=TOL, inside=1.0,
+                   n_sub=5, confirm=confirm)
+    assert tr.end == "lost" and tr.reason == "unstable there"
+    assert all(pt.p <= 0.6 for pt in tr.points) and len(tr.points) >= 3
+    assert max(checked) > 0.6

@@ -70,14 +70,17 @@ BoundaryFn = Callable[[float, float, object], Optional[tuple]]
 
 def trace_arc(boundary: BoundaryFn, start: ArcPoint, target: tuple, dB_ds: float, tol: float,
               sigma_s: float = 1.0, inside: float = -1.0, n_sub: int = 2, max_points: int = 12,
-              max_evals: int = 6) -> ArcTrace:
+              max_evals: int = 6, confirm: Optional[Callable[[ArcPoint], str]] = None) -> ArcTrace:
     """Trace the boundary B = 0 from ``start`` (on it) toward ``target`` = (p1, s1) [axis
     coordinate, deg], the same boundary located at the next parameter value; steps of about
     1/``n_sub`` of the chord, adapted to the corrector's work. ``dB_ds`` [1/deg] the slope
     derivative of B at the start (e.g. from the located bracket); ``tol`` [deg] the accuracy of
     each point in slope; ``inside`` the sign of B on the admissible/stable side (-1 for
     max|lambda| - 1, +1 for a constraint monitor). At the target value the last point is solved
-    at p = p1 (``landing``), to be compared with the located end there."""
+    at p = p1 (``landing``), to be compared with the located end there. ``confirm(point)``:
+    a check of each corrected point (e.g. that the gait there is stable, where B is a
+    constraint monitor evaluated without multipliers); a non-empty reason ends the trace
+    (``lost``) before the point."""
     p0, s0 = start.p, start.slope
     p1, s1 = target
     sigma_p = abs(p1 - p0)
@@ -115,6 +118,10 @@ def trace_arc(boundary: BoundaryFn, start: ArcPoint, target: tuple, dB_ds: float
                 continue
             out.end, out.reason = "lost", why
             return out
+        why_not = confirm(pt) if confirm is not None else ""
+        if why_not:
+            out.end, out.reason = "lost", why_not
+            return out
         out.points.append(pt)
         if landing:
             out.end, out.landing = "reached", pt.slope
@@ -140,12 +147,16 @@ def trace_arc(boundary: BoundaryFn, start: ArcPoint, target: tuple, dB_ds: float
 def _correct(boundary, u_pred, n, g, scale, tol, inside, warm, max_evals, max_move=1.0):
     """Solve B(u_pred + tau n) = 0 for tau: a secant iteration from tau = 0 with dB/dtau ~ g at
     first, no move longer than ``max_move`` (the predictor's step: a flat secant would throw
-    it far off); where no gait exists, bisection toward the admissible side. Returns
+    it far off); where no gait exists, bisection toward the admissible side. At most
+    ``max_evals`` evaluations that find a gait and ``MAX_NO_GAIT`` that find none (those end
+    in the step map's first step: a predictor beyond a constraint boundary, cheap). Returns
     (ArcPoint or None, the secant's dB/dtau or None, evaluations, reason)."""
     tol_tau = 0.5 * tol / (scale[1] * max(abs(n[1]), 1e-3))
     good, bad = [], []                            # (tau, B, warm) with a gait; taus without one
     tau, last_warm = 0.0, warm
-    for evals in range(1, max_evals + 1):
+    evals = 0
+    while len(good) < max_evals and len(bad) < MAX_NO_GAIT:
+        evals += 1
         p, s = (u_pred + tau * n) * scale
         res = boundary(float(p), float(s), last_warm)
         if res is None:
@@ -166,7 +177,8 @@ def _correct(boundary, u_pred, n, g, scale, tol, inside, warm, max_evals, max_mo
         if nxt is None:
             return None, None, evals, "no gait at the predicted point"
         tau = nxt
-    return None, None, max_evals, f"the corrector did not converge in {max_evals} solves"
+    return None, None, evals, (f"the corrector did not converge in {evals} solves ({len(good)} with a gait, "
+                               f"{len(bad)} without)")
 
 
 def _secant_slope(good):
@@ -179,6 +191,10 @@ def _secant_slope(good):
 
 #: largest turn of the tangent [rad] from one curve point to the next before the step is halved
 MAX_TURN = 0.35
+#: a corrector gives up after this many evaluations without a gait (beyond a constraint
+#: boundary the step map fails in its first step, so these cost little; the inward search
+#: doubles its distance each time, 4 tol_tau * 2^7 in all)
+MAX_NO_GAIT = 8
 #: a corrector whose secant dB/dtau falls below this fraction of the expected one gives up
 FLAT = 0.2
 #: a constraint boundary's next solve lies this fraction of the tolerance inside the secant's

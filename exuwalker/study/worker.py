@@ -635,28 +635,53 @@ def _arc(spec) -> dict:
         s_lin = ea["bracket"][0] + f * (eb["bracket"][0] - ea["bracket"][0])
         return _shift(x_a + f * (x_b - x_a), slope - s_lin)
 
-    def boundary(pc, slope, warm):
+    def solve(pc, slope, guess, J_w, s_w, stability):
         p = from_axis(pc)
-        slope = float(round(slope, 10))
         P = step_map(_params(spec["base"], spec["base_dir"], {param: p, "slope_deg": slope}))
-        x_w, s_w, J_w, pc_w = warm
-        near = pc_w is not None and abs(pc - pc_w) < 0.05 * abs(pc_b - pc_a)     # the corrector's own last solve
-        guess = _admissible(P, _shift(x_w, slope - s_w) if near else _guess(pc, slope))
         check_interrupt()
-        g = find_fixed_point(P, guess, tol=search["tol"], max_iter=search["seed_max_iter"], jacobian0=J_w,
-                             stability=search.get("stability", "forward"), record=False, error_estimate=False,
+        g = find_fixed_point(P, _admissible(P, guess), tol=search["tol"], max_iter=search["seed_max_iter"],
+                             jacobian0=J_w, stability=stability, record=False, error_estimate=False,
                              stall_tol=search.get("stall_tol"))
         row = _row(dict(task, changes={param: p}), slope, g, "arclength", s_w, record)
+        if g.converged and not stability:
+            row.update(stable=None, stability="not_computed")
         extra_rows.append(row)
-        pt = point_of(slope, g, True, row)
+        return point_of(slope, g, bool(stability), row)
+
+    def boundary(pc, slope, warm):
+        slope = float(round(slope, 10))
+        x_w, s_w, J_w, pc_w = warm
+        near = pc_w is not None and abs(pc - pc_w) < 0.05 * abs(pc_b - pc_a)     # the corrector's own last solve
+        guess = _shift(x_w, slope - s_w) if near else _guess(pc, slope)
+        # a stability boundary's B is max|lambda| - 1; a constraint's is its monitor, solved
+        # without multipliers (confirm() checks that the curve point's gait is stable)
+        pt = solve(pc, slope, guess, J_w, s_w, search.get("stability", "forward") if monitor is None else False)
         if not pt.converged or pt.cls == "unknown":
             return None
-        w = (g.fixed_point, slope, g.jacobian, pc)
+        w = (pt.gait.fixed_point, slope, pt.gait.jacobian, pc)
         if monitor is None:
             return pt.lam - 1.0, w
-        if not pt.stable or monitor not in pt.monitors:
-            return None                          # the constraint no longer bounds stable gaits here
+        if monitor not in pt.monitors:
+            return None
         return pt.monitors[monitor], w
+
+    def confirm(ap):
+        """'' if the gait of a constraint curve's point is stable, else why not (the
+        constraint no longer bounds stable gaits there)."""
+        if monitor is None:
+            return ""
+        x_w, s_w, J_w, pc_w = ap.warm
+        pt = solve(pc_w, s_w, x_w, J_w, s_w, search.get("stability", "forward"))
+        if pt.cls == "unknown":
+            # within FD_REACH of the constraint the perturbed steps of the multipliers cross
+            # it: the gait one location tolerance further inside
+            s_in = s_w - outward * tol
+            pt = solve(pc_w, s_in, _shift(x_w, s_in - s_w), J_w, s_w, search.get("stability", "forward"))
+        if pt.stable:
+            return ""
+        return (f"the gait at {param} = {from_axis(pc_w):.6g}, {s_w:.4f} deg is {pt.cls}"
+                + (f" ({pt.reason})" if pt.cls == "unknown" and pt.reason else "")
+                + ": the constraint no longer bounds stable gaits there")
 
     if monitor is None:
         width = ea["bracket"][1] - ea["bracket"][0]
@@ -670,7 +695,7 @@ def _arc(spec) -> dict:
         inside = 1.0
     start = ArcPoint(to_axis(arc["p"][0]), ea["slope"], warm=(np.asarray(ea["x_inside"], float), ea["bracket"][0], None, None))
     tr = trace_arc(boundary, start, (to_axis(arc["p"][1]), eb["slope"]), dB_ds, tol, inside=inside,
-                   n_sub=arc.get("n_sub", 2), max_points=arc.get("max_points", 12))
+                   n_sub=arc.get("n_sub", 2), max_points=arc.get("max_points", 12), confirm=confirm)
     res = dict(points=[[from_axis(pt.p), pt.slope] for pt in tr.points], end=tr.end, reason=tr.reason,
                landing=tr.landing, located=eb["slope"], evals=tr.evals,
                landing_error=None if tr.landing is None else tr.landing - eb["slope"])
