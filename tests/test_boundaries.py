@@ -371,3 +371,35 @@ def test_coexistence_hints_seed_overlapping_windows_where_the_first_pass_has_a_g
     assert [(h["slope"], h["from"], h["kind"]) for h in hints[0]] == [(-2.5, 1, "coexistence")]
     assert [(h["slope"], h["from"]) for h in hints[1]] == [(-2.0, 0)]      # centre -2.25: -2.0 nearer than -3.0
     assert 2 not in hints                                                  # no overlapping window
+
+
+def test_a_seeded_window_goes_on_past_first_pass_points_newton_missed(monkeypatch):
+    """The seed pass (worker._seed_pass) traces a window a neighbour's gait found at this
+    value. Its first pass had no gait at -3.5 and -4.5 deg (Newton from a distant guess
+    failed) although stable gaits exist there (the law: stable from -5.2 to -2.8 deg, a
+    period doubling below, scuffing above); solved from within the window they are stable, so
+    the window goes on to its real ends (before, with only the nearest first-pass points on
+    each side, it stopped at -4.5 and -3.5, typed slope_range)."""
+    from exuwalker.study import worker
+    law = Law(period_doubling_at(-5.2), [(-2.8, 0.0, "scuffing")])
+    monkeypatch.setattr(worker, "_evaluator", lambda spec, map_at, rows: law.evaluate)
+    monkeypatch.setattr(worker, "_from_neighbour", lambda spec, h, s, map_at, known=None: law.gait(s))
+    monkeypatch.setattr(worker, "_map_at", lambda spec, changes=None: None)
+    monkeypatch.setattr(worker, "_row", lambda task, slope, g, source, from_slope, record: dict(slope_deg=slope))
+    first = []
+    for s in (-0.5, -1.5, -2.5, -3.5, -4.5, -5.5):
+        g = law.gait(s)
+        if s in (-3.5, -4.5):
+            g = _gait(None, False, "Newton step failed (no decrease of |P(x) - x|)")
+        d = dict(slope_deg=s, attempted=True, converged=g.converged, reason=g.reason)
+        if g.converged and g.multipliers is not None:
+            d["multipliers"] = [[z.real, z.imag] for z in g.multipliers]
+        first.append(d)
+    spec = dict(task=dict(id="t", changes={"knee.damping": 4.5}, axes=[dict(nominal=4.5)]), record={},
+                neighbours=first, seed_hints=[dict(slope=-4.0, x=[0.0] * 8, x_slope=-4.0, **{"from": 1})],
+                boundaries=dict(slope_tol_deg=TOL, error_estimate=False, period_two="none"), search={})
+    out = worker._seed_pass(spec)
+    assert len(out["windows"]) == 1, out["windows"]
+    w = out["windows"][0]
+    assert w["lo"]["type"] == "period_doubling" and abs(w["lo"]["slope"] + 5.2) <= TOL
+    assert w["hi"]["type"] == "scuffing" and abs(w["hi"]["slope"] + 2.8) <= TOL

@@ -541,7 +541,12 @@ def _seed_pass(spec) -> dict:
             # the slope range (seen: a seeded window -4.5..-3.5 deg with both ends "range")
             windows.extend(_march_window(pt, evaluate, spec, map_at))
         else:
-            pts = [pt, max(below, key=lambda p: p.slope), min(above, key=lambda p: p.slope)]
+            # every non-stable first-pass point, not just the nearest on each side: where the
+            # nearest proves a stable gait when solved from within the window (a first-pass
+            # Newton from a distant guess failed there), the window goes on to the next one
+            # (with only the nearest two it ended there, typed slope_range; seen on the
+            # consistent nominal, m_b = 0.094 kg: -4.5..-3.5 deg, both ends such points)
+            pts = sorted([pt] + [p for p in first if not p.stable], key=lambda p: p.slope)
             windows.extend(_trace(pts, evaluate, spec, map_at))
         notes.append(f"window seeded from value index {h['from']} at {s:g} deg")
     return dict(rows=[], extra_rows=extra_rows, windows=windows, notes=notes, log=[], anchor_converged=True)
