@@ -403,3 +403,20 @@ def test_a_seeded_window_goes_on_past_first_pass_points_newton_missed(monkeypatc
     w = out["windows"][0]
     assert w["lo"]["type"] == "period_doubling" and abs(w["lo"]["slope"] + 5.2) <= TOL
     assert w["hi"]["type"] == "scuffing" and abs(w["hi"]["slope"] + 2.8) <= TOL
+
+
+def test_window_hints_seed_a_constraint_end_from_the_coarse_gait_inside_it():
+    """A seed from a window's end that a constraint bounds starts on the constraint (zero
+    clearance), and continued in the parameter its first step scuffs; with the value's rows
+    the hint for that end is the stable coarse gait inside the window nearest to it. A
+    stability end (period doubling) keeps its own gait, and without rows nothing changes."""
+    from exuwalker.study.boundaries import window_hints
+    w = dict(lo=dict(slope=-2.26, type="period_doubling", bracket=[-2.255, -2.265], x_inside=[1.0] * 8),
+             hi=dict(slope=-1.063, type="scuffing", bracket=[-1.068, -1.058], x_inside=[2.0] * 8))
+    rows = [dict(slope_deg=s, stable=st, fixed_point=[s] * 8) for s, st in ((-0.5, False), (-1.5, True),
+                                                                            (-2.0, True), (-2.5, False))]
+    plain = window_hints(w)
+    assert [h["slope"] for h in plain] == [pytest.approx(-1.6615), -2.255, -1.068]
+    hints = window_hints(w, rows)
+    assert hints[:2] == plain[:2]
+    assert hints[2] == dict(slope=-1.5, x=[-1.5] * 8, x_slope=-1.5)

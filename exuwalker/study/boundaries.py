@@ -917,16 +917,31 @@ def boundaries_document(study, records: dict, seeds: dict, closings: Optional[li
                 nominal_slope_deg=math.degrees(study.base.slope), types=list(BOUNDARY_TYPES), sweeps=out)
 
 
-def window_hints(w: dict) -> list[dict]:
+def window_hints(w: dict, rows: Optional[list] = None) -> list[dict]:
     """Seeds from a window: its centre and the stable ends ({slope, x, x_slope}: the fixed
-    point x found at x_slope, to be turned with the ground to slope)."""
+    point x found at x_slope, to be turned with the ground to slope). With ``rows`` (the
+    window's value's first-pass rows), an end where a constraint bounds the window is
+    replaced by the stable coarse gait inside the window nearest to it: the end's gait sits
+    on the constraint (zero clearance), and continued to the next parameter value its first
+    step violates it (seen: the consistent nominal's window at c = 0.79 ends in scuffing at
+    -1.063 deg; seeded from there the value c = 0.5 found no gait, seeded from the coarse
+    gait at -1.5 deg it has a window)."""
     ends = [w[e] for e in ("lo", "hi") if w[e].get("x_inside") is not None]
     if not ends:
         return []
     mid = 0.5 * (w["lo"]["bracket"][0] + w["hi"]["bracket"][0])
     near = min(ends, key=lambda e: abs(e["bracket"][0] - mid))
-    return [dict(slope=mid, x=near["x_inside"], x_slope=near["bracket"][0])] + \
-        [dict(slope=e["bracket"][0], x=e["x_inside"], x_slope=e["bracket"][0]) for e in ends]
+    lo, hi = sorted((w["lo"]["slope"], w["hi"]["slope"]))
+    inner = [r for r in rows or () if r.get("stable") and r.get("fixed_point") is not None
+             and lo < r["slope_deg"] < hi]
+    hints = [dict(slope=mid, x=near["x_inside"], x_slope=near["bracket"][0])]
+    for e in ends:
+        h = dict(slope=e["bracket"][0], x=e["x_inside"], x_slope=e["bracket"][0])
+        if inner and e.get("type") not in STABILITY_TYPES:
+            r = min(inner, key=lambda r_: abs(r_["slope_deg"] - e["bracket"][0]))
+            h = dict(slope=r["slope_deg"], x=r["fixed_point"], x_slope=r["slope_deg"])
+        hints.append(h)
+    return hints
 
 
 def boundaries_summary(doc: dict) -> dict:

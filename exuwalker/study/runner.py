@@ -131,7 +131,7 @@ def _seed_passes(ex, study, store, records, summary) -> dict:
             per_value = [merged_windows(records.get(t), seeds.get(t, [])) for t in tids]
             changes = [tasks[tid]["changes"] for tid in tids]
             hints = {j: [dict(h_, kind="missing", from_changes=changes[w["from"]], **{"from": w["from"]})
-                         for w in ws for h_ in window_hints(w["window"])]
+                         for w in ws for h_ in window_hints(w["window"], _rows(records.get(tids[w["from"]])))]
                      for j, ws in missing_windows(per_value, slack).items()}
             if rnd == 0:
                 for j, hs in coexistence_hints(per_value, [records.get(t) for t in tids], slack).items():
@@ -159,6 +159,11 @@ def _seed_passes(ex, study, store, records, summary) -> dict:
         if not any(r.get("windows") for r in this_round):
             break
     return seeds
+
+
+def _rows(rec) -> list:
+    """The first-pass rows of a task record (none for a failed or missing task)."""
+    return rec["rows"] if rec is not None and rec.get("status") == "ok" else []
 
 
 def _run_stored(ex, study, store, specs, summary, fields) -> dict:
