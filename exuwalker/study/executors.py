@@ -256,7 +256,11 @@ class DaskExecutor:
 def _ignore_sigint_plugin():
     """Dask worker plugin for a local cluster: its worker processes share the terminal's
     process group, but Ctrl-C is the driver's to handle (it closes the cluster, which cancels
-    the running tasks without a warning per task)."""
+    the running tasks without a warning per task). The scheduler lives in the driver: a local
+    worker that cannot reach it is one whose driver is exiting (seen under load after a
+    Ctrl-C: "Failed to communicate with scheduler during heartbeat" with a traceback per
+    worker), so the worker's own logger is silenced; task errors reach the driver through
+    their futures."""
     from dask.distributed import WorkerPlugin
 
     class IgnoreSigint(WorkerPlugin):
@@ -266,6 +270,7 @@ def _ignore_sigint_plugin():
             with contextlib.suppress(ValueError):          # not in the main thread
                 signal.signal(signal.SIGINT, signal.SIG_IGN)
             logging.getLogger("distributed.worker.state_machine").setLevel(logging.ERROR)
+            logging.getLogger("distributed.worker").setLevel(logging.CRITICAL + 1)
     return IgnoreSigint()
 
 
