@@ -466,9 +466,7 @@ def test_ctrl_c_with_one_worker_stores_nothing_half_done(tmp_path):
 def start_pool_study(tmp_path, *args, min_kids=2, delay=1.0):
     """A 2-task study on 2 worker processes (or ``args``) in its own session, ``delay`` s
     after its manifest and ``min_kids`` child processes exist: (process, folder, child pids)."""
-    # ~13 s per task: the Ctrl-C must land while both run (at 16 slopes, ~5 s, a loaded
-    # machine once let the study finish first: returncode 0)
-    f = slow_study(tmp_path, n_slopes=40, values=(0.011816, 0.0125))
+    f = slow_study(tmp_path, n_slopes=16, values=(0.011816, 0.0125))     # ~5 s per task
     out = tmp_path / "o"
     p = start(["study", f, "--out", out, "--workers", "2", "--no-progress", *args], start_new_session=True)
     wait_for(lambda: (out / "manifest.json").exists() and len(descendants(p.pid)) >= min_kids,
