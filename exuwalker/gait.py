@@ -228,22 +228,19 @@ def find_fixed_point(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
                      stall_tol=stall_tol)
     x0 = np.asarray(x0, float)
     tol1 = FIRST_STAGE_TOL_FACTOR * tol
-    first_j = stability == "forward"
+
+    def stage_two(x, J, r):
+        return shoot(P, x, k, tol, max_iter, eps, J, stability, stability_eps, record, error_estimate,
+                     first=r if k == 1 else None, stall_tol=stall_tol, stability_first=stability == "forward")
     with freeze(x0) as r0:
         g = shoot(P, x0, k, tol1, max_iter, eps, jacobian0, False, stability_eps, False, False,
                   first=r0 if k == 1 else None, stall_tol=stall_tol)
         if g.converged and np.array_equal(g.fixed_point, x0):
-            # the guess needed no iteration: its schedule is the found point's, stage two runs on it
-            J1 = jacobian0 if jacobian0 is not None else g.jacobian
-            return shoot(P, x0, k, tol, max_iter, eps, J1, stability, stability_eps, record,
-                         error_estimate, first=r0 if k == 1 else None, stall_tol=stall_tol, stability_first=first_j)
+            return stage_two(x0, g.jacobian, r0)   # no iteration: x0's schedule is the found point's
     if not g.converged:
         return g
-    x1, J1 = g.fixed_point, g.jacobian
-    with freeze(x1) as r1:
-        g = shoot(P, x1, k, tol, max_iter, eps, J1, stability, stability_eps, record,
-                  error_estimate, first=r1 if k == 1 else None, stall_tol=stall_tol, stability_first=first_j)
-    return g
+    with freeze(g.fixed_point) as r1:
+        return stage_two(g.fixed_point, g.jacobian, r1)
 
 
 def shoot(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,

@@ -385,7 +385,7 @@ def test_a_seeded_window_goes_on_past_first_pass_points_newton_missed(monkeypatc
     monkeypatch.setattr(worker, "_evaluator", lambda spec, map_at, rows: law.evaluate)
     monkeypatch.setattr(worker, "_from_neighbour", lambda spec, h, s, map_at, known=None: law.gait(s))
     monkeypatch.setattr(worker, "_map_at", lambda spec, changes=None: None)
-    monkeypatch.setattr(worker, "_row", lambda task, slope, g, source, from_slope, record: dict(slope_deg=slope))
+    monkeypatch.setattr(worker, "_row", lambda task, slope, g, source, from_slope, record, **kw: dict(slope_deg=slope))
     first = []
     for s in (-0.5, -1.5, -2.5, -3.5, -4.5, -5.5):
         g = law.gait(s)

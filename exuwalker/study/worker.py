@@ -170,7 +170,9 @@ def _base_gait(spec):
     return hit
 
 
-def _row(task, slope, g, source, from_slope, record):
+def _row(task, slope, g, source, from_slope, record, computed=True):
+    """A points row of GaitResult g at ``slope`` [deg]; ``computed``: whether its multipliers
+    were asked for (a converged gait solved without them is ``not_computed``)."""
     d = dict(task=task["id"], **{f"p{i}": k for i, k in enumerate(task["changes"])},
              **{f"v{i}": v for i, v in enumerate(task["changes"].values())}, slope_deg=slope,
              attempted=g is not None, source=source, from_slope_deg=from_slope)
@@ -184,6 +186,8 @@ def _row(task, slope, g, source, from_slope, record):
         d[k] = gd[k]
     if g.converged and g.multipliers is None:
         d["stable"] = None                  # stability unknown (e.g. a perturbed step failed)
+        if not computed:
+            d["stability"] = "not_computed"
     if record.get("fixed_point"):
         d["fixed_point"] = gd["fixed_point"]
     if record.get("metrics"):
@@ -370,9 +374,7 @@ def _evaluator(spec, map_at, extra_rows):
             g = find_fixed_point(P, guess, tol=search["tol"], max_iter=search["seed_max_iter"],
                                  stability=stability, record=False, error_estimate=False,
                                  stall_tol=search.get("stall_tol"))
-        row = _row(task, slope, g, source, warm.slope, record)
-        if not full and g.converged:
-            row.update(stable=None, stability="not_computed")
+        row = _row(task, slope, g, source, warm.slope, record, computed=full)
         extra_rows.append(row)
         return point_of(slope, g, full, row)
     return evaluate
@@ -512,11 +514,12 @@ def _seed_pass(spec) -> dict:
             continue
         other = rows_at.get(s) if kind == "coexistence" else None
         g = _from_neighbour(spec, h, s, map_at, known=None if other is None else other["fixed_point"])
-        row = _row(task, s, g, "seed_neighbour" if kind == "missing" else "seed_coexistence", s, record)
-        if g.converged and g.multipliers is None and other is not None:
-            row.update(stable=None, stability="not_computed",
-                       reason=f"the first pass's gait at this slope (|dx| = {_distance(g.fixed_point, other['fixed_point']):.1e}); "
-                              "multipliers not computed again")
+        same = g.converged and g.multipliers is None and other is not None     # the first pass's gait
+        row = _row(task, s, g, "seed_neighbour" if kind == "missing" else "seed_coexistence", s, record,
+                   computed=not same)
+        if same:
+            row["reason"] = (f"the first pass's gait at this slope (|dx| = "
+                             f"{_distance(g.fixed_point, other['fixed_point']):.1e}); multipliers not computed again")
         extra_rows.append(row)
         pt = point_of(s, g, True, row)
         if kind == "coexistence":
@@ -647,9 +650,7 @@ def _arc(spec) -> dict:
         g = find_fixed_point(P, _admissible(P, guess), tol=search["tol"], max_iter=search["seed_max_iter"],
                              jacobian0=J_w, stability=stability, record=False, error_estimate=False,
                              stall_tol=search.get("stall_tol"))
-        row = _row(dict(task, changes={param: p}), slope, g, "arclength", s_w, record)
-        if g.converged and not stability:
-            row.update(stable=None, stability="not_computed")
+        row = _row(dict(task, changes={param: p}), slope, g, "arclength", s_w, record, computed=bool(stability))
         extra_rows.append(row)
         return point_of(slope, g, bool(stability), row)
 
@@ -673,8 +674,6 @@ def _arc(spec) -> dict:
     def confirm(ap):
         """'' if the gait of a constraint curve's point is stable, else why not (the
         constraint no longer bounds stable gaits there)."""
-        if monitor is None:
-            return ""
         x_w, s_w, J_w, pc_w = ap.warm
         pt = solve(pc_w, s_w, x_w, J_w, s_w, search.get("stability", "forward"))
         if pt.cls == "unknown":
@@ -700,7 +699,8 @@ def _arc(spec) -> dict:
         inside = 1.0
     start = ArcPoint(to_axis(arc["p"][0]), ea["slope"], warm=(np.asarray(ea["x_inside"], float), ea["bracket"][0], None, None))
     tr = trace_arc(boundary, start, (to_axis(arc["p"][1]), eb["slope"]), dB_ds, tol, inside=inside,
-                   n_sub=arc.get("n_sub", 2), max_points=arc.get("max_points", 12), confirm=confirm)
+                   n_sub=arc.get("n_sub", 2), max_points=arc.get("max_points", 12),
+                   confirm=None if monitor is None else confirm)
     res = dict(points=[[from_axis(pt.p), pt.slope] for pt in tr.points], end=tr.end, reason=tr.reason,
                landing=tr.landing, located=eb["slope"], evals=tr.evals,
                landing_error=None if tr.landing is None else tr.landing - eb["slope"])
