@@ -285,6 +285,35 @@ def test_a_coarse_point_newton_missed_extends_the_window():
     assert any("window goes on" in n for n in tr.notes)
 
 
+class BoundedLaw(FragileLaw):
+    """A FragileLaw that stops a trace that does not end (more than ``limit`` solves)."""
+
+    def __init__(self, *a, limit=200, **kw):
+        super().__init__(*a, **kw)
+        self.limit = limit
+
+    def evaluate(self, s, warm, full=True, source="locate", behind=None):
+        if self.calls >= self.limit:
+            raise RuntimeError(f"trace did not end after {self.limit} solves")
+        return super().evaluate(s, warm, full, source, behind)
+
+
+def test_a_stable_seed_at_a_slope_the_first_pass_failed_at_is_one_point():
+    """A seed's stable gait at -1.5 deg, where the first pass (from afar) found none: both
+    points at -1.5 go in. The window is traced once, ends located where the law puts them
+    (period doubling -2.07, scuffing -1.4), in a bounded number of solves (before, the zero-
+    width bracket's outside end proved stable and replaced the stable point: no end)."""
+    law = BoundedLaw(period_doubling_at(-2.07), [(-1.4, 0.0, "scuffing")], reach=0.3)
+    seed = point_of(-1.5, law.gait(-1.5))
+    first = [point_of(s, _gait(None, False, "Newton step failed (knee_collapse: stance knee)")) for s in SLOPES]
+    tr = trace_value([seed] + first, law.evaluate, TOL)
+    assert len(tr.windows) == 1, [(w.lo.slope, w.hi.slope) for w in tr.windows]
+    w = tr.windows[0]
+    assert w.lo.type == "period_doubling" and abs(w.lo.slope - -2.07) <= TOL, w.lo
+    assert w.hi.type == "scuffing" and min(w.hi.bracket) - 1e-12 <= -1.4 <= max(w.hi.bracket) + 1e-12, w.hi
+    assert law.calls < 60, law.calls
+
+
 def test_a_fold_where_the_branch_turns_back():
     """A stable branch whose leading real multiplier tends to +1 as sqrt(distance) to the end
     of the branch at -4.31 deg, beyond which Newton finds no fixed point."""

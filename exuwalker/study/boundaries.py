@@ -477,7 +477,7 @@ def trace_value(coarse: list[Point], evaluate: Evaluate, tol: float, dip_margin:
     of the final stable end; ``period_two(point) -> str`` (optional) the stability of a
     period-two gait past a period doubling ("stable", "unstable", "uncertain", "none")."""
     out = ValueTrace()
-    pts = sorted(coarse, key=lambda p: p.slope)
+    pts = _one_per_slope(coarse)
     # 2. narrow windows: interior minima of max |lambda| on runs of unstable gaits
     extra = []
     for i in range(1, len(pts) - 1):
@@ -489,7 +489,7 @@ def trace_value(coarse: list[Point], evaluate: Evaluate, tol: float, dip_margin:
             out.notes.append(f"dip of max|lambda| to {m.lam:.3f} at {m.slope:g} deg searched: "
                              + ("stable gait found" if any(p.stable for p in found) else "no stable gait"))
     out.points.extend(extra)
-    pts = sorted(pts + extra, key=lambda p: p.slope)
+    pts = _one_per_slope(pts + extra)
     # 3.-4. every end of a stable run (again where a coarse point beyond proves stable)
     done: dict = {}
     while True:
@@ -499,11 +499,25 @@ def trace_value(coarse: list[Point], evaluate: Evaluate, tol: float, dip_margin:
             return out
         except _OutsideStable as e:
             out.points.extend(e.solved)
-            k = next(k for k, p in enumerate(pts) if p.slope == e.point.slope)
+            k = next(k for k, p in enumerate(pts) if p.slope == e.point.slope and not p.stable)
             out.notes.append(f"the coarse solve at {pts[k].slope:g} deg found no gait ({pts[k].failure}), "
                              f"but solved from {e.point.warm_distance:.3g} deg inside there is a stable gait: "
                              "the window goes on")
             pts[k] = e.point
+
+
+def _one_per_slope(points) -> list[Point]:
+    """The points sorted by slope, one per slope: where two were solved at one slope (a seed's
+    gait at a slope where the first pass found none), a stable gait is kept before one that is
+    not (a gait exists there), a converged one before none. (Both kept, the window had a zero-
+    width bracket whose outside end, solved again, proved stable, and the point replaced was
+    the stable one: the trace never ended; seen on the consistent nominal, c = 0.5 N m s/rad.)"""
+    best: dict = {}
+    for p in points:
+        q = best.get(p.slope)
+        if q is None or (p.stable, p.cls != "no_gait") > (q.stable, q.cls != "no_gait"):
+            best[p.slope] = p
+    return [best[s] for s in sorted(best)]
 
 
 def _window(pts, i0, i1, done, evaluate, tol, out, estimate, period_two) -> Window:
