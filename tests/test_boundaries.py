@@ -449,3 +449,33 @@ def test_window_hints_seed_a_constraint_end_from_the_coarse_gait_inside_it():
     hints = window_hints(w, rows)
     assert hints[:2] == plain[:2]
     assert hints[2] == dict(slope=-1.5, x=[-1.5] * 8, x_slope=-1.5)
+
+
+def test_two_seeds_either_side_of_an_unstable_gap_give_two_windows():
+    """Stable -1.94..-1.61 deg, period doubled (max|lambda| <= 1.006) -1.61..-1.51, stable
+    again to a scuffing end at -1.10 (the consistent nominal at c = 0.5 N m s/rad); the first
+    pass found no gait anywhere. Seeds at -1.66 and -1.5 (worker._Traced, as the seed pass
+    uses it): two windows with ends at the law's crossings, not one across the gap or two
+    that overlap (each seed traced alone, the second spanned the gap)."""
+    from exuwalker.study.worker import _Traced
+
+    def lead(s):
+        if s < -1.94:
+            return complex(1.2, 0.3)                               # Neimark-Sacker below
+        bump = 1.006 - 0.006 * ((s + 1.56) / 0.05) ** 2              # 1 at -1.61 and -1.51
+        return complex(-max(bump, 0.95 - 0.05 * abs(s + 1.56)), 0.0)
+    law = BoundedLaw(lead, [(-1.10, 0.0, "scuffing"), (-6.0, -2.3, "knee_collapse")], reach=0.6, limit=150)
+    first = [point_of(s, _gait(None, False, "Newton step failed (knee_collapse: stance knee)")) for s in SLOPES]
+    spec = {"boundaries": {"slope_tol_deg": TOL, "error_estimate": False, "period_two": "none"}, "slopes": SLOPES}
+    traced = _Traced(law.evaluate, spec, None, first)
+    for s in (-1.66, -1.5):
+        if not any(min(w["lo"]["slope"], w["hi"]["slope"]) <= s <= max(w["lo"]["slope"], w["hi"]["slope"])
+                   for w in traced.windows):
+            traced.add(point_of(s, law.gait(s)), march=False)
+    ws = sorted(traced.windows, key=lambda w: w["lo"]["slope"])
+    assert len(ws) == 2, [(w["lo"]["slope"], w["hi"]["slope"]) for w in ws]
+    (a, b) = ws
+    assert a["lo"]["type"] == "neimark_sacker" and abs(a["lo"]["slope"] - -1.94) <= TOL, a["lo"]
+    assert a["hi"]["type"] == "period_doubling" and abs(a["hi"]["slope"] - -1.61) <= TOL, a["hi"]
+    assert b["lo"]["type"] == "period_doubling" and abs(b["lo"]["slope"] - -1.51) <= TOL, b["lo"]
+    assert b["hi"]["type"] == "scuffing" and min(b["hi"]["bracket"]) - 1e-12 <= -1.10 <= max(b["hi"]["bracket"]) + 1e-12

@@ -470,12 +470,15 @@ def _runs(points):
 
 
 def trace_value(coarse: list[Point], evaluate: Evaluate, tol: float, dip_margin: float = 0.05,
-                estimate: Optional[Callable] = None, period_two: Optional[Callable] = None) -> ValueTrace:
+                estimate: Optional[Callable] = None, period_two: Optional[Callable] = None,
+                done: Optional[dict] = None) -> ValueTrace:
     """The stable windows at one parameter value from its coarse points (any order): narrow
     windows in the dips of max |lambda|, then every window end located to ``tol`` [deg] and
     typed. ``estimate(point) -> error_estimate dict`` (optional) gives the integration error
     of the final stable end; ``period_two(point) -> str`` (optional) the stability of a
-    period-two gait past a period doubling ("stable", "unstable", "uncertain", "none")."""
+    period-two gait past a period doubling ("stable", "unstable", "uncertain", "none");
+    ``done``: the ends located by earlier calls on the same value's points, by the slopes of
+    their coarse bracket (reused; updated)."""
     out = ValueTrace()
     pts = _one_per_slope(coarse)
     # 2. narrow windows: interior minima of max |lambda| on runs of unstable gaits
@@ -491,7 +494,7 @@ def trace_value(coarse: list[Point], evaluate: Evaluate, tol: float, dip_margin:
     out.points.extend(extra)
     pts = _one_per_slope(pts + extra)
     # 3.-4. every end of a stable run (again where a coarse point beyond proves stable)
-    done: dict = {}
+    done = {} if done is None else done
     while True:
         try:
             out.windows = [_window(pts, i0, i1, done, evaluate, tol, out, estimate, period_two)
@@ -507,15 +510,16 @@ def trace_value(coarse: list[Point], evaluate: Evaluate, tol: float, dip_margin:
 
 
 def _one_per_slope(points) -> list[Point]:
-    """The points sorted by slope, one per slope: where two were solved at one slope (a seed's
-    gait at a slope where the first pass found none), a stable gait is kept before one that is
-    not (a gait exists there), a converged one before none. (Both kept, the window had a zero-
-    width bracket whose outside end, solved again, proved stable, and the point replaced was
-    the stable one: the trace never ended; seen on the consistent nominal, c = 0.5 N m s/rad.)"""
+    """The points sorted by slope, one per slope: where two were solved at one slope, a gait
+    is kept before none (a seed's gait where the first pass found none), one with multipliers
+    before a presumed-stable one (which proved unstable), a stable one before one that is not.
+    (Both kept, the window had a zero-width bracket whose outside end, solved again, proved
+    stable, and the point replaced was the stable one: the trace never ended; seen on the
+    consistent nominal, c = 0.5 N m s/rad.)"""
     best: dict = {}
     for p in points:
         q = best.get(p.slope)
-        if q is None or (p.stable, p.cls != "no_gait") > (q.stable, q.cls != "no_gait"):
+        if q is None or (p.converged, not p.presumed, p.stable) > (q.converged, not q.presumed, q.stable):
             best[p.slope] = p
     return [best[s] for s in sorted(best)]
 
@@ -533,6 +537,9 @@ def _window(pts, i0, i1, done, evaluate, tol, out, estimate, period_two) -> Wind
             i_behind = 2 * i_in - i_out         # the coarse neighbour farther inside, if stable
             inner = pts[i_behind] if 0 <= i_behind < len(pts) and pts[i_behind].stable and i1 > i0 else None
             done[key] = _locate_end(evaluate, pts[i_in], pts[i_out], tol, out, estimate, period_two, inner)
+            # also under its final bracket, which a later trace through the points solved
+            # here (worker._Traced) has as neighbours
+            done.setdefault(tuple(done[key].bracket), done[key])
         ends.append(done[key])
     return Window(ends[0], ends[1])
 

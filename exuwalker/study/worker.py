@@ -489,8 +489,9 @@ def _seed_pass(spec) -> dict:
     "x_slope", "from", "kind"}], boundaries.window_hints of the neighbours' windows):
 
     * kind ``missing``: a neighbour's window overlaps no window here; a stable gait found
-      from it is a missed window, located between the nearest first-pass points around it
-      (``neighbours``: the rows of the first pass);
+      from it is a missed window, traced through the first pass's non-stable points
+      (``neighbours``: the rows of the first pass) and every gait solved from the earlier
+      hints (:class:`_Traced`);
     * kind ``coexistence``: a neighbour's window overlaps one here; the gait found from it at
       a slope where the first pass has a gait (its row's fixed point) is compared with that
       gait: farther than 1e-3 (rad, rad/s) is a second, coexisting gait (two ways to walk),
@@ -501,12 +502,14 @@ def _seed_pass(spec) -> dict:
     map_at = _map_at(spec)
     extra_rows: list = []
     evaluate = _evaluator(spec, map_at, extra_rows)
-    first = [_point_from_row(r) for r in spec["neighbours"] if r.get("attempted")]
+    unstable_first = [p for p in (_point_from_row(r) for r in spec["neighbours"] if r.get("attempted"))
+                      if not p.stable]
     rows_at = {r["slope_deg"]: r for r in spec["neighbours"] if r.get("converged") and r.get("fixed_point")}
-    windows, notes = [], []
+    windows, notes = [], []                     # the coexisting branches' windows
+    missing = _Traced(evaluate, spec, map_at, unstable_first)
 
     def inside(s, kinds):
-        return any(window_contains(w, s) for w in windows if w.get("branch", "missing") in kinds)
+        return any(window_contains(w, s) for w in windows + missing.windows if w.get("branch", "missing") in kinds)
     for h in spec["seed_hints"]:
         s = float(h["slope"])
         kind = h.get("kind", "missing")
@@ -536,44 +539,74 @@ def _seed_pass(spec) -> dict:
             continue
         if not pt.stable:
             continue
-        below = [p for p in first if p.slope < s and not p.stable]
-        above = [p for p in first if p.slope > s and not p.stable]
-        if not below or not above:
-            # the first pass has no non-stable gait on a side (it attempted no slope there):
-            # march to the window's end on that side, so that no end is taken for the end of
-            # the slope range (seen: a seeded window -4.5..-3.5 deg with both ends "range")
-            windows.extend(_march_window(pt, evaluate, spec, map_at))
-        else:
-            # every non-stable first-pass point, not just the nearest on each side: where the
-            # nearest proves a stable gait when solved from within the window (a first-pass
-            # Newton from a distant guess failed there), the window goes on to the next one
-            # (with only the nearest two it ended there, typed slope_range; seen on the
-            # consistent nominal, m_b = 0.094 kg: -4.5..-3.5 deg, both ends such points)
-            pts = sorted([pt] + [p for p in first if not p.stable], key=lambda p: p.slope)
-            windows.extend(_trace(pts, evaluate, spec, map_at))
+        # the first pass has no non-stable gait on a side (it attempted no slope there): march
+        # to the window's end on that side, so that no end is taken for the end of the slope
+        # range (seen: a seeded window -4.5..-3.5 deg with both ends "range"). Every
+        # non-stable first-pass point is traced through, not just the nearest on each side:
+        # where the nearest proves a stable gait when solved from within the window (a first-
+        # pass Newton from a distant guess failed there), the window goes on to the next one
+        # (with only the nearest two it ended there, typed slope_range; seen on the consistent
+        # nominal, m_b = 0.094 kg: -4.5..-3.5 deg, both ends such points)
+        march = not any(p.slope < s for p in unstable_first) or not any(p.slope > s for p in unstable_first)
+        missing.add(pt, march)
         notes.append(f"window seeded from value index {h['from']} at {s:g} deg")
+    windows += missing.windows
     return dict(rows=[], extra_rows=extra_rows, windows=windows, notes=notes, log=[], anchor_converged=True)
 
 
-def _trace_value(pts, evaluate, spec, map_at, dip_margin):
+def _trace_value(pts, evaluate, spec, map_at, dip_margin, done=None):
     """boundaries.trace_value with this task's settings (tolerance, error estimates, period
     two)."""
     from .boundaries import trace_value
     opts = spec["boundaries"]
     return trace_value(pts, evaluate, opts["slope_tol_deg"], dip_margin=dip_margin,
                        estimate=_estimator(map_at, spec) if opts["error_estimate"] else None,
-                       period_two=_period_two(map_at, spec) if _wants_period_two(spec) else None)
+                       period_two=_period_two(map_at, spec) if _wants_period_two(spec) else None, done=done)
 
 
-def _trace(pts, evaluate, spec, map_at) -> list[dict]:
-    """The windows (dicts) traced from points without a dip search (seeds, probes)."""
-    return [w.to_dict() for w in _trace_value(pts, evaluate, spec, map_at, -1.0).windows]
+def _trace(pts, evaluate, spec, map_at, done=None) -> list[dict]:
+    """The windows (dicts) traced from points without a dip search (seeds, probes); ``done``:
+    boundaries.trace_value's cache of located ends."""
+    return [w.to_dict() for w in _trace_value(pts, evaluate, spec, map_at, -1.0, done).windows]
+
+
+class _Traced:
+    """The windows at one parameter value traced from every gait solved there so far, for a
+    task that solves from several hints (seeds, probes): each stable gait found from a hint
+    joins the points (with ``march``, also the gaits of a march from it to the window's ends)
+    and the windows are traced again through all of them, the ends located before reused
+    (``done``). Traced from its own gait alone, a second hint's window spanned an unstable gap
+    that the first hint's trace had found (consistent nominal, c = 0.5 N m s/rad: stable to
+    -1.608 deg, period doubled to max|lambda| 1.006 until -1.50, stable again): windows
+    overlapped."""
+
+    def __init__(self, evaluate, spec, map_at, points=()):
+        self._evaluate, self.spec, self.map_at = evaluate, spec, map_at
+        self.points, self.done, self.windows = list(points), {}, []
+
+    def evaluate(self, *args, **kw):
+        p = self._evaluate(*args, **kw)
+        if not p.presumed:      # (stable only presumed, no multipliers: not an end to trace from)
+            self.points.append(p)
+        return p
+
+    def add(self, pt, march: bool) -> None:
+        self.points.append(pt)
+        if march:
+            _march(pt, self.evaluate, self.spec)
+        self.windows = _trace(self.points, self.evaluate, self.spec, self.map_at, self.done)
 
 
 def _march_window(pt, evaluate, spec, map_at) -> list[dict]:
-    """The window around a stable gait ``pt`` on its own branch: march outward along the
-    slope in coarse steps (each gait warm-started from the last stable one) until the gait is
-    not stable or the slope range ends, then locate both ends."""
+    """The window around a stable gait ``pt`` on its own branch (:func:`_march`), its ends
+    located."""
+    return _trace(_march(pt, evaluate, spec), evaluate, spec, map_at)
+
+
+def _march(pt, evaluate, spec) -> list:
+    """March outward along the slope from a stable gait ``pt`` in coarse steps (each gait
+    warm-started from the last stable one) until the gait is not stable or the slope range
+    ends: the points solved, ``pt`` among them."""
     slopes = spec["slopes"]
     lo_s, hi_s = min(slopes), max(slopes)
     step = abs(slopes[1] - slopes[0]) if len(slopes) > 1 else 0.5
@@ -587,7 +620,7 @@ def _march_window(pt, evaluate, spec, map_at) -> list[dict]:
             if not q.stable or s_ in (lo_s, hi_s):
                 break
             prev = q
-    return _trace(pts, evaluate, spec, map_at)
+    return pts
 
 def _probe(spec) -> dict:
     """A probe of the closing pass: at an intermediate parameter value (``task.changes``),
@@ -598,18 +631,18 @@ def _probe(spec) -> dict:
     map_at = _map_at(spec)
     extra_rows: list = []
     evaluate = _evaluator(spec, map_at, extra_rows)
-    windows = []
+    traced = _Traced(evaluate, spec, map_at)
     for h in spec["probe_hints"]:
         s0 = float(h["slope"])
-        if any(window_contains(w, s0) for w in windows):
+        if any(window_contains(w, s0) for w in traced.windows):
             continue
         g = _from_neighbour(spec, h, s0, map_at)
         row = _row(task, s0, g, "probe", s0, record)
         extra_rows.append(row)
         pt = point_of(s0, g, True, row)
         if pt.stable:
-            windows.extend(_march_window(pt, evaluate, spec, map_at))
-    return dict(rows=[], extra_rows=extra_rows, windows=windows, notes=[], log=[], anchor_converged=True)
+            traced.add(pt, march=True)
+    return dict(rows=[], extra_rows=extra_rows, windows=traced.windows, notes=[], log=[], anchor_converged=True)
 
 
 def _arc(spec) -> dict:
