@@ -9,8 +9,14 @@ For each end of the chosen types (default: the stability boundaries), the gait s
 end's stable side (``x_inside`` at the inside slope of its bracket) is differenced again on
 its own step schedule (error-controlled maps); the stored max|lambda| (``lam_inside``) is compared with the new one.
 An end whose inside gait is not stable by the new multipliers (or whose stability is now
-unknown) was placed on a spoilt Jacobian: its window end is wrong. Prints the counts and
-every such end; exit status 1 if there is one. Costs ~10 walking steps per end.
+unknown), or whose stored and new max|lambda| differ by more than 0.02, is checked by the
+trend of max|lambda| around it: gaits at the end +-0.02 and +-0.04 deg, each kept only where
+its multipliers are reproducible (differenced at 1e-5 and 3e-6, agreeing to 2e-3; near some
+ends single gaits are not: a perturbed step there changes which cap or ground events happen),
+a line fitted through them, and its crossing of 1 compared with the end. The end stands if the
+crossing lies within the study's slope tolerance of it; otherwise (or with fewer than two
+reproducible gaits, one on each side) it is listed as wrong (or unverified). Exit status 1 if
+an end is. Costs ~10 walking steps per end, ~60 more per trend.
 """
 from __future__ import annotations
 
@@ -58,11 +64,67 @@ def audit(study_file: Path, folder: Path, types: set, sweeps=None) -> dict:
                                slope=e["slope"], inside_slope=s_in, lam_stored=e["lam_inside"], lam_checked=lam,
                                note=note or unknown)
                     rows.append(row)
-                    if lam is None or lam >= 1.0:
-                        bad.append(row)
+                    if lam is None or lam >= 1.0 or abs(lam - e["lam_inside"]) > TREND_IF:
+                        row.update(trend_crossing(map_at, spec["search"]["tol"], x, s_in, e))
+                        off = row["trend_offset_deg"]
+                        if off is None or off > study.spec.boundaries.slope_tol_deg:
+                            bad.append(row)
     diffs = [abs(r["lam_checked"] - r["lam_stored"]) for r in rows if r["lam_checked"] is not None]
-    return dict(ends=len(rows), not_stable_now=len(bad), max_abs_difference=max(diffs) if diffs else None,
-                differences_above_0_02=sum(d > 0.02 for d in diffs), bad=bad, rows=rows)
+    trends = [r for r in rows if "trend_offset_deg" in r]
+    return dict(ends=len(rows), not_stable_now=sum(r["lam_checked"] is None or r["lam_checked"] >= 1.0 for r in rows),
+                max_abs_difference=max(diffs) if diffs else None,
+                differences_above_0_02=sum(d > TREND_IF for d in diffs), checked_by_trend=len(trends),
+                trend_within_tol=sum(r["trend_offset_deg"] is not None
+                                     and r["trend_offset_deg"] <= study.spec.boundaries.slope_tol_deg for r in trends),
+                bad=bad, rows=rows)
+
+
+#: a stored and a re-checked max|lambda| this far apart send the end to the trend check
+TREND_IF = 0.02
+#: [deg] the trend's gaits, from the located end
+TREND_OFFSETS = (-0.04, -0.02, 0.02, 0.04)
+#: difference steps whose multipliers must agree (to REPRODUCIBLE) for a gait to count
+TREND_EPS = (1e-5, 3e-6)
+REPRODUCIBLE = 2e-3
+
+
+def trend_crossing(map_at, tol, x_in, s_in, end) -> dict:
+    """Where max|lambda| crosses 1 near a window end, by the line through the gaits at the
+    end + TREND_OFFSETS [deg] whose multipliers are reproducible (module doc). Returns
+    trend_crossing [deg] (None if fewer than two such gaits, or none on a side),
+    trend_offset_deg |end - crossing|, trend_samples [[slope, max|lambda|], ...] and
+    trend_rejected [slope, ...]."""
+    from exuwalker.gait import checked_jacobian, find_fixed_point, multipliers
+    from exuwalker.study import worker
+    s_end, samples, rejected = float(end["slope"]), [], []
+    for d in TREND_OFFSETS:
+        s = s_end + d
+        worker.check_interrupt()
+        P = map_at(s)
+        g = find_fixed_point(P, worker._shift(x_in, s - s_in), tol=tol, max_iter=12, stability=False,
+                             record=False, error_estimate=False)
+        if not g.converged:
+            rejected.append(s)
+            continue
+        lams = []
+        freeze = getattr(P, "frozen_at", None)
+        with (freeze(g.fixed_point) if freeze is not None else
+              contextlib.nullcontext(P(g.fixed_point, record=False))) as r:
+            for eps in TREND_EPS:
+                J, _, _ = checked_jacobian(P, g.fixed_point, 1, r.x_end, eps) if r.ok else (None, "", "")
+                lams.append(None if J is None else float(abs(multipliers(J)[0])))
+        if None in lams or abs(lams[0] - lams[1]) > REPRODUCIBLE:
+            rejected.append(s)
+        else:
+            samples.append([s, lams[0]])
+    out = dict(trend_crossing=None, trend_offset_deg=None, trend_samples=samples, trend_rejected=rejected)
+    sides = {np.sign(s - s_end) for s, _ in samples}
+    if len(samples) >= 2 and len(sides) == 2:
+        a, b = np.polyfit([s for s, _ in samples], [v for _, v in samples], 1)
+        if a != 0.0:
+            c = (1.0 - b) / a
+            out.update(trend_crossing=float(c), trend_offset_deg=float(abs(c - s_end)))
+    return out
 
 
 def main(argv=None) -> int:
@@ -78,10 +140,16 @@ def main(argv=None) -> int:
     out = audit(a.study, a.results, set(a.types.split(",")), set(filter(None, a.sweeps.split(","))))
     print(f"{out['ends']} ends re-checked: {out['not_stable_now']} whose stable side is not stable (or unknown) "
           f"by the checked multipliers; |max|lambda| stored - checked| max {out['max_abs_difference']}, "
-          f"{out['differences_above_0_02']} above 0.02")
-    for r in out["bad"]:
-        print(f"  {r['parameter']} = {r['value']:.6g}, {r['side']} end {r['type']} at {r['slope']:.3f} deg: "
-              f"stored {r['lam_stored']:.4f}, checked {r['lam_checked']} {r['note']}")
+          f"{out['differences_above_0_02']} above {TREND_IF}")
+    print(f"{out['checked_by_trend']} checked by the trend of max|lambda| around the end: "
+          f"{out['trend_within_tol']} with the crossing within the slope tolerance (BAD: wrong or unverified)")
+    for r in [r for r in out["rows"] if "trend_offset_deg" in r]:
+        off = r["trend_offset_deg"]
+        print(f"  {'BAD ' if r in out['bad'] else 'ok  '}{r['parameter']} = {r['value']:.6g}, {r['side']} end "
+              f"{r['type']} at {r['slope']:.4f} deg: stored {r['lam_stored']:.4f}, checked {r['lam_checked']} "
+              f"{r['note']}; trend crossing {r['trend_crossing']} (off {'?' if off is None else f'{off:.4f}'} deg; "
+              f"gaits {[[round(s, 3), round(v, 4)] for s, v in r['trend_samples']]}, "
+              f"not reproducible at {[round(s, 3) for s in r['trend_rejected']]})")
     if a.json:
         a.json.write_text(json.dumps(out, indent=1))
     return 1 if out["bad"] else 0
