@@ -125,6 +125,31 @@ def test_resume_recomputes_only_missing_tasks(runs, tmp_path):
     assert s.computed == [] and len(s.skipped) == 2
 
 
+def test_a_resume_with_other_code_says_so_and_records_it(runs, tmp_path, capsys):
+    """Results computed by another exuwalker revision are resumed (the digest is of the study),
+    with one line on stderr, and manifest.json's code_history lists both revisions."""
+    out = tmp_path / "other_code"
+    shutil.copytree(runs["w1"], out)
+    man = json.loads((out / "manifest.json").read_text())
+    man.pop("code_history", None)                         # a manifest from before code_history
+    man.update(version="0.0.1", git_revision="0123456789abcdef")
+    (out / "manifest.json").write_text(json.dumps(man))
+    capsys.readouterr()
+    s = run_study(load_study(SMALL), out=out, workers=1, progress=False, resume=True)
+    assert s.computed == []
+    err = capsys.readouterr().err
+    assert "resuming results of exuwalker 0.0.1 (0123456789)" in err and "another --out" in err, err
+    hist = json.loads((out / "manifest.json").read_text())["code_history"]
+    assert [h["git_revision"] for h in hist] == ["0123456789abcdef", man_revision(runs)]
+    run_study(load_study(SMALL), out=out, workers=1, progress=False, resume=True)     # the same code again
+    assert "resuming results" not in capsys.readouterr().err
+    assert len(json.loads((out / "manifest.json").read_text())["code_history"]) == 2
+
+
+def man_revision(runs):
+    return json.loads((runs["w1"] / "manifest.json").read_text())["git_revision"]
+
+
 def test_partial_run_then_resume(tmp_path):
     """A run stopped after the first task (only=...) resumes with the others; a different study
     in the same folder is refused."""

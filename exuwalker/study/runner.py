@@ -52,6 +52,24 @@ def _check_resume(store: ResultsStore, study: Study, resume: bool):
     return old
 
 
+def _warn_other_code(store: ResultsStore, old: Optional[dict]) -> None:
+    """One line on stderr when a resume continues results that another exuwalker version or
+    revision computed: what is done is reused as it is (the digest is of the study, not of
+    the code), so the folder then mixes code versions (manifest.json: code_history)."""
+    from .store import code_history, code_version
+    hist = code_history(old)
+    if not hist:
+        return
+    last, now = hist[-1], code_version()
+    if (last.get("version"), last.get("git_revision")) == (now["version"], now["git_revision"]):
+        return
+    def name(v):
+        return f"{v.get('version')} ({(v.get('git_revision') or 'no git revision')[:10]})"
+    print(f"{store.out}: resuming results of exuwalker {name(last)} with {name(now)}: the tasks done are "
+          "not computed again (manifest.json lists both under code_history); for results of one code "
+          "version use another --out", file=sys.stderr, flush=True)
+
+
 def run_study(study: Study, out=None, workers: Optional[int] = None, scheduler: Optional[str] = None,
               resume: bool = False, progress: bool = True, only=None, retry_failed: bool = False,
               on_start=None) -> StudySummary:
@@ -86,7 +104,8 @@ def run_study(study: Study, out=None, workers: Optional[int] = None, scheduler: 
         ex = make_executor(workers, scheduler, n_par)         # a Dask scheduler is connected here
         try:
             store.remove_temp_files()
-            store.write_study(study, created=(old or {}).get("created"))
+            _warn_other_code(store, old)
+            store.write_study(study, old)
             if on_start is not None:
                 on_start()
             t0 = time.perf_counter()

@@ -170,18 +170,23 @@ class ResultsStore:
     def write_task(self, rec: dict) -> Path:
         return write_json(self.task_file(rec["id"]), rec)
 
-    def write_study(self, study, created: Optional[str] = None) -> None:
-        """manifest.json, study.yaml and model.yaml of ``study``."""
-        from .. import __version__
+    def write_study(self, study, old: Optional[dict] = None) -> None:
+        """manifest.json, study.yaml and model.yaml of ``study`` (``old``: the manifest of the
+        run this one resumes). ``code_history`` lists every exuwalker version and revision that
+        computed results in the folder, the first first."""
         rev, dirty = git_revision()
         atomic_write_text(self.out / "study.yaml", study.text)
         atomic_write_text(self.out / "model.yaml", yaml.safe_dump(study.base.to_dict(), sort_keys=False))
         now = time.strftime("%Y-%m-%dT%H:%M:%S")
+        history = code_history(old)
+        this = dict(code_version(), at=now)
+        if not history or {k: history[-1].get(k) for k in ("version", "git_revision", "git_dirty")} != code_version():
+            history.append(this)
         write_json(self.manifest_path, dict(
             study=study.spec.name, study_file=str(study.path), model=str(study.base.source), package="exuwalker",
-            version=__version__, git_revision=rev, git_dirty=dirty, slopes_deg=study.slopes,
+            **code_version(), slopes_deg=study.slopes,
             n_tasks=len(study.tasks), tasks=[t["id"] for t in study.tasks], study_digest=study.digest,
-            created=created or now, updated=now))
+            created=(old or {}).get("created") or now, updated=now, code_history=history))
 
     def write_points(self, study, records: dict, seeds: Optional[dict] = None, probes: Optional[list] = None) -> Path:
         """points.csv from the task records {id: record} in study task order (and the points
@@ -260,6 +265,23 @@ def _point_row(tid, status, pv, r):
              r["max_abs_multiplier"], err.get("multipliers"), err.get("fixed_point"), r["period"], r["step_length"],
              r["speed"], (r.get("metrics") or {}).get("cot"), r.get("residual"), r.get("iterations"),
              r.get("source"), r.get("reason", "")], mods)
+
+
+def code_version() -> dict:
+    """{version, git_revision, git_dirty} of the running exuwalker."""
+    from .. import __version__
+    rev, dirty = git_revision()
+    return dict(version=__version__, git_revision=rev, git_dirty=dirty)
+
+
+def code_history(manifest: Optional[dict]) -> list:
+    """The manifest's code_history (from its version and revision for an older manifest)."""
+    if not manifest:
+        return []
+    if manifest.get("code_history"):
+        return [dict(h) for h in manifest["code_history"]]
+    return [dict(version=manifest.get("version"), git_revision=manifest.get("git_revision"),
+                 git_dirty=manifest.get("git_dirty"), at=manifest.get("updated"))]
 
 
 def git_revision():
