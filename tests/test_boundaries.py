@@ -479,3 +479,52 @@ def test_two_seeds_either_side_of_an_unstable_gap_give_two_windows():
     assert a["hi"]["type"] == "period_doubling" and abs(a["hi"]["slope"] - -1.61) <= TOL, a["hi"]
     assert b["lo"]["type"] == "period_doubling" and abs(b["lo"]["slope"] - -1.51) <= TOL, b["lo"]
     assert b["hi"]["type"] == "scuffing" and min(b["hi"]["bracket"]) - 1e-12 <= -1.10 <= max(b["hi"]["bracket"]) + 1e-12
+
+
+def test_a_narrow_unstable_gap_is_found_from_a_peak_of_max_lambda():
+    """Inside a stable window (-4.0..-0.6 deg, scuffing and knee collapse at its ends) max
+    |lambda| rises to 0.997 at the coarse point -1.5 deg and, between coarse points, to 1.006:
+    period doubled -1.61..-1.51 deg (the consistent nominal at c = 0.5 N m s/rad). The peak
+    search finds it: two windows, the gap's ends located to tolerance as period doublings."""
+    def lead(s):
+        bump = 1.006 - 0.006 * ((s + 1.56) / 0.05) ** 2
+        return complex(-max(bump, 0.95 - 0.05 * abs(s + 1.56)), 0.0)
+    law = BoundedLaw(lead, [(-0.6, 0.0, "scuffing"), (-6.0, -4.0, "knee_collapse")], reach=2.0, limit=150)
+    tr = trace_value(law.coarse(SLOPES), law.evaluate, TOL)
+    ws = sorted(tr.windows, key=lambda w: w.lo.slope)
+    assert len(ws) == 2, [(w.lo.slope, w.hi.slope) for w in ws]
+    assert ws[0].hi.type == "period_doubling" and abs(ws[0].hi.slope - -1.61) <= TOL, ws[0].hi
+    assert ws[1].lo.type == "period_doubling" and abs(ws[1].lo.slope - -1.51) <= TOL, ws[1].lo
+    assert ws[0].lo.type == "knee_collapse" and ws[1].hi.type == "scuffing"
+    assert any("peak of max|lambda|" in n for n in tr.notes)
+
+
+def test_a_peak_of_max_lambda_well_below_one_costs_nothing():
+    """A stable window whose max |lambda| peaks at 0.9 inside: no peak search (the same
+    solves as without it)."""
+    law = Law(lambda s: complex(0.9 - 0.05 * abs(s + 2.0), 0.0), [(-0.6, 0.0, "scuffing"), (-6.0, -4.0, "knee_collapse")])
+    tr = trace_value(law.coarse(SLOPES), law.evaluate, TOL)
+    assert len(tr.windows) == 1 and not any("peak" in n for n in tr.notes)
+    n_with = law.calls
+    law.calls = 0
+    trace_value(law.coarse(SLOPES), law.evaluate, TOL, peak_margin=-1.0)
+    assert law.calls == n_with
+
+
+def test_a_gap_seen_only_among_the_located_gaits_is_found():
+    """One seed at -1.5 deg where the first pass found no gait anywhere (the consistent
+    nominal's c = 0.5 N m s/rad, whose other seed failed): only the gaits solved while the
+    window's ends are located show the peak of max |lambda| (0.997 at -1.5 between lower ones);
+    the window is split at the period-doubled gap -1.61..-1.51 deg."""
+    def lead(s):
+        if s < -1.94:
+            return complex(1.2, 0.3)
+        bump = 1.006 - 0.006 * ((s + 1.56) / 0.05) ** 2
+        return complex(-max(bump, 0.95 - 0.05 * abs(s + 1.56)), 0.0)
+    law = BoundedLaw(lead, [(-1.10, 0.0, "scuffing"), (-6.0, -2.3, "knee_collapse")], reach=0.6, limit=150)
+    first = [point_of(s, _gait(None, False, "Newton step failed (knee_collapse: stance knee)")) for s in SLOPES]
+    tr = trace_value([point_of(-1.5, law.gait(-1.5))] + first, law.evaluate, TOL, dip_margin=-1.0)
+    ws = sorted(tr.windows, key=lambda w: w.lo.slope)
+    assert [(w.lo.type, w.hi.type) for w in ws] == [("neimark_sacker", "period_doubling"),
+                                                    ("period_doubling", "scuffing")], ws
+    assert abs(ws[0].hi.slope - -1.61) <= TOL and abs(ws[1].lo.slope - -1.51) <= TOL, ws

@@ -26,7 +26,11 @@ algorithm (continuation along the slope grid and seeds, :mod:`.worker`):
    ``scuffing``, ``knee_collapse``, ``slip``, ...), because the branch turns back (``fold``:
    Newton finds no fixed point and the stable end's leading multiplier is real and near +1) or
    because it ends otherwise (``branch_end``); ``slope_range``: the window reaches the end of
-   the studied slopes.
+   the studied slopes;
+5. **narrow unstable gaps**: among all the stable gaits solved (coarse and located), an
+   interior maximum of max |lambda| that comes within ``PEAK_MARGIN`` of 1 is searched
+   (golden section) for a gait that is not stable; one found splits its window, and 3.-4.
+   run again through every gait solved (the ends already located are kept).
 
 Where no gait lies beyond the bracket, regula falsi has nothing to work on there; the
 constraint monitors of the stable gaits do: a monitor that falls toward zero is extrapolated
@@ -345,9 +349,10 @@ class _Presumption(Exception):
         self.inside, self.outside, self.solved = inside, outside, solved
 
 
-def _vertex(l: Point, m: Point, r: Point) -> float:
-    """Minimum of the parabola through max |lambda| at three slopes (a V-shaped dip between
-    coarse points lies below it)."""
+def _vertex(l: Point, m: Point, r: Point, peak: bool = False) -> float:
+    """Minimum (``peak``: maximum) of the parabola through max |lambda| at three slopes (a
+    V-shaped dip between coarse points lies below it, a peak above); m's value where the
+    parabola opens the other way."""
     x = [l.slope, m.slope, r.slope]
     y = [l.lam, m.lam, r.lam]
     d = (x[0] - x[1]) * (x[0] - x[2]) * (x[1] - x[2])
@@ -356,40 +361,49 @@ def _vertex(l: Point, m: Point, r: Point) -> float:
     a = (x[2] * (y[1] - y[0]) + x[1] * (y[0] - y[2]) + x[0] * (y[2] - y[1])) / d
     b = (x[2] ** 2 * (y[0] - y[1]) + x[1] ** 2 * (y[2] - y[0]) + x[0] ** 2 * (y[1] - y[2])) / d
     c = y[1] - a * x[1] ** 2 - b * x[1]
-    if a <= 0:
+    if (a >= 0) if peak else (a <= 0):
         return m.lam
     return c - b * b / (4 * a)
 
 
-def _golden_dip(evaluate, left: Point, mid: Point, right: Point, n: int = 6) -> list[Point]:
+def _golden_dip(evaluate, left: Point, mid: Point, right: Point, n: int = 6, peak: bool = False) -> list[Point]:
     """Golden-section search for the minimum of max |lambda| between two unstable neighbours
-    of ``mid``; stops at the first stable gait. Returns the points solved."""
+    of ``mid``, stopping at the first stable gait; with ``peak``, for the maximum between two
+    stable neighbours, stopping at the first gait that is not stable. Returns the points
+    solved."""
     g = (math.sqrt(5.0) - 1.0) / 2.0
     a, b = left.slope, right.slope
+    source = "peak" if peak else "dip"
+
+    def found(p):
+        return not p.stable if peak else p.stable
+
+    def f(p):                       # minimized
+        if peak:
+            return -p.lam
+        return p.lam if p.cls == "unstable" else math.inf
     best = mid
     solved = []
     c_s = b - g * (b - a)
     d_s = a + g * (b - a)
-    pc = evaluate(c_s, best, True, "dip")
+    pc = evaluate(c_s, best, True, source)
     solved.append(pc)
-    if pc.stable:
+    if found(pc):
         return solved
-    pd = evaluate(d_s, best if not pc.converged or pc.lam > best.lam else pc, True, "dip")
+    pd = evaluate(d_s, pc if f(pc) < f(best) else best, True, source)
     solved.append(pd)
     for _ in range(n):
-        if pd.stable or pc.stable:
+        if found(pd) or found(pc):
             break
-        lc = pc.lam if pc.cls == "unstable" else math.inf
-        ld = pd.lam if pd.cls == "unstable" else math.inf
-        if lc < ld:
+        if f(pc) < f(pd):
             b, d_s, pd = d_s, c_s, pc
             c_s = b - g * (b - a)
-            pc = evaluate(c_s, pd, True, "dip")
+            pc = evaluate(c_s, pd, True, source)
             solved.append(pc)
         else:
             a, c_s, pc = c_s, d_s, pd
             d_s = a + g * (b - a)
-            pd = evaluate(d_s, pc, True, "dip")
+            pd = evaluate(d_s, pc, True, source)
             solved.append(pd)
     return solved
 
@@ -469,16 +483,21 @@ def _runs(points):
     return out
 
 
+#: an interior maximum of max |lambda| this close to 1 inside a stable run is searched for an
+#: unstable gap (trace_value, step 2b)
+PEAK_MARGIN = 0.01
+
+
 def trace_value(coarse: list[Point], evaluate: Evaluate, tol: float, dip_margin: float = 0.05,
                 estimate: Optional[Callable] = None, period_two: Optional[Callable] = None,
-                done: Optional[dict] = None) -> ValueTrace:
+                done: Optional[dict] = None, peak_margin: float = PEAK_MARGIN) -> ValueTrace:
     """The stable windows at one parameter value from its coarse points (any order): narrow
     windows in the dips of max |lambda|, then every window end located to ``tol`` [deg] and
     typed. ``estimate(point) -> error_estimate dict`` (optional) gives the integration error
     of the final stable end; ``period_two(point) -> str`` (optional) the stability of a
     period-two gait past a period doubling ("stable", "unstable", "uncertain", "none");
     ``done``: the ends located by earlier calls on the same value's points, by the slopes of
-    their coarse bracket (reused; updated)."""
+    their coarse bracket (reused; updated); ``peak_margin``: see step 2b."""
     out = ValueTrace()
     pts = _one_per_slope(coarse)
     # 2. narrow windows: interior minima of max |lambda| on runs of unstable gaits
@@ -495,11 +514,11 @@ def trace_value(coarse: list[Point], evaluate: Evaluate, tol: float, dip_margin:
     pts = _one_per_slope(pts + extra)
     # 3.-4. every end of a stable run (again where a coarse point beyond proves stable)
     done = {} if done is None else done
+    searched: set = set()
     while True:
         try:
             out.windows = [_window(pts, i0, i1, done, evaluate, tol, out, estimate, period_two)
                            for i0, i1 in _runs(pts)]
-            return out
         except _OutsideStable as e:
             out.points.extend(e.solved)
             k = next(k for k, p in enumerate(pts) if p.slope == e.point.slope and not p.stable)
@@ -507,6 +526,39 @@ def trace_value(coarse: list[Point], evaluate: Evaluate, tol: float, dip_margin:
                              f"but solved from {e.point.warm_distance:.3g} deg inside there is a stable gait: "
                              "the window goes on")
             pts[k] = e.point
+            continue
+        # 5. narrow unstable gaps: an interior maximum of max |lambda| among the stable gaits
+        # solved (coarse and located) that comes within peak_margin of 1 (or whose parabola
+        # does) is searched for a gait that is not stable; if one is found, the windows are
+        # traced again through every gait solved (seen: the consistent nominal at c = 0.5
+        # N m s/rad, 0.9992 at -1.5 deg between 0.970 and 0.911 0.25 deg either side, and
+        # period doubled, up to 1.006, from -1.608 to -1.505 deg)
+        found = _peak_search(_one_per_slope(pts + out.points), evaluate, peak_margin, searched, out.notes)
+        if not found:
+            return out
+        out.points.extend(found)
+        pts = _one_per_slope(pts + [p for p in out.points if not p.presumed])
+
+
+def _peak_search(pts, evaluate, margin, searched: set, notes: list) -> list:
+    """The gaits solved by a golden-section search for the maximum of max |lambda| between
+    the neighbours of every interior maximum among three consecutive stable gaits with
+    multipliers (``pts`` sorted by slope) that comes within ``margin`` of 1 (at the gait or the
+    vertex of the parabola through the three), not ``searched`` yet (slopes; updated), until
+    one finds a gait that is not stable."""
+    for i in range(1, len(pts) - 1):
+        l, m, r = pts[i - 1], pts[i], pts[i + 1]
+        if m.slope in searched or not all(p.stable and not p.presumed and math.isfinite(p.lam) for p in (l, m, r)):
+            continue
+        if m.lam >= l.lam and m.lam >= r.lam and max(m.lam, _vertex(l, m, r, peak=True)) > 1.0 - margin:
+            searched.add(m.slope)
+            found = _golden_dip(evaluate, l, m, r, peak=True)
+            gap = any(not p.stable for p in found)
+            notes.append(f"peak of max|lambda| to {m.lam:.4f} at {m.slope:g} deg searched: "
+                         + ("a gait that is not stable found" if gap else "every gait stable"))
+            if gap:
+                return found
+    return []
 
 
 def _one_per_slope(points) -> list[Point]:
