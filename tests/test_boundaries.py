@@ -528,3 +528,19 @@ def test_a_gap_seen_only_among_the_located_gaits_is_found():
     assert [(w.lo.type, w.hi.type) for w in ws] == [("neimark_sacker", "period_doubling"),
                                                     ("period_doubling", "scuffing")], ws
     assert abs(ws[0].hi.slope - -1.61) <= TOL and abs(ws[1].lo.slope - -1.51) <= TOL, ws
+
+
+def test_noisy_multipliers_near_an_end_split_no_sliver_off():
+    """max |lambda| creeping to a period doubling at -3.0 deg (0.05 per deg), the gaits at
+    -2.92 and -2.96 deg off the line by a Jacobian's noise (+1e-3, -1.5e-3): -2.92 is a
+    maximum 5e-4 above its neighbours, 0.003 below 1. Not above the noise, it is not searched (a search
+    there spends solves and could split a sliver off on one noisy multiplier); one window,
+    its end at the crossing."""
+    noise = {-2.92: 1e-3, -2.96: -1.5e-3}
+
+    def lead(s):
+        return complex(-(max(0.95, 0.95 + 0.05 * (s + 2.0) / -1.0) + noise.get(round(s, 6), 0.0)), 0.0)
+    law = Law(lead, [(-0.5, 0.0, "scuffing")])
+    tr = trace_value(law.coarse(SLOPES + [-2.88, -2.92, -2.96]), law.evaluate, TOL)
+    assert len(tr.windows) == 1 and not any("peak" in n for n in tr.notes), tr.notes
+    assert tr.windows[0].lo.type == "period_doubling" and abs(tr.windows[0].lo.slope - -3.0) <= TOL

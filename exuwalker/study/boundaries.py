@@ -486,6 +486,9 @@ def _runs(points):
 #: an interior maximum of max |lambda| this close to 1 inside a stable run is searched for an
 #: unstable gap (trace_value, step 2b)
 PEAK_MARGIN = 0.01
+#: how far above both neighbours max |lambda| must be for a peak (the multipliers' noise:
+#: finite-difference steps 1e-5 and 3e-6 agree to ~5e-4 on smooth gaits)
+PEAK_ABOVE_NOISE = 2e-3
 
 
 def trace_value(coarse: list[Point], evaluate: Evaluate, tol: float, dip_margin: float = 0.05,
@@ -533,24 +536,30 @@ def trace_value(coarse: list[Point], evaluate: Evaluate, tol: float, dip_margin:
         # traced again through every gait solved (seen: the consistent nominal at c = 0.5
         # N m s/rad, 0.9992 at -1.5 deg between 0.970 and 0.911 0.25 deg either side, and
         # period doubled, up to 1.006, from -1.608 to -1.505 deg)
-        found = _peak_search(_one_per_slope(pts + out.points), evaluate, peak_margin, searched, out.notes)
+        found = _peak_search(_one_per_slope(pts + out.points), evaluate, peak_margin, searched, out.notes, 3.0 * tol)
         if not found:
             return out
         out.points.extend(found)
         pts = _one_per_slope(pts + [p for p in out.points if not p.presumed])
 
 
-def _peak_search(pts, evaluate, margin, searched: set, notes: list) -> list:
+def _peak_search(pts, evaluate, margin, searched: set, notes: list, min_gap: float) -> list:
     """The gaits solved by a golden-section search for the maximum of max |lambda| between
     the neighbours of every interior maximum among three consecutive stable gaits with
     multipliers (``pts`` sorted by slope) that comes within ``margin`` of 1 (at the gait or the
     vertex of the parabola through the three), not ``searched`` yet (slopes; updated), until
-    one finds a gait that is not stable."""
+    one finds a gait that is not stable. Only a peak above the multipliers' noise counts: the
+    middle gait PEAK_ABOVE_NOISE above both neighbours, each at least ``min_gap`` [deg] from
+    it (near an end, located gaits 0.01 deg apart differ by ~1e-3 from the Jacobians' noise,
+    and a search there could split off a sliver on a noisy multiplier)."""
     for i in range(1, len(pts) - 1):
         l, m, r = pts[i - 1], pts[i], pts[i + 1]
         if m.slope in searched or not all(p.stable and not p.presumed and math.isfinite(p.lam) for p in (l, m, r)):
             continue
-        if m.lam >= l.lam and m.lam >= r.lam and max(m.lam, _vertex(l, m, r, peak=True)) > 1.0 - margin:
+        if min(m.slope - l.slope, r.slope - m.slope) < min_gap:
+            continue
+        if m.lam >= max(l.lam, r.lam) + PEAK_ABOVE_NOISE \
+                and max(m.lam, _vertex(l, m, r, peak=True)) > 1.0 - margin:
             searched.add(m.slope)
             found = _golden_dip(evaluate, l, m, r, peak=True)
             gap = any(not p.stable for p in found)
