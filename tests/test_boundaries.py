@@ -449,6 +449,11 @@ def test_window_hints_seed_a_constraint_end_from_the_coarse_gait_inside_it():
     hints = window_hints(w, rows)
     assert hints[:2] == plain[:2]
     assert hints[2] == dict(slope=-1.5, x=[-1.5] * 8, x_slope=-1.5)
+    # an end at the end of the studied slopes is no constraint: its own gait seeds it
+    w["lo"] = dict(slope=-2.5, type="slope_range", bracket=[-2.5, -2.5], x_inside=[3.0] * 8)
+    rows[-1]["stable"] = True
+    hints = window_hints(w, rows)
+    assert hints[1] == dict(slope=-2.5, x=[3.0] * 8, x_slope=-2.5), hints
 
 
 def test_two_seeds_either_side_of_an_unstable_gap_give_two_windows():

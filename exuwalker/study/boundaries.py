@@ -1007,7 +1007,10 @@ def window_hints(w: dict, rows: Optional[list] = None) -> list[dict]:
     on the constraint (zero clearance), and continued to the next parameter value its first
     step violates it (seen: the consistent nominal's window at c = 0.79 ends in scuffing at
     -1.063 deg; seeded from there the value c = 0.5 found no gait, seeded from the coarse
-    gait at -1.5 deg it has a window)."""
+    gait at -1.5 deg it has a window). A stability end and an end at the end of the studied
+    slopes (``slope_range``: no constraint there) keep their own gait (replaced, the steep
+    end -5.5 deg of the consistent nominal's window at l_bx = 0.04 m became the coarse gait
+    at -2.5 deg, and l_bx = 0.05 m lost its window -5.5..-4.02 deg)."""
     ends = [w[e] for e in ("lo", "hi") if w[e].get("x_inside") is not None]
     if not ends:
         return []
@@ -1019,7 +1022,7 @@ def window_hints(w: dict, rows: Optional[list] = None) -> list[dict]:
     hints = [dict(slope=mid, x=near["x_inside"], x_slope=near["bracket"][0])]
     for e in ends:
         h = dict(slope=e["bracket"][0], x=e["x_inside"], x_slope=e["bracket"][0])
-        if inner and e.get("type") not in STABILITY_TYPES:
+        if inner and e.get("type") not in STABILITY_TYPES + ("slope_range",):
             r = min(inner, key=lambda r_: abs(r_["slope_deg"] - e["bracket"][0]))
             h = dict(slope=r["slope_deg"], x=r["fixed_point"], x_slope=r["slope_deg"])
         hints.append(h)
