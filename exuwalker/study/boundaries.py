@@ -366,7 +366,7 @@ def _vertex(l: Point, m: Point, r: Point, peak: bool = False) -> float:
     return c - b * b / (4 * a)
 
 
-def _golden_dip(evaluate, left: Point, mid: Point, right: Point, n: int = 6, peak: bool = False) -> list[Point]:
+def _golden_extremum(evaluate, left: Point, mid: Point, right: Point, n: int = 6, peak: bool = False) -> list[Point]:
     """Golden-section search for the minimum of max |lambda| between two unstable neighbours
     of ``mid``, stopping at the first stable gait; with ``peak``, for the maximum between two
     stable neighbours, stopping at the first gait that is not stable. Returns the points
@@ -484,7 +484,7 @@ def _runs(points):
 
 
 #: an interior maximum of max |lambda| this close to 1 inside a stable run is searched for an
-#: unstable gap (trace_value, step 2b)
+#: unstable gap (module doc, step 5)
 PEAK_MARGIN = 0.01
 #: how far above both neighbours max |lambda| must be for a peak (the multipliers' noise:
 #: finite-difference steps 1e-5 and 3e-6 agree to ~5e-4 on smooth gaits)
@@ -500,7 +500,7 @@ def trace_value(coarse: list[Point], evaluate: Evaluate, tol: float, dip_margin:
     of the final stable end; ``period_two(point) -> str`` (optional) the stability of a
     period-two gait past a period doubling ("stable", "unstable", "uncertain", "none");
     ``done``: the ends located by earlier calls on the same value's points, by the slopes of
-    their coarse bracket (reused; updated); ``peak_margin``: see step 2b."""
+    their coarse bracket (reused; updated); ``peak_margin``: see step 5 of the module doc."""
     out = ValueTrace()
     pts = _one_per_slope(coarse)
     # 2. narrow windows: interior minima of max |lambda| on runs of unstable gaits
@@ -509,7 +509,7 @@ def trace_value(coarse: list[Point], evaluate: Evaluate, tol: float, dip_margin:
         l, m, r = pts[i - 1], pts[i], pts[i + 1]
         if all(p.cls == "unstable" for p in (l, m, r)) and m.lam <= l.lam and m.lam <= r.lam \
                 and min(m.lam, _vertex(l, m, r)) < 1.0 + dip_margin:
-            found = _golden_dip(evaluate, l, m, r)
+            found = _golden_extremum(evaluate, l, m, r)
             extra.extend(found)
             out.notes.append(f"dip of max|lambda| to {m.lam:.3f} at {m.slope:g} deg searched: "
                              + ("stable gait found" if any(p.stable for p in found) else "no stable gait"))
@@ -530,7 +530,7 @@ def trace_value(coarse: list[Point], evaluate: Evaluate, tol: float, dip_margin:
                              "the window goes on")
             pts[k] = e.point
             continue
-        # 5. narrow unstable gaps: an interior maximum of max |lambda| among the stable gaits
+        # 5. narrow unstable gaps (module doc): an interior maximum of max |lambda| among the stable gaits
         # solved (coarse and located) that comes within peak_margin of 1 (or whose parabola
         # does) is searched for a gait that is not stable; if one is found, the windows are
         # traced again through every gait solved (seen: the consistent nominal at c = 0.5
@@ -561,7 +561,7 @@ def _peak_search(pts, evaluate, margin, searched: set, notes: list, min_gap: flo
         if m.lam >= max(l.lam, r.lam) + PEAK_ABOVE_NOISE \
                 and max(m.lam, _vertex(l, m, r, peak=True)) > 1.0 - margin:
             searched.add(m.slope)
-            found = _golden_dip(evaluate, l, m, r, peak=True)
+            found = _golden_extremum(evaluate, l, m, r, peak=True)
             gap = any(not p.stable for p in found)
             notes.append(f"peak of max|lambda| to {m.lam:.4f} at {m.slope:g} deg searched: "
                          + ("a gait that is not stable found" if gap else "every gait stable"))
