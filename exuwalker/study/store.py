@@ -174,17 +174,15 @@ class ResultsStore:
         """manifest.json, study.yaml and model.yaml of ``study`` (``old``: the manifest of the
         run this one resumes). ``code_history`` lists every exuwalker version and revision that
         computed results in the folder, the first first."""
-        rev, dirty = git_revision()
         atomic_write_text(self.out / "study.yaml", study.text)
         atomic_write_text(self.out / "model.yaml", yaml.safe_dump(study.base.to_dict(), sort_keys=False))
         now = time.strftime("%Y-%m-%dT%H:%M:%S")
-        history = code_history(old)
-        this = dict(code_version(), at=now)
-        if not history or {k: history[-1].get(k) for k in ("version", "git_revision", "git_dirty")} != code_version():
-            history.append(this)
+        history, code = code_history(old), code_version()
+        if not history or {k: history[-1].get(k) for k in code} != code:
+            history.append(dict(code, at=now))
         write_json(self.manifest_path, dict(
             study=study.spec.name, study_file=str(study.path), model=str(study.base.source), package="exuwalker",
-            **code_version(), slopes_deg=study.slopes,
+            **code, slopes_deg=study.slopes,
             n_tasks=len(study.tasks), tasks=[t["id"] for t in study.tasks], study_digest=study.digest,
             created=(old or {}).get("created") or now, updated=now, code_history=history))
 
