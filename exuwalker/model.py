@@ -41,10 +41,6 @@ _esym = exu.symbolic
 HIP, THIGH1, SHANK1, THIGH2, SHANK2 = range(5)
 
 
-def _nothing():
-    return None
-
-
 class CallbackGuard:
     """Runs the Python callbacks handed to Exudyn and keeps the first exception they raise, so
     that it can be re-raised (with its traceback) after Exudyn returns: Exudyn itself turns it
@@ -410,17 +406,19 @@ class ExudynWalker:
             ok, self._error = solve_steps(self.mbs, self.solver, self.settings, self.callbacks, post_step)
             return ok
         check, accept = control.check, control.accept
-        if control.needs_state:
-            get_q, get_v, get_a = sd.GetODE2Coordinates, sd.GetODE2Coordinates_t, sd.GetODE2Coordinates_tt
-        else:                               # a control that decides by time alone: no state reads
-            get_q = get_v = get_a = _nothing
+        get_q, get_v, get_a = sd.GetODE2Coordinates, sd.GetODE2Coordinates_t, sd.GetODE2Coordinates_tt
 
+        # a control that decides by time alone (needs_state False) is passed no states (3 us
+        # of a time step); it may turn to needing them within a run (a frozen schedule's end)
         def post_newton(mbs, t):
-            h_new = check(t, get_q(), get_a())
+            h_new = check(t, get_q(), get_a()) if control.needs_state else check(t, None, None)
             return [0.0, -1.0] if h_new is None else [2.0, h_new]
 
         def accepted(t):
-            accept(t, get_q(), get_v(), get_a())
+            if control.needs_state:
+                accept(t, get_q(), get_v(), get_a())
+            else:
+                accept(t, None, None, None)
             return True if post_step is None else post_step(t)
 
         self.mbs.SetPostNewtonUserFunction(self.callbacks.wrap(post_newton))

@@ -337,3 +337,60 @@ def test_constraint_monitors_match_the_recorded_trajectory():
     assert 0.0 < mon["clearance"] < 0.1
     collapse = p.psi0 - math.radians(p.solver.knee_collapse_deg)
     assert mon["knee_margin"] == pytest.approx(np.min(tr.q[:, 3]) - collapse, abs=1e-9)
+
+
+def test_schedule_replay_hands_over_to_error_control_past_its_end():
+    """ScheduledControl replays its steps, then the last one for TAIL_STEPS more steps (the
+    map stays a function of the schedule for finite-difference perturbations), then error
+    control: a longer proposal with a small local error is accepted, one with a large error is
+    cut (before, the last step, ~1e-5 s after a kneecap transient, was replayed to the
+    phase's end: 31,000 steps in one call). States are passed as the integrator does: only
+    while ``needs_state``."""
+    from exuwalker.hybrid.error_control import ScheduledControl
+    sched = [1e-3, 1e-3, 1e-5]
+    n_replayed = len(sched) + ScheduledControl.TAIL_STEPS
+    c = ScheduledControl(sched, tol=1e-4)
+    v0, a0 = np.ones(2), np.zeros(2)
+
+    def state(t):                                   # a uniform motion: no local error
+        return (t * v0, v0, a0) if c.needs_state else (None, None, None)
+    c.accept(0.0, *state(0.0))                      # the integrator reports its start
+    t = 0.0
+    for i in range(n_replayed):
+        assert c.needs_state == (i == n_replayed - 1)   # the last replayed step reads the state
+        h_s = sched[min(i, len(sched) - 1)]
+        assert c.check(t + 2 * h_s, None, None) == h_s  # a longer proposal: the replayed step
+        t += h_s
+        c.accept(t, *state(t))
+    assert c.needs_state and c.n_tail_controlled == 0
+    h = 1e-3                                        # 100x the last step: exact for the motion
+    assert c.check(t + h, (t + h) * v0, a0) is None
+    h_new = c.check(t + h, (t + h) * v0 + 1e-3, a0)     # 1e-3 off: far above tol * h = 1e-7
+    assert h_new is not None and h_new < h
+    c.accept(t + h, *state(t + h))
+    assert c.n_tail_controlled == 1
+    plain = ScheduledControl(sched)                 # without a tolerance: replayed to the end
+    plain.accept(0.0, None, None, None)
+    for k in range(2 * n_replayed):
+        assert not plain.needs_state
+        plain.accept(1e-3 * (k + 1), None, None, None)
+
+
+def test_frozen_map_far_from_its_schedule_keeps_the_tolerance():
+    """Called far from the state it was frozen at (1e-3 rad in psi1: the knee-strike phase runs
+    longer than the recorded one), the frozen map finishes the phase under error control and
+    keeps the error-control contract: error against a tolerance/512 solution below tol * T
+    (3e-5 per unit step over a ~0.6 s step; measured 2026-12-20: 3.9e-6, the unfrozen map
+    2.0e-6), with the tail actually used."""
+    p = load_model(NOMINAL.parent / "nominal_stop.yaml", slope_deg=-2.5, **{"knee.damping": 1.78})
+    x = np.array([0.15686852741343948, 2.6726756560724125e-05, -0.38951704050518254, 0.0007793063941567085,
+                  -1.451942909029916, 0.0, -0.03871688115977336, -2.7081909300121456])   # its gait (Newton, 1e-9)
+    x1 = x.copy()
+    x1[1] += 1e-3
+    P = StepMap(p)
+    with P.frozen_at(x):
+        r = P(x1, record=False)
+    truth = StepMap(p, tolerance=p.solver.tolerance / 512)(x1, record=False)
+    assert r.ok and truth.ok
+    assert r.info["tail_controlled_steps"] > 0
+    assert np.max(np.abs(r.x_end - truth.x_end)) < p.solver.tolerance * r.period

@@ -81,6 +81,7 @@ class StepMap:
         self.rules = FailureRules(params, PEN_TOL)
         self._frozen = None                  # step schedule per phase, replayed while frozen
         self.off_schedule_steps = 0          # replayed steps of the last call off the schedule
+        self.tail_controlled_steps = 0       # ... past the schedule's end, under error control
         self._interp_ends = None             # (a, b, end accelerations) of the step last interpolated
         self.last_schedule = {}              # the schedule the last error-controlled call took
 
@@ -163,6 +164,7 @@ class StepMap:
         t = 0.0
         self.rules.start_step()
         self.off_schedule_steps = 0
+        self.tail_controlled_steps = 0
         try:
             q, v, double = self.initial_coordinates(x)
             m.set_foot_active(0, True, q)
@@ -225,6 +227,7 @@ class StepMap:
             res = f.result(x)
         if self._frozen is not None:
             res.info["off_schedule_steps"] = self.off_schedule_steps
+            res.info["tail_controlled_steps"] = self.tail_controlled_steps
         return finish_step(res, events, record, lambda: self._trajectory(samples), self.rules.monitors)
 
     def _phase(self, samples, double, fine, k_phase=0):
@@ -268,6 +271,7 @@ class StepMap:
                              bracket_from_previous=True, settled_after=t_fine)
         finally:
             self.off_schedule_steps += getattr(control, "n_off_schedule", 0)
+            self.tail_controlled_steps += getattr(control, "n_tail_controlled", 0)
 
     def _classify(self, guard, w, t, located=False):
         """A fired guard's action; a touch-down is a heel strike, a scuffing failure or a graze."""
@@ -307,11 +311,12 @@ class StepMap:
 
     def _control(self, k_phase):
         """The step control of phase number k_phase: None (fixed steps), the
-        frozen schedule's replay, or error control recording this call's schedule."""
+        frozen schedule's replay (error control past its end), or error control recording this
+        call's schedule."""
         if self.tolerance is None:
             return None
         if self._frozen is not None and k_phase in self._frozen:
-            return ScheduledControl(self._frozen[k_phase])
+            return ScheduledControl(self._frozen[k_phase], tol=self.tolerance)
         return RecordingControl(self.tolerance, self.last_schedule.setdefault(k_phase, []))
 
     @contextmanager

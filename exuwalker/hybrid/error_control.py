@@ -95,22 +95,42 @@ class ScheduledControl:
     integration error (~1e-4 in the walker's map, measured). ``n_off_schedule`` counts accepted
     steps that differ from the schedule's (relative ``REL_TOL``); the step map reports them.
     It decides by time alone (``needs_state`` False: the integrator does not read the states
-    for it, 3 us of a 35 us time step)."""
+    for it, 3 us of a 35 us time step).
+
+    **Past the schedule's end** (the phase runs longer than the one recorded: an event moved
+    later, or a start state far from the one frozen, whose phases differ) the schedule's last
+    step is replayed for ``TAIL_STEPS`` more steps (finite-difference perturbations of a
+    converged gait need at most 3, measured), then, with a ``tol``, the rest of the phase is
+    under :class:`LocalErrorControl` (``needs_state`` turns True; ``n_tail_controlled`` counts
+    those steps). Replaying the last step for the rest of the phase was exact but could cost
+    thousands of steps: the last step of a phase that ended in a kneecap transient is ~1e-5 s
+    (measured: 31,000 steps in one call, 1.4 s instead of 0.1 s; 93 % of the time of a
+    low-damping value whose Newton iterates fall far from their schedules). Without ``tol``
+    the last step is replayed to the end."""
 
     REL_TOL = 1e-9
-    needs_state = False
+    #: steps past the schedule's end replayed with its last step before error control takes over
+    TAIL_STEPS = 10
 
-    def __init__(self, schedule: list):
+    def __init__(self, schedule: list, tol: float | None = None, h_min: float = 1e-6):
         self.steps = list(schedule)
         self._t = None
         self.i = 0
         self.n_rejected = 0
         self.n_off_schedule = 0
+        self.n_tail_controlled = 0
+        self.needs_state = False
+        self._tol, self._h_min = tol, h_min
+        self._tail = None               # the LocalErrorControl past the schedule's end
 
     def _h_s(self):
         return self.steps[min(self.i, len(self.steps) - 1)]
 
     def check(self, t, q, a):
+        if self._tail is not None:
+            r = self._tail.check(t, q, a)
+            self.n_rejected += r is not None
+            return r
         if self._t is None or not self.steps:
             return None
         h, h_s = t - self._t, self._h_s()
@@ -120,6 +140,15 @@ class ScheduledControl:
         return None
 
     def accept(self, t, q, v, a):
+        if self._tail is not None:
+            if t > self._tail._prev[0]:
+                self.n_tail_controlled += 1
+            self._tail.accept(t, q, v, a)
+            return
+        if self.needs_state:            # the first state read: error control from here on
+            self._tail = LocalErrorControl(self._tol, self._h_min)
+            self._tail.accept(t, q, v, a)
+            return
         if self._t is not None and t > self._t:
             if self.i < len(self.steps):
                 h_s = self.steps[self.i]
@@ -127,3 +156,5 @@ class ScheduledControl:
                     self.n_off_schedule += 1
             self.i += 1
         self._t = t
+        if self._tol is not None and self.steps and self.i >= len(self.steps) + self.TAIL_STEPS - 1:
+            self.needs_state = True     # the next accepted step passes its state
