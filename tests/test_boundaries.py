@@ -7,6 +7,7 @@ what the worker's evaluator would give it, so these tests check the location (to
 tolerance), the type of every boundary kind and the narrow-window search, independently of
 the walker's numerics."""
 import math
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -549,3 +550,67 @@ def test_noisy_multipliers_near_an_end_split_no_sliver_off():
     tr = trace_value(law.coarse(SLOPES + [-2.88, -2.92, -2.96]), law.evaluate, TOL)
     assert len(tr.windows) == 1 and not any("peak" in n for n in tr.notes), tr.notes
     assert tr.windows[0].lo.type == "period_doubling" and abs(tr.windows[0].lo.slope - -3.0) <= TOL
+
+
+def test_a_value_is_not_seeded_twice_from_the_same_hint(tmp_path):
+    """The driver's seed passes (runner._seed_passes), with an executor that records what it
+    is given: values 0 and 3 have a window, 1 and 2 none. Pass 1 seeds 1 from 0 and 2 from 3;
+    1 finds the window. Pass 2 seeds 2 from 1's new window, and not again from 3's (the same
+    hints give the same result: seen, c = 1.26 N m s/rad seeded twice for 83 s each)."""
+    from exuwalker.study import runner
+    from exuwalker.study.store import ResultsStore
+    from exuwalker.study.tasks import load_study
+
+    model = Path(__file__).resolve().parents[1] / "models" / "nominal_stop.yaml"
+    f = tmp_path / "s.yaml"
+    f.write_text(f"name: s\nmodel: {model}\nmethod: boundaries\n"
+                 "sweeps:\n  - {parameter: thigh.inertia, values: [0.010, 0.011, 0.012, 0.013]}\n"
+                 "slopes: {start_deg: -1.5, stop_deg: -3.5, step_deg: 1.0}\n")
+    study = load_study(f)
+    tids = study.sweep_task_ids()[0]
+
+    def end(s, kind):
+        return dict(slope=s, bracket=[s, s + (0.01 if kind == "lo" else -0.01)], type="period_doubling",
+                    x_inside=[0.1 * s] * 8)
+    window = dict(lo=end(-3.2, "lo"), hi=end(-1.6, "hi"))
+    records = {t: dict(id=t, status="ok", rows=[], windows=[window] if k in (0, 3) else []) for k, t in enumerate(tids)}
+    given = []
+
+    class Recording:
+        def run(self, fn, specs, finish):
+            for sp in specs:
+                given.append((sp["task"]["id"], [(h["from"], h["slope"]) for h in sp["seed_hints"]]))
+                finds = sp["task"]["id"].startswith(tids[1])
+                finish(dict(id=sp["task"]["id"], status="ok", rows=[], extra_rows=[],
+                            windows=[window] if finds else []))
+
+    store = ResultsStore(tmp_path / "out")
+    store.prepare()
+    runner._seed_passes(Recording(), study, store, records, SimpleNamespace(points=0))
+    by_pass = {}
+    for sid, hints in given:
+        by_pass.setdefault(sid.split("~")[1], {})[sid.split("~")[0]] = hints
+    assert set(by_pass["seed0"]) == {tids[1], tids[2]}
+    assert {h[0] for h in by_pass["seed0"][tids[2]]} == {3}
+    assert set(by_pass["seed1"]) == {tids[2]}                   # 1 has its window now
+    assert {h[0] for h in by_pass["seed1"][tids[2]]} == {1}     # only the new window's hints
+
+
+def test_a_coexistence_hint_starts_from_the_neighbours_own_gait_at_its_slope():
+    """Where the neighbour's first pass has a stable gait at the seed's slope, the hint is that
+    gait (x_slope = slope: worker._from_neighbour then solves nothing at the neighbour's
+    parameters); else the gait of the neighbour window's nearest end."""
+    from exuwalker.study.boundaries import coexistence_hints
+    per_value = [[_win(-3.0, -1.5)], [_win(-3.2, -1.4)]]
+
+    def rec(slopes, x0):
+        return {"status": "ok", "rows": [{"slope_deg": s, "converged": True, "stable": True,
+                                          "fixed_point": [x0 + s] * 8} for s in slopes]}
+    hints = coexistence_hints(per_value, [rec([-1.5, -2.5, -3.5], 10.0), rec([-2.5], 20.0)], slack=0.5)
+    (h0,), (h1,) = hints[0], hints[1]
+    assert h0["slope"] == -2.5 and h0["x_slope"] == -2.5 and h0["x"] == [20.0 - 2.5] * 8
+    assert h1["slope"] == -2.5 and h1["x_slope"] == -2.5 and h1["x"] == [10.0 - 2.5] * 8
+    unstable = rec([-2.5], 20.0)
+    unstable["rows"][0]["stable"] = False
+    (h0,) = coexistence_hints(per_value, [rec([-2.5], 10.0), unstable], slack=0.5)[0]
+    assert h0["x_slope"] != -2.5                    # not the window's gait: the end's

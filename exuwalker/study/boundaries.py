@@ -848,7 +848,10 @@ def coexistence_hints(per_value: list, records: list, slack: float) -> dict[int,
     """Seeds that look for a second gait: for value j, each window of a neighbour that
     overlaps one of j's windows gives one seed at the coarse slope inside both that is nearest
     the neighbour window's centre and where j's first pass has a converged gait
-    ({j: [{"slope", "x", "x_slope", "from", "kind": "coexistence"}]})."""
+    ({j: [{"slope", "x", "x_slope", "from", "kind": "coexistence"}]}): the neighbour's own
+    stable gait at that slope where its first pass has one (then the seed needs no solve at
+    the neighbour's parameters: worker._from_neighbour), else the gait of the window's end
+    nearest to it."""
     out: dict[int, list[dict]] = {}
     for j, ws in enumerate(per_value):
         rec = records[j]
@@ -867,10 +870,22 @@ def coexistence_hints(per_value: list, records: list, slack: float) -> dict[int,
                 if not cands or not ends:
                     continue
                 s = min(cands, key=lambda c: abs(c - 0.5 * (lo + hi)))
-                e = min(ends, key=lambda e_: abs(e_["bracket"][0] - s))
-                out.setdefault(j, []).append(dict(slope=s, x=e["x_inside"], x_slope=e["bracket"][0], kind="coexistence",
-                                                  **{"from": jn}))
+                own = _stable_row_at(records[jn], s)
+                if own is not None:     # the neighbour's own gait at s: no solve at its parameters
+                    x, x_slope = own["fixed_point"], s
+                else:
+                    e = min(ends, key=lambda e_: abs(e_["bracket"][0] - s))
+                    x, x_slope = e["x_inside"], e["bracket"][0]
+                out.setdefault(j, []).append(dict(slope=s, x=x, x_slope=x_slope, kind="coexistence", **{"from": jn}))
     return out
+
+
+def _stable_row_at(rec, s: float) -> Optional[dict]:
+    """The first-pass row of a task record at slope ``s`` [deg] if it is a stable gait."""
+    if rec is None or rec.get("status") != "ok":
+        return None
+    return next((r for r in rec["rows"] if r.get("stable") is True and r.get("fixed_point") is not None
+                 and abs(r["slope_deg"] - s) < 1e-9), None)
 
 
 def window_list(windows: list[dict], digits: int = 3) -> list[list]:

@@ -137,13 +137,18 @@ def _seed_passes(ex, study, store, records, summary) -> dict:
     neighbours that overlap no window it has (boundaries.missing_windows), until no new
     window appears or ``boundaries.seed_rounds`` passes are done; the first pass also seeds
     every value from the neighbours' windows that do overlap one of its own, at a coarse slope
-    where it has a gait, to find a second, coexisting gait (worker._seed_pass). Seed results
+    where it has a gait, to find a second, coexisting gait (worker._seed_pass). A value is
+    never seeded twice from the same hint. Seed results
     are stored (tasks/seeds/) and reused on resume when their hints are the same. Returns
     {task id: [seed records]}."""
     from .boundaries import coexistence_hints, merged_windows, missing_windows, window_hints
     seeds: dict = {}
     slack = study.spec.slopes.step_deg
     tasks = {t["id"]: t for t in study.tasks}
+    # the hints each value was seeded from in an earlier pass: a seed is a function of its
+    # value and hint, so a hint seeded again gives the same result (seen: c = 1.26 N m s/rad
+    # seeded twice from the same neighbour window that has no gait there, 83 s each time)
+    tried: dict = {}
     for rnd in range(study.spec.boundaries.seed_rounds):
         specs, this_round = [], []
         for tids in study.sweep_task_ids():
@@ -156,9 +161,11 @@ def _seed_passes(ex, study, store, records, summary) -> dict:
                 for j, hs in coexistence_hints(per_value, [records.get(t) for t in tids], slack).items():
                     hints.setdefault(j, []).extend(dict(h_, from_changes=changes[h_["from"]]) for h_ in hs)
             for j, plain in sorted(hints.items()):
+                tid = tids[j]
+                plain = [h_ for h_ in plain if h_ not in tried.get(tid, [])]
                 if not plain:
                     continue
-                tid = tids[j]
+                tried.setdefault(tid, []).extend(plain)
                 sid = f"{tid}~seed{rnd}"
                 old = store.read_seed(sid, study.digest)
                 if old is not None and old.get("seed_hints") == plain:
