@@ -140,14 +140,13 @@ class ScheduledControl:
         return None
 
     def accept(self, t, q, v, a):
+        if self._tail is None and self.needs_state:     # the first state read: error control
+            self._tail = LocalErrorControl(self._tol, self._h_min)     # from here on
+        elif self._tail is not None and t > self._t:
+            self.n_tail_controlled += 1
         if self._tail is not None:
-            if t > self._tail._prev[0]:
-                self.n_tail_controlled += 1
             self._tail.accept(t, q, v, a)
-            return
-        if self.needs_state:            # the first state read: error control from here on
-            self._tail = LocalErrorControl(self._tol, self._h_min)
-            self._tail.accept(t, q, v, a)
+            self._t = t
             return
         if self._t is not None and t > self._t:
             if self.i < len(self.steps):
