@@ -194,6 +194,13 @@ FIRST_STAGE_TOL_FACTOR = 100.0
 STABILITY_REUSE_STEP = 1e-4
 
 
+#: a Newton solve recomputes a Jacobian that stopped giving descent at most this often: a
+#: fresh Jacobian whose step then stalls again marks a guess outside Newton's reach, not a
+#: stale estimate (measured on the default Fig. 7 study's tasks, 2026-12-20: no converging
+#: solve recomputed it twice; failing ones up to 6 times, 8 walking steps each, the
+#: low-damping values' gaits at ~2500 time steps per walking step)
+MAX_JACOBIAN_REFRESHES = 1
+
 #: where a perturbed step of the multipliers' Jacobian fails (the gait clears a constraint by
 #: less than the perturbation moves it: seen within 0.02 deg of a scuffing end, 53 um of
 #: clearance), the Jacobian is computed once more with the difference step times this, if
@@ -252,7 +259,8 @@ def shoot(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
     already computed, e.g. by ``frozen_at``, whose controlled step differs from the frozen
     replay by ~1e-12). The Jacobian is computed by finite
     differences at the start (or taken from ``jacobian0``), refreshed when the step grows, and
-    updated by Broyden's rank-one formula in between. Never raises for a failing step: returns
+    updated by Broyden's rank-one formula in between (recomputed at most
+    ``MAX_JACOBIAN_REFRESHES`` times when it stops giving descent). Never raises for a failing step: returns
     a GaitResult with ``converged=False`` and the reason. The multipliers come from a central-
     difference Jacobian with the relative step ``stability_eps``: large against the map's
     tiny jumps when an event crosses a point of the fixed time grid (~1e-10 for the nominal
@@ -289,6 +297,7 @@ def shoot(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
     A = J - np.eye(len(x))
     it = 0
     fresh = jacobian0 is None
+    refreshes = 0
     last_fail = ""
     for it in range(1, max_iter + 1):
         if np.linalg.norm(F) < tol:
@@ -312,15 +321,17 @@ def shoot(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
         if not accepted:
             if stall_tol is not None and np.linalg.norm(F) < stall_tol:
                 break           # stalled on the map's noise floor, below stall_tol: converged
-            if not fresh:       # Broyden Jacobian gone stale: recompute it at x and retry
+            if not fresh and refreshes < MAX_JACOBIAN_REFRESHES:
+                # Broyden Jacobian gone stale: recompute it at x and retry
                 J = jacobian(P, x, k, eps, fx=x + F)
                 if J is None:
                     return GaitResult(False, fixed_point=x, reason="a perturbed step failed", iterations=it,
                                       period_k=k)
-                A, fresh = J - np.eye(len(x)), True
+                A, fresh, refreshes = J - np.eye(len(x)), True, refreshes + 1
                 continue
+            spent = "" if fresh else f"; the Jacobian was recomputed {refreshes}x already"
             return GaitResult(False, fixed_point=x, residual=float(np.linalg.norm(F)), iterations=it,
-                              reason=f"Newton step failed ({last_fail or 'no decrease of |P(x) - x|'})",
+                              reason=f"Newton step failed ({last_fail or 'no decrease of |P(x) - x|'}{spent})",
                               period_k=k)
         Fn = fxn - xn
         s_ = xn - x

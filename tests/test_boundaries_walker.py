@@ -309,3 +309,44 @@ def test_a_coexistence_seed_that_finds_the_values_own_gait_skips_its_multipliers
     other = worker._from_neighbour(spec, hint, slope, worker._map_at(spec), known=own.fixed_point + 0.01)
     assert other.converged and other.multipliers is not None
     assert abs(other.max_multiplier - own.max_multiplier) < 1e-3
+
+
+def test_a_seed_starts_newton_from_its_hints_jacobian(tmp_path, monkeypatch):
+    """A hint that carries the step map's Jacobian at its gait (task rows and window ends keep
+    it) starts the seed's Newton from it: no finite-difference Jacobian is computed (8
+    walking steps each on the knee walker), and the seed converges to the same gait as one
+    started afresh."""
+    from exuwalker import gait
+    from exuwalker.study import worker
+    st = _study(tmp_path, "boundaries", 0.1, [dict(parameter="shank.mass", values=[1e-5])])
+    spec = st.task_spec(st.tasks[0])
+    slope = -0.8
+    own = gait.find_fixed_point(worker._map_at(spec)(slope), st.base.x0, stability="forward", record=False,
+                                error_estimate=False)
+    assert own.converged and own.jacobian is not None
+    calls = []
+    orig = gait.jacobian
+    monkeypatch.setattr(gait, "jacobian", lambda *a, **k: calls.append(1) or orig(*a, **k))
+    src = dict(spec["task"]["changes"])
+    hint = dict(x=list(own.fixed_point + 1e-4), x_slope=slope, from_changes=src)
+    fresh = worker._from_neighbour(spec, hint, slope, worker._map_at(spec), known=own.fixed_point)
+    n_fresh, calls[:] = len(calls), []
+    warm = worker._from_neighbour(spec, dict(hint, jacobian=own.jacobian.tolist()), slope, worker._map_at(spec),
+                                  known=own.fixed_point)
+    assert fresh.converged and warm.converged
+    assert n_fresh >= 1 and len(calls) == 0
+    assert worker._distance(warm.fixed_point, fresh.fixed_point) < 1e-6
+
+
+def test_warm_start_jacobians_stay_in_the_task_records(traced):
+    """The rows and window ends of the task records keep the step map's Jacobian (8 x 8) at
+    their gaits for the seeds; boundaries.json and points.csv do not carry them."""
+    folder, doc = traced
+    out = folder / "boundaries"
+    assert "jacobian" not in (out / "boundaries.json").read_text()
+    assert "jacobian" not in (out / "points.csv").read_text().splitlines()[0]
+    rec = json.loads(next((out / "tasks").glob("*.json")).read_text())
+    rows = [r for r in rec["rows"] if r.get("converged")]
+    assert rows and all(np.shape(r["jacobian"]) == (8, 8) for r in rows)
+    ends = [w[e] for w in rec["windows"] for e in ("lo", "hi") if w[e]["type"] != "slope_range"]
+    assert ends and all(np.shape(e["jacobian_inside"]) == (8, 8) for e in ends)

@@ -171,3 +171,33 @@ def test_a_jacobian_spoilt_by_a_jump_of_the_map_is_caught_and_differenced_again(
     # a smooth map passes at once
     J, note, unknown = checked_jacobian(_jumping_map(A, 10.0), x, 1, fx, 1e-5)
     assert J is not None and note == "" and abs(abs(multipliers(J)[0]) - 1.2) < 1e-6
+
+
+def test_a_newton_that_stalls_again_after_a_fresh_jacobian_gives_up():
+    """|P(x) - x| = 1 + x0^2 + 0.5 sin(5 x0) has no zero (its minimum is ~0.6): Newton
+    from x0 = 3 stalls in a local minimum, recomputes the Jacobian, moves on and stalls again.
+    A Jacobian that stopped giving descent is recomputed at most MAX_JACOBIAN_REFRESHES
+    times (the old rule recomputed it 4 times here, 8 walking steps each on the walker),
+    and the reason says so."""
+    from exuwalker import gait
+    from exuwalker.results import StepResult
+
+    def P(x, record=False):
+        x = np.asarray(x, float)
+        return StepResult(x_start=x, ok=True, x_end=x + np.array([1 + x[0] ** 2 + 0.5 * np.sin(5 * x[0]), -0.5 * x[1]]),
+                          period=1.0, step_length=0.1, speed=0.1)
+    calls = []
+    orig = gait.jacobian
+
+    def counted(*a, **k):
+        calls.append(1)
+        return orig(*a, **k)
+    gait.jacobian = counted
+    try:
+        g = gait.shoot(P, np.array([3.0, 0.2]), tol=1e-9, stability=False, record=False, error_estimate=False)
+    finally:
+        gait.jacobian = orig
+    assert not g.converged and g.reason.startswith("Newton step failed")
+    assert gait.MAX_JACOBIAN_REFRESHES == 1
+    assert len(calls) == 1 + gait.MAX_JACOBIAN_REFRESHES            # the first one and one refresh
+    assert "recomputed 1x already" in g.reason

@@ -432,6 +432,7 @@ class End:
     x_inside: Optional[list] = None
     monitors_inside: Optional[dict] = None
     monitor_zero: Optional[float] = None
+    jacobian_inside: Optional[list] = None
 
     def to_dict(self):
         return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in self.__dict__.items()}
@@ -591,7 +592,8 @@ def _window(pts, i0, i1, done, evaluate, tol, out, estimate, period_two) -> Wind
     for i_in, i_out in ((i0, i0 - 1), (i1, i1 + 1)):
         if i_out < 0 or i_out >= len(pts):
             s = pts[i_in].slope
-            ends.append(End(s, "slope_range", [s, s], lam_inside=pts[i_in].lam, x_inside=_x(pts[i_in])))
+            ends.append(End(s, "slope_range", [s, s], lam_inside=pts[i_in].lam, x_inside=_x(pts[i_in]),
+                            jacobian_inside=_jac(pts[i_in])))
             continue
         key = (pts[i_in].slope, pts[i_out].slope)
         if key not in done:
@@ -701,7 +703,7 @@ def _locate_end(evaluate, a, b, tol, out, estimate, period_two, inner=None) -> E
     kind = placed[0] if placed is not None else _type_without_monitors(a, b)
     end = End(0.5 * (a.slope + b.slope) if placed is None else placed[2], kind, [a.slope, b.slope],
               lam_inside=a.lam, lam_outside=b.lam, x_inside=_x(a), monitors_inside=dict(a.monitors) or None,
-              monitor_zero=None if placed is None else placed[1])
+              monitor_zero=None if placed is None else placed[1], jacobian_inside=_jac(a))
     if estimate is not None and (kind in STABILITY_TYPES or a.lam > 0.9):
         # (a constraint boundary's slope error is not estimated: the step map's failure
         # rules decide it, not the multiplier; its bracket is what is known. The multiplier
@@ -720,6 +722,21 @@ def _locate_end(evaluate, a, b, tol, out, estimate, period_two, inner=None) -> E
 def _x(p: Point):
     x = getattr(p.gait, "fixed_point", None)
     return None if x is None else [float(v) for v in x]
+
+
+def _jac(p: Point):
+    """The step map's Jacobian at a point's gait as a nested list (None without one)."""
+    J = getattr(p.gait, "jacobian", None)
+    return None if J is None else np.asarray(J, float).tolist()
+
+
+def _hint(slope: float, x, x_slope: float, jacobian=None, **more) -> dict:
+    """A seed hint: the fixed point x found at x_slope [deg], to be turned to ``slope``, and
+    the step map's Jacobian there (Newton's warm start; None: differenced afresh)."""
+    h = dict(slope=slope, x=x, x_slope=x_slope, **more)
+    if jacobian is not None:
+        h["jacobian"] = jacobian
+    return h
 
 
 # ------------------------------------------------------------------ across the values of a sweep
@@ -872,11 +889,11 @@ def coexistence_hints(per_value: list, records: list, slack: float) -> dict[int,
                 s = min(cands, key=lambda c: abs(c - 0.5 * (lo + hi)))
                 own = _stable_row_at(records[jn], s)
                 if own is not None:     # the neighbour's own gait at s: no solve at its parameters
-                    x, x_slope = own["fixed_point"], s
+                    x, x_slope, J = own["fixed_point"], s, own.get("jacobian")
                 else:
                     e = min(ends, key=lambda e_: abs(e_["bracket"][0] - s))
-                    x, x_slope = e["x_inside"], e["bracket"][0]
-                out.setdefault(j, []).append(dict(slope=s, x=x, x_slope=x_slope, kind="coexistence", **{"from": jn}))
+                    x, x_slope, J = e["x_inside"], e["bracket"][0], e.get("jacobian_inside")
+                out.setdefault(j, []).append(_hint(s, x, x_slope, J, kind="coexistence", **{"from": jn}))
     return out
 
 
@@ -1011,7 +1028,18 @@ def boundaries_document(study, records: dict, seeds: dict, closings: Optional[li
                         arcs=checks, notes=notes + [f"arclength piece failed: {f}" for f in failed_arcs]))
     return dict(method="boundaries", study=study.spec.name, slope_tol_deg=study.spec.boundaries.slope_tol_deg,
                 slopes_deg=[study.slopes[0], study.slopes[-1]], coarse_step_deg=study.spec.slopes.step_deg,
-                nominal_slope_deg=math.degrees(study.base.slope), types=list(BOUNDARY_TYPES), sweeps=out)
+                nominal_slope_deg=math.degrees(study.base.slope), types=list(BOUNDARY_TYPES),
+                sweeps=_without(out, "jacobian_inside"))
+
+
+def _without(obj, key: str):
+    """A copy of nested dicts and lists without the entries ``key`` (the seeds' warm-start
+    Jacobians stay in the task records)."""
+    if isinstance(obj, dict):
+        return {k: _without(v, key) for k, v in obj.items() if k != key}
+    if isinstance(obj, list):
+        return [_without(v, key) for v in obj]
+    return obj
 
 
 def window_hints(w: dict, rows: Optional[list] = None) -> list[dict]:
@@ -1034,12 +1062,12 @@ def window_hints(w: dict, rows: Optional[list] = None) -> list[dict]:
     lo, hi = sorted((w["lo"]["slope"], w["hi"]["slope"]))
     inner = [r for r in rows or () if r.get("stable") and r.get("fixed_point") is not None
              and lo < r["slope_deg"] < hi]
-    hints = [dict(slope=mid, x=near["x_inside"], x_slope=near["bracket"][0])]
+    hints = [_hint(mid, near["x_inside"], near["bracket"][0], near.get("jacobian_inside"))]
     for e in ends:
-        h = dict(slope=e["bracket"][0], x=e["x_inside"], x_slope=e["bracket"][0])
+        h = _hint(e["bracket"][0], e["x_inside"], e["bracket"][0], e.get("jacobian_inside"))
         if inner and e.get("type") not in STABILITY_TYPES + ("slope_range",):
             r = min(inner, key=lambda r_: abs(r_["slope_deg"] - e["bracket"][0]))
-            h = dict(slope=r["slope_deg"], x=r["fixed_point"], x_slope=r["slope_deg"])
+            h = _hint(r["slope_deg"], r["fixed_point"], r["slope_deg"], r.get("jacobian"))
         hints.append(h)
     return hints
 

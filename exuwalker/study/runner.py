@@ -291,7 +291,8 @@ def _arc_pass(ex, study, store, records, seeds, closings, summary) -> list:
             arc = dict(sweep=i, parameter=a.parameter, log=bool(info["log"]), n_sub=b.arclength_steps,
                        **{k: seg[k] for k in ("region", "side", "type", "p")},
                        ends=[{k: e.get(k) for k in ("slope", "type", "bracket", "lam_inside", "lam_outside",
-                                                    "x_inside", "monitors_inside", "monitor_zero")} for e in seg["ends"]])
+                                                    "x_inside", "monitors_inside", "monitor_zero", "jacobian_inside")}
+                             for e in seg["ends"]])
             aid = f"sweep{i}-r{seg['region']}-{seg['side']}{n}~arc"
             old = store.read_seed(aid, study.digest)
             if old is not None and old.get("arc_spec") == arc:

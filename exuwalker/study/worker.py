@@ -190,6 +190,10 @@ def _row(task, slope, g, source, from_slope, record, computed=True):
             d["stability"] = "not_computed"
     if record.get("fixed_point"):
         d["fixed_point"] = gd["fixed_point"]
+        if g.converged and g.jacobian is not None:
+            # the step map's Jacobian at the gait (task records only, not points.csv): the
+            # warm start of Newton where a seed or probe starts from this gait
+            d["jacobian"] = np.asarray(g.jacobian, float).tolist()
     if record.get("metrics"):
         d["metrics"] = gd["metrics"]
     if record.get("events"):
@@ -454,7 +458,10 @@ def _from_neighbour(spec, h, slope, map_at, known=None):
     (within ``SAME_GAIT``) is returned without multipliers (they are that gait's)."""
     search = spec["search"]
     x = _shift(h["x"], slope - h["x_slope"])
-    J = None                # each substep starts from the last one's Jacobian (a fresh one on failure)
+    # the first substep starts from the hint's Jacobian (the neighbour's, at its gait; a
+    # fresh one costs 8 walking steps, a third of a coexistence seed's), each later one
+    # from the last one's
+    J = np.asarray(h["jacobian"], float) if h.get("jacobian") is not None else None
     src = h.get("from_changes")
     if src:
         changes, axes = spec["task"]["changes"], spec["task"]["axes"]
@@ -730,7 +737,8 @@ def _arc(spec) -> dict:
         z = ea.get("monitor_zero") if ea.get("monitor_zero") is not None else ea["slope"]
         dB_ds = -m_in / (z - ea["bracket"][0]) if m_in and z != ea["bracket"][0] else -1e-3 * outward
         inside = 1.0
-    start = ArcPoint(to_axis(arc["p"][0]), ea["slope"], warm=(np.asarray(ea["x_inside"], float), ea["bracket"][0], None, None))
+    J_a = np.asarray(ea["jacobian_inside"], float) if ea.get("jacobian_inside") is not None else None
+    start = ArcPoint(to_axis(arc["p"][0]), ea["slope"], warm=(np.asarray(ea["x_inside"], float), ea["bracket"][0], J_a, None))
     tr = trace_arc(boundary, start, (to_axis(arc["p"][1]), eb["slope"]), dB_ds, tol, inside=inside,
                    n_sub=arc.get("n_sub", 2), max_points=arc.get("max_points", 12),
                    confirm=None if monitor is None else confirm)
