@@ -614,3 +614,40 @@ def test_a_coexistence_hint_starts_from_the_neighbours_own_gait_at_its_slope():
     unstable["rows"][0]["stable"] = False
     (h0,) = coexistence_hints(per_value, [rec([-2.5], 10.0), unstable], slack=0.5)[0]
     assert h0["x_slope"] != -2.5                    # not the window's gait: the end's
+
+
+def test_a_stable_sliver_at_the_grazing_end_beyond_a_neimark_sacker_band_is_found():
+    """The consistent nominal's l_bx = 0.04 m and I_b = 0.00199 in a synthetic law: a window
+    ends at -2.43 deg (Neimark-Sacker: a complex pair leaves the unit circle), the gaits are
+    unstable up to -2.30, stable again up to the grazing end at -2.25 (clearance zero), and
+    there is no gait beyond. No coarse point (1 deg apart) lies in the sliver: the branch
+    beyond the window's end is followed to its end, and the sliver is traced as a second
+    window, -2.30 (NS) .. -2.25 (scuffing)."""
+    def modulus(s):                     # 0.90 at the coarse -2.5, 1.03 at -2.365, 0.94 at -2.25
+        return max(0.3, 1.0 + 7.0 * (s + 2.43) * (-2.30 - s))
+    law = Law(lambda s: modulus(s) * complex(math.cos(1.0), math.sin(1.0)), [(-2.25, 0.0, "scuffing")],
+              monitors=lambda s: {"clearance": 0.01 * (-2.25 - s), "knee_margin": 0.2})
+    coarse = law.coarse([-5.5, -4.5, -3.5, -2.5, -1.5, -0.5])
+    tr = trace_value(coarse, law.evaluate, TOL)
+    got = [(round(w.lo.slope, 2), w.lo.type, round(w.hi.slope, 2), w.hi.type) for w in tr.windows]
+    assert got == [(-5.5, "slope_range", -2.43, "neimark_sacker"), (-2.30, "neimark_sacker", -2.25, "scuffing")]
+    assert all(abs(w.hi.bracket[1] - w.hi.bracket[0]) <= TOL and abs(w.lo.bracket[1] - w.lo.bracket[0]) <= TOL
+               for w in tr.windows[1:])
+    assert any("ends near -2.25" in n and "a stable gait" in n for n in tr.notes)
+
+
+def test_an_unstable_branch_end_adds_no_window():
+    """The same law without the sliver (unstable from -2.43 to the grazing end): one search of
+    the branch's end, one window, and the search is not repeated when the value is traced
+    again with the same cache of located ends."""
+    law = Law(lambda s: max(0.3, 1.0 + 3.0 * (s + 2.43)) * complex(math.cos(1.0), math.sin(1.0)),
+              [(-2.25, 0.0, "scuffing")], monitors=lambda s: {"clearance": 0.01 * (-2.25 - s), "knee_margin": 0.2})
+    coarse = law.coarse([-5.5, -4.5, -3.5, -2.5, -1.5, -0.5])
+    done = {}
+    tr = trace_value(coarse, law.evaluate, TOL, done=done)
+    assert [(round(w.lo.slope, 2), round(w.hi.slope, 2), w.hi.type) for w in tr.windows] == \
+        [(-5.5, -2.43, "neimark_sacker")]
+    assert sum("ends near" in n for n in tr.notes) == 1 and "unstable there" in tr.notes[-1]
+    calls = law.calls
+    trace_value(coarse, law.evaluate, TOL, done=done)
+    assert law.calls == calls

@@ -30,7 +30,12 @@ algorithm (continuation along the slope grid and seeds, :mod:`.worker`):
 5. **narrow unstable gaps**: among all the stable gaits solved (coarse and located), an
    interior maximum of max |lambda| that comes within ``PEAK_MARGIN`` of 1 is searched
    (golden section) for a gait that is not stable; one found splits its window, and 3.-4.
-   run again through every gait solved (the ends already located are kept).
+   run again through every gait solved (the ends already located are kept);
+6. **slivers at a branch's end**: beyond a window's end, over unstable gaits, where the next
+   point has no gait, the unstable branch ends in between; that end is located (constraint
+   monitor secant, bisection) and its gait solved with multipliers; if it is stable, it and
+   the failure beyond form a new stable run, traced by 3.-4. (seen: windows 0.01-0.05 deg
+   wide at a grazing end past a Neimark-Sacker band).
 
 Where no gait lies beyond the bracket, regula falsi has nothing to work on there; the
 constraint monitors of the stable gaits do: a monitor that falls toward zero is extrapolated
@@ -539,7 +544,11 @@ def trace_value(coarse: list[Point], evaluate: Evaluate, tol: float, dip_margin:
         # period doubled, up to 1.006, from -1.608 to -1.505 deg)
         found = _peak_search(_one_per_slope(pts + out.points), evaluate, peak_margin, searched, out.notes, 3.0 * tol)
         if not found:
-            return out
+            # 6. stable slivers at a branch's end (module doc)
+            found = _branch_end_search(_one_per_slope(pts + [p for p in out.points if not p.presumed]), evaluate,
+                                       tol, done, out.notes)
+            if not found:
+                return out
         out.points.extend(found)
         pts = _one_per_slope(pts + [p for p in out.points if not p.presumed])
 
@@ -569,6 +578,80 @@ def _peak_search(pts, evaluate, margin, searched: set, notes: list, min_gap: flo
             if gap:
                 return found
     return []
+
+
+#: most solves of one branch-end search (step 6 of the module doc): from a coarse step of
+#: 1 deg to the location tolerance 0.01 deg the monitor's secant takes 2-4, bisection 7
+BRANCH_END_EVALS = 10
+
+
+def _branch_end_search(pts, evaluate, tol, done: dict, notes: list) -> list:
+    """Step 6 of the module doc: beyond each end of a stable run (``pts``: every gait solved
+    with multipliers and the failures, sorted by slope), over gaits that are not stable, to the
+    first point without a gait: the unstable branch ends between the last unstable gait and
+    that point (a constraint, a fall). Gaits near a branch's end can be stable again (seen on
+    the consistent nominal: l_bx = 0.04 m and I_b = 0.00199, past a Neimark-Sacker band, 0.01
+    and 0.05 deg wide at the grazing end), where no coarse point lies. (Gaits of unknown
+    stability count as the branch too: near a constraint the perturbed steps cross it.) The end is located to
+    ``tol`` [deg] without multipliers (the clearance or knee-margin secant, else bisection)
+    and the gait there solved with multipliers (within the perturbed steps' reach of the
+    constraint, ``tol`` farther in). Returns the points solved if that gait is stable and not
+    among ``pts`` yet (a sliver to trace: its gait and the failure beyond bound a new stable
+    run), else []. Searches are kept in ``done`` (trace_value's cache of located ends) under
+    ("branch_end", slope of the last unstable gait, slope of the failure)."""
+    have = {p.slope for p in pts}
+    for i0, i1 in _runs(pts):
+        for i_in, d in ((i0, -1), (i1, 1)):
+            j = i_in + d
+            while 0 <= j < len(pts) and pts[j].cls in ("unstable", "unknown"):
+                j += d
+            if j == i_in + d or not 0 <= j < len(pts) or pts[j].cls != "no_gait":
+                continue
+            last, fail = pts[j - d], pts[j]
+            key = ("branch_end", last.slope, fail.slope)
+            if key not in done:
+                if last.gait is None:           # a point restored from a row: no warm start
+                    continue
+                inner = pts[j - 2 * d] if pts[j - 2 * d].converged else None
+                done[key] = _branch_end(evaluate, last, fail, tol, inner, d)
+                end = done[key][-1]
+                notes.append(f"the branch beyond the window end at {pts[i_in].slope:g} deg ends near "
+                             f"{end.slope:.3f} deg: {'a stable gait there' if end.stable else end.cls + ' there'}")
+            found = done[key]
+            if found and found[-1].stable and found[-1].slope not in have:
+                return found
+    return []
+
+
+def _branch_end(evaluate, a: Point, b: Point, tol: float, inner: Optional[Point], d: float) -> list:
+    """The points solved locating where the branch through the gait ``a`` ends before ``b``
+    (no gait; ``d`` = +-1 the slope direction from a to b) to ``tol`` [deg]: gaits without
+    multipliers (next slope: the nearest monitor zero of the secant through ``inner`` and a,
+    stepped 0.45 tol toward a after a failure and past it after a gait, else the bracket's
+    middle), then the last one with multipliers (if they are unknown, ``tol`` farther toward
+    ``a``, twice at most); the last point returned is that gait."""
+    solved = []
+    side = -1.0
+    for _ in range(BRANCH_END_EVALS):
+        if abs(b.slope - a.slope) <= tol:
+            break
+        lo, hi = sorted((a.slope, b.slope))
+        zs = [z for z in (monitor_zero(inner, a, k) for k in MONITORS) if z is not None and lo < z < hi]
+        s = min(zs, key=lambda z: abs(z - a.slope)) + 0.45 * tol * d * side if zs else 0.5 * (lo + hi)
+        if not lo + 0.05 * tol < s < hi - 0.05 * tol:
+            s = 0.5 * (lo + hi)
+        c = evaluate(s, a, False, "branch_end", behind=inner)
+        solved.append(c)
+        if c.converged:
+            inner, a, side = a, c, 1.0
+        else:
+            b, side = c, -1.0
+    for k in range(3):
+        c = evaluate(a.slope - k * tol * d, a, True, "branch_end", behind=inner)
+        solved.append(c)
+        if c.cls != "unknown":
+            break
+    return solved
 
 
 def _one_per_slope(points) -> list[Point]:
