@@ -651,3 +651,14 @@ def test_an_unstable_branch_end_adds_no_window():
     calls = law.calls
     trace_value(coarse, law.evaluate, TOL, done=done)
     assert law.calls == calls
+
+
+def test_a_constraint_end_with_gaits_of_unknown_stability_beyond_is_not_searched_as_a_branch():
+    """A window ending where the swing foot grazes the ground: just beyond it the gaits' perturbed
+    steps reach the ground (stability unknown), then there is no gait. No unstable branch lies
+    beyond, so no branch-end search (step 6) is made."""
+    law = Law(lambda s: complex(-0.6, 0.0), [(-1.43, -1.42, "perturbed:scuffing"), (-1.42, 0.0, "scuffing")],
+              monitors=lambda s: {"clearance": 0.01 * (-1.42 - s), "knee_margin": 0.2})
+    tr = trace_value(law.coarse([-3.5, -2.5, -1.5, -0.5]), law.evaluate, TOL)
+    assert len(tr.windows) == 1 and tr.windows[0].hi.type == "scuffing"
+    assert not any("ends near" in n for n in tr.notes)

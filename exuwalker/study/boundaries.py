@@ -605,15 +605,16 @@ def _branch_end_search(pts, evaluate, tol, done: dict, notes: list) -> list:
             j = i_in + d
             while 0 <= j < len(pts) and pts[j].cls in ("unstable", "unknown"):
                 j += d
-            if j == i_in + d or not 0 <= j < len(pts) or pts[j].cls != "no_gait":
-                continue
+            if not 0 <= j < len(pts) or pts[j].cls != "no_gait" \
+                    or not any(p.cls == "unstable" for p in pts[min(i_in, j):max(i_in, j) + 1]):
+                continue        # (only gaits of unknown stability beyond: a constraint's end)
             last, fail = pts[j - d], pts[j]
             key = ("branch_end", last.slope, fail.slope)
             if key not in done:
                 if last.gait is None:           # a point restored from a row: no warm start
                     continue
                 inner = pts[j - 2 * d] if pts[j - 2 * d].converged else None
-                done[key] = _branch_end(evaluate, last, fail, tol, inner, d)
+                done[key] = _branch_end(evaluate, last, fail, tol, inner, d, pts[i_in + d].slope)
                 end = done[key][-1]
                 notes.append(f"the branch beyond the window end at {pts[i_in].slope:g} deg ends near "
                              f"{end.slope:.3f} deg: {'a stable gait there' if end.stable else end.cls + ' there'}")
@@ -623,13 +624,15 @@ def _branch_end_search(pts, evaluate, tol, done: dict, notes: list) -> list:
     return []
 
 
-def _branch_end(evaluate, a: Point, b: Point, tol: float, inner: Optional[Point], d: float) -> list:
+def _branch_end(evaluate, a: Point, b: Point, tol: float, inner: Optional[Point], d: float,
+                limit: float) -> list:
     """The points solved locating where the branch through the gait ``a`` ends before ``b``
     (no gait; ``d`` = +-1 the slope direction from a to b) to ``tol`` [deg]: gaits without
     multipliers (next slope: the nearest monitor zero of the secant through ``inner`` and a,
     stepped 0.45 tol toward a after a failure and past it after a gait, else the bracket's
     middle), then the last one with multipliers (if they are unknown, ``tol`` farther toward
-    ``a``, twice at most); the last point returned is that gait."""
+    ``a``, twice at most, not past ``limit``: the first gait beyond the window's end); the
+    last point returned is that gait."""
     solved = []
     side = -1.0
     for _ in range(BRANCH_END_EVALS):
@@ -647,6 +650,8 @@ def _branch_end(evaluate, a: Point, b: Point, tol: float, inner: Optional[Point]
         else:
             b, side = c, -1.0
     for k in range(3):
+        if k and (a.slope - k * tol * d - limit) * d < 0:
+            break
         c = evaluate(a.slope - k * tol * d, a, True, "branch_end", behind=inner)
         solved.append(c)
         if c.cls != "unknown":
