@@ -31,11 +31,12 @@ algorithm (continuation along the slope grid and seeds, :mod:`.worker`):
    interior maximum of max |lambda| that comes within ``PEAK_MARGIN`` of 1 is searched
    (golden section) for a gait that is not stable; one found splits its window, and 3.-4.
    run again through every gait solved (the ends already located are kept);
-6. **slivers at a branch's end**: beyond a window's end, over unstable gaits, where the next
-   point has no gait, the unstable branch ends in between; that end is located (constraint
-   monitor secant, bisection) and its gait solved with multipliers; if it is stable, it and
-   the failure beyond form a new stable run, traced by 3.-4. (seen: windows 0.01-0.05 deg
-   wide at a grazing end past a Neimark-Sacker band).
+6. **slivers at a branch's end**: beyond a window's end, over gaits that are not stable (at
+   least one of them unstable), where the next point has no gait, the unstable branch ends
+   in between; that end is located (constraint monitor secant, bisection) and its gait
+   solved with multipliers; if it is stable, it and the failure beyond form a new stable
+   run, traced by 3.-4. (seen: windows 0.01-0.05 deg wide at a grazing end past a
+   Neimark-Sacker band).
 
 Where no gait lies beyond the bracket, regula falsi has nothing to work on there; the
 constraint monitors of the stable gaits do: a monitor that falls toward zero is extrapolated
@@ -591,9 +592,9 @@ def _branch_end_search(pts, evaluate, tol, done: dict, notes: list) -> list:
     first point without a gait: the unstable branch ends between the last unstable gait and
     that point (a constraint, a fall). Gaits near a branch's end can be stable again (seen on
     the consistent nominal: l_bx = 0.04 m and I_b = 0.00199, past a Neimark-Sacker band, 0.01
-    and 0.05 deg wide at the grazing end), where no coarse point lies. (Gaits of unknown
-    stability count as the branch too: near a constraint the perturbed steps cross it.) The end is located to
-    ``tol`` [deg] without multipliers (the clearance or knee-margin secant, else bisection)
+    and 0.05 deg wide at the grazing end), where no coarse point lies. Gaits of unknown
+    stability count as the branch too (near a constraint the perturbed steps cross it), but
+    at least one gait beyond must be unstable. The end is located to ``tol`` [deg] without multipliers (the clearance or knee-margin secant, else bisection)
     and the gait there solved with multipliers (within the perturbed steps' reach of the
     constraint, ``tol`` farther in). Returns the points solved if that gait is stable and not
     among ``pts`` yet (a sliver to trace: its gait and the failure beyond bound a new stable
