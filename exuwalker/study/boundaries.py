@@ -630,18 +630,27 @@ def _branch_end(evaluate, a: Point, b: Point, tol: float, inner: Optional[Point]
     """The points solved locating where the branch through the gait ``a`` ends before ``b``
     (no gait; ``d`` = +-1 the slope direction from a to b) to ``tol`` [deg]: gaits without
     multipliers (next slope: the nearest monitor zero of the secant through ``inner`` and a,
-    stepped 0.45 tol toward a after a failure and past it after a gait, else the bracket's
-    middle), then the last one with multipliers (if they are unknown, ``tol`` farther toward
+    stepped 0.45 tol toward a after a failure and past it after a gait; without one, first
+    0.9 tol short of b, then the bracket's middle), then the last one with multipliers (if they are unknown, ``tol`` farther toward
     ``a``, twice at most, not past ``limit``: the first gait beyond the window's end); the
     last point returned is that gait."""
     solved = []
     side = -1.0
-    for _ in range(BRANCH_END_EVALS):
+    for n in range(BRANCH_END_EVALS):
         if abs(b.slope - a.slope) <= tol:
             break
         lo, hi = sorted((a.slope, b.slope))
         zs = [z for z in (monitor_zero(inner, a, k) for k in MONITORS) if z is not None and lo < z < hi]
-        s = min(zs, key=lambda z: abs(z - a.slope)) + 0.45 * tol * d * side if zs else 0.5 * (lo + hi)
+        if zs:
+            s = min(zs, key=lambda z: abs(z - a.slope)) + 0.45 * tol * d * side
+        elif n == 0:
+            # no constraint in sight: first just short of the failure (a coarse solve from a
+            # distant warm start fails where the branch goes on: seen on the first design, the
+            # unstable branch past its period doubling reaching -5.49 deg where the coarse
+            # -5.5 deg had failed; bisection took 8 solves to get there)
+            s = b.slope - 0.9 * tol * d
+        else:
+            s = 0.5 * (lo + hi)
         if not lo + 0.05 * tol < s < hi - 0.05 * tol:
             s = 0.5 * (lo + hi)
         c = evaluate(s, a, False, "branch_end", behind=inner)
