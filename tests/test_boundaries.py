@@ -664,12 +664,12 @@ def test_a_constraint_end_with_gaits_of_unknown_stability_beyond_is_not_searched
     assert not any("ends near" in n for n in tr.notes)
 
 
-def test_a_branch_that_reaches_a_spurious_coarse_failure_costs_two_solves():
+def test_a_branch_end_without_a_constraint_in_sight_is_not_searched():
     """Past a period doubling at -3.77 deg the gaits are unstable down to the end of the
     studied slopes, but the coarse solve at -5.5 deg failed (Newton from a distant warm start;
-    seen on the first design). Without a constraint in sight the branch-end search tries just
-    short of the failure first: one solve without multipliers and one with them, where
-    bisection took 8."""
+    seen on the first design, where bisection took 8 solves per value to get there). No
+    constraint monitor falls toward zero: the failure is not where the branch meets a
+    constraint, and no branch-end search is made."""
     law = Law(period_doubling_at(-3.77), [(-5.5, -5.4995, "knee_collapse")],
               monitors=lambda s: {"clearance": 0.02, "knee_margin": 0.2})
     sources = []
@@ -679,5 +679,4 @@ def test_a_branch_that_reaches_a_spurious_coarse_failure_costs_two_solves():
         return law.evaluate(s, warm, full, source, behind)
     tr = trace_value(law.coarse([-5.5, -4.5, -3.5, -2.5, -1.5, -0.5]), evaluate, TOL)
     assert len(tr.windows) == 1 and tr.windows[0].lo.type == "period_doubling"
-    assert sources.count("branch_end") == 2
-    assert any("ends near -5.49" in n and "unstable there" in n for n in tr.notes)
+    assert sources.count("branch_end") == 0 and not any("ends near" in n for n in tr.notes)

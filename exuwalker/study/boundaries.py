@@ -590,7 +590,9 @@ def _branch_end_search(pts, evaluate, tol, done: dict, notes: list) -> list:
     """Step 6 of the module doc: beyond each end of a stable run (``pts``: every gait solved
     with multipliers and the failures, sorted by slope), over gaits that are not stable, to the
     first point without a gait: the unstable branch ends between the last unstable gait and
-    that point (a constraint, a fall). Gaits near a branch's end can be stable again (seen on
+    that point. Where a constraint monitor of the last two gaits (clearance, knee margin)
+    falls to zero in that gap, the branch ends at that constraint, and gaits near such an
+    end can be stable again (seen on
     the consistent nominal: l_bx = 0.04 m and I_b = 0.00199, past a Neimark-Sacker band, 0.01
     and 0.05 deg wide at the grazing end), where no coarse point lies. Gaits of unknown
     stability count as the branch too (near a constraint the perturbed steps cross it), but
@@ -615,6 +617,13 @@ def _branch_end_search(pts, evaluate, tol, done: dict, notes: list) -> list:
                 if last.gait is None:           # a point restored from a row: no warm start
                     continue
                 inner = pts[j - 2 * d] if pts[j - 2 * d].converged else None
+                lo, hi = sorted((last.slope, fail.slope))
+                if not any(z is not None and lo < z <= hi for z in (monitor_zero(inner, last, k) for k in MONITORS)):
+                    # no constraint in sight: the failure beyond is not where the branch meets
+                    # one (on the first design: Newton from a distant warm start failing at a
+                    # coarse slope the unstable branch reaches; bisection took 8 solves to get
+                    # there, in 13 of 14 searches, for nothing)
+                    continue
                 done[key] = _branch_end(evaluate, last, fail, tol, inner, d, pts[i_in + d].slope)
                 end = done[key][-1]
                 notes.append(f"the branch beyond the window end at {pts[i_in].slope:g} deg ends near "
@@ -630,27 +639,18 @@ def _branch_end(evaluate, a: Point, b: Point, tol: float, inner: Optional[Point]
     """The points solved locating where the branch through the gait ``a`` ends before ``b``
     (no gait; ``d`` = +-1 the slope direction from a to b) to ``tol`` [deg]: gaits without
     multipliers (next slope: the nearest monitor zero of the secant through ``inner`` and a,
-    stepped 0.45 tol toward a after a failure and past it after a gait; without one, first
-    0.9 tol short of b, then the bracket's middle), then the last one with multipliers (if they are unknown, ``tol`` farther toward
+    stepped 0.45 tol toward a after a failure and past it after a gait, else the bracket's
+    middle), then the last one with multipliers (if they are unknown, ``tol`` farther toward
     ``a``, twice at most, not past ``limit``: the first gait beyond the window's end); the
     last point returned is that gait."""
     solved = []
     side = -1.0
-    for n in range(BRANCH_END_EVALS):
+    for _ in range(BRANCH_END_EVALS):
         if abs(b.slope - a.slope) <= tol:
             break
         lo, hi = sorted((a.slope, b.slope))
         zs = [z for z in (monitor_zero(inner, a, k) for k in MONITORS) if z is not None and lo < z < hi]
-        if zs:
-            s = min(zs, key=lambda z: abs(z - a.slope)) + 0.45 * tol * d * side
-        elif n == 0:
-            # no constraint in sight: first just short of the failure (a coarse solve from a
-            # distant warm start fails where the branch goes on: seen on the first design, the
-            # unstable branch past its period doubling reaching -5.49 deg where the coarse
-            # -5.5 deg had failed; bisection took 8 solves to get there)
-            s = b.slope - 0.9 * tol * d
-        else:
-            s = 0.5 * (lo + hi)
+        s = min(zs, key=lambda z: abs(z - a.slope)) + 0.45 * tol * d * side if zs else 0.5 * (lo + hi)
         if not lo + 0.05 * tol < s < hi - 0.05 * tol:
             s = 0.5 * (lo + hi)
         c = evaluate(s, a, False, "branch_end", behind=inner)
