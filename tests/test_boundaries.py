@@ -633,7 +633,7 @@ def test_a_stable_sliver_at_the_grazing_end_beyond_a_neimark_sacker_band_is_foun
     assert got == [(-5.5, "slope_range", -2.43, "neimark_sacker"), (-2.30, "neimark_sacker", -2.25, "scuffing")]
     assert all(abs(w.hi.bracket[1] - w.hi.bracket[0]) <= TOL and abs(w.lo.bracket[1] - w.lo.bracket[0]) <= TOL
                for w in tr.windows[1:])
-    assert any("ends near -2.25" in n and "a stable gait" in n for n in tr.notes)
+    assert any("ends near -2.25" in n and n.endswith(" stable") for n in tr.notes)
 
 
 def test_an_unstable_branch_end_adds_no_window():
@@ -647,7 +647,7 @@ def test_an_unstable_branch_end_adds_no_window():
     tr = trace_value(coarse, law.evaluate, TOL, done=done)
     assert [(round(w.lo.slope, 2), round(w.hi.slope, 2), w.hi.type) for w in tr.windows] == \
         [(-5.5, -2.43, "neimark_sacker")]
-    assert sum("ends near" in n for n in tr.notes) == 1 and "unstable there" in tr.notes[-1]
+    assert sum("ends near" in n for n in tr.notes) == 1 and tr.notes[-1].endswith(" unstable")
     calls = law.calls
     trace_value(coarse, law.evaluate, TOL, done=done)
     assert law.calls == calls

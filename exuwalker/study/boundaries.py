@@ -584,6 +584,9 @@ def _peak_search(pts, evaluate, margin, searched: set, notes: list, min_gap: flo
 #: most solves of one branch-end search (step 6 of the module doc): from a coarse step of
 #: 1 deg to the location tolerance 0.01 deg the monitor's secant takes 2-4, bisection 7
 BRANCH_END_EVALS = 10
+#: where the branch's end lies more than this many location tolerances beyond its last gait
+#: with multipliers, the gait midway between them is solved with multipliers too
+BRANCH_MID_GAP = 5.0
 
 
 def _branch_end_search(pts, evaluate, tol, done: dict, notes: list) -> list:
@@ -625,11 +628,13 @@ def _branch_end_search(pts, evaluate, tol, done: dict, notes: list) -> list:
                     # there, in 13 of 14 searches, for nothing)
                     continue
                 done[key] = _branch_end(evaluate, last, fail, tol, inner, d, pts[i_in + d].slope)
-                end = done[key][-1]
+                full = [p for p in done[key] if not p.presumed and p.converged]
                 notes.append(f"the branch beyond the window end at {pts[i_in].slope:g} deg ends near "
-                             f"{end.slope:.3f} deg: {'a stable gait there' if end.stable else end.cls + ' there'}")
+                             f"{max((p.slope for p in done[key] if p.converged), key=lambda v: v * d, default=last.slope):.3f}"
+                             " deg; gaits with multipliers there: "
+                             + (", ".join(f"{p.slope:.3f} {p.cls}" for p in full) or "none"))
             found = done[key]
-            if found and found[-1].stable and found[-1].slope not in have:
+            if any(p.stable and not p.presumed and p.slope not in have for p in found):
                 return found
     return []
 
@@ -641,10 +646,12 @@ def _branch_end(evaluate, a: Point, b: Point, tol: float, inner: Optional[Point]
     multipliers (next slope: the nearest monitor zero of the secant through ``inner`` and a,
     stepped 0.45 tol toward a after a failure and past it after a gait, else the bracket's
     middle), then the last one with multipliers (if they are unknown, ``tol`` farther toward
-    ``a``, twice at most, not past ``limit``: the first gait beyond the window's end); the
-    last point returned is that gait."""
+    ``a``, twice at most, not past ``limit``: the first gait beyond the window's end); if
+    that gait is not stable and lies more than BRANCH_MID_GAP tol from ``a``, also the gait
+    midway between them with multipliers."""
     solved = []
     side = -1.0
+    first = a
     for _ in range(BRANCH_END_EVALS):
         if abs(b.slope - a.slope) <= tol:
             break
@@ -666,6 +673,11 @@ def _branch_end(evaluate, a: Point, b: Point, tol: float, inner: Optional[Point]
         solved.append(c)
         if c.cls != "unknown":
             break
+    if not solved[-1].stable and abs(a.slope - first.slope) > BRANCH_MID_GAP * tol:
+        # the gaits between the last one with multipliers and the end: their middle (seen:
+        # I_b = 0.00199 on the consistent nominal, max|lambda| 1.04 at -3.0 deg, stable gaits
+        # at -2.95..-2.93, the end at -2.84 with unknown stability)
+        solved.append(evaluate(0.5 * (a.slope + first.slope), first, True, "branch_end"))
     return solved
 
 

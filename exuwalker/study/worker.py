@@ -27,6 +27,7 @@ import time
 import traceback
 from collections import OrderedDict
 from pathlib import Path
+from typing import Optional
 
 import numpy as np
 import yaml
@@ -558,6 +559,7 @@ def _seed_pass(spec) -> dict:
         missing.add(pt, march)
         notes.append(f"window seeded from value index {h['from']} at {s:g} deg")
     windows += missing.windows
+    notes += missing.notes
     return dict(rows=[], extra_rows=extra_rows, windows=windows, notes=notes, log=[], anchor_converged=True)
 
 
@@ -571,10 +573,14 @@ def _trace_value(pts, evaluate, spec, map_at, dip_margin, done=None):
                        period_two=_period_two(map_at, spec) if _wants_period_two(spec) else None, done=done)
 
 
-def _trace(pts, evaluate, spec, map_at, done=None) -> list[dict]:
+def _trace(pts, evaluate, spec, map_at, done=None, notes: Optional[list] = None) -> list[dict]:
     """The windows (dicts) traced from points without a dip search (seeds, probes); ``done``:
-    boundaries.trace_value's cache of located ends."""
-    return [w.to_dict() for w in _trace_value(pts, evaluate, spec, map_at, -1.0, done).windows]
+    boundaries.trace_value's cache of located ends; the trace's notes are appended to
+    ``notes`` (those not there yet: a value traced again repeats them)."""
+    tr = _trace_value(pts, evaluate, spec, map_at, -1.0, done)
+    if notes is not None:
+        notes.extend(n for n in tr.notes if n not in notes)
+    return [w.to_dict() for w in tr.windows]
 
 
 class _Traced:
@@ -589,7 +595,7 @@ class _Traced:
 
     def __init__(self, evaluate, spec, map_at, points=()):
         self._evaluate, self.spec, self.map_at = evaluate, spec, map_at
-        self.points, self.done, self.windows = list(points), {}, []
+        self.points, self.done, self.windows, self.notes = list(points), {}, [], []
 
     def evaluate(self, *args, **kw):
         p = self._evaluate(*args, **kw)
@@ -601,7 +607,7 @@ class _Traced:
         self.points.append(pt)
         if march:
             _march(pt, self.evaluate, self.spec)
-        self.windows = _trace(self.points, self.evaluate, self.spec, self.map_at, self.done)
+        self.windows = _trace(self.points, self.evaluate, self.spec, self.map_at, self.done, self.notes)
 
 
 def _march_window(pt, evaluate, spec, map_at) -> list[dict]:
@@ -649,7 +655,8 @@ def _probe(spec) -> dict:
         pt = point_of(s0, g, True, row)
         if pt.stable:
             traced.add(pt, march=True)
-    return dict(rows=[], extra_rows=extra_rows, windows=traced.windows, notes=[], log=[], anchor_converged=True)
+    return dict(rows=[], extra_rows=extra_rows, windows=traced.windows, notes=traced.notes, log=[],
+                anchor_converged=True)
 
 
 def _arc(spec) -> dict:
