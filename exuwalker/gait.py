@@ -258,9 +258,9 @@ def shoot(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
     """Newton shooting for P^k(x) = x from the guess x0 (``first``: the StepResult P(x0) if
     already computed, e.g. by ``frozen_at``, whose controlled step differs from the frozen
     replay by ~1e-12). The Jacobian is computed by finite
-    differences at the start (or taken from ``jacobian0``), refreshed when the step grows, and
-    updated by Broyden's rank-one formula in between (recomputed at most
-    ``MAX_JACOBIAN_REFRESHES`` times when it stops giving descent). Never raises for a failing step: returns
+    differences at the start (or taken from ``jacobian0``), updated by Broyden's rank-one
+    formula, and recomputed when it stops giving descent (at most ``MAX_JACOBIAN_REFRESHES``
+    times). Never raises for a failing step: returns
     a GaitResult with ``converged=False`` and the reason. The multipliers come from a central-
     difference Jacobian with the relative step ``stability_eps``: large against the map's
     tiny jumps when an event crosses a point of the fixed time grid (~1e-10 for the nominal

@@ -163,6 +163,11 @@ def monitor_zero(inner: Optional[Point], a: Point, key: str) -> Optional[float]:
     return a.slope + m1 * (a.slope - inner.slope) / (m0 - m1)
 
 
+def monitor_zeros(inner: Optional[Point], a: Point) -> list[float]:
+    """The slopes [deg] of :func:`monitor_zero` for every constraint monitor that has one."""
+    return [z for z in (monitor_zero(inner, a, k) for k in MONITORS) if z is not None]
+
+
 def constraint_zero(inner: Optional[Point], inside: Point, outside: Point) -> Optional[tuple[str, float]]:
     """(boundary type, slope [deg]) of the constraint monitor whose secant zero lies between
     ``inside`` and at most one bracket width beyond ``outside`` (the nearest such), else None."""
@@ -267,7 +272,7 @@ def locate(evaluate: Evaluate, a: Point, b: Point, tol: float, presume_below: fl
             if s_q is not None:
                 s_rf = s_q
         elif b.cls in ("no_gait", "unknown"):
-            zs = [z for z in (monitor_zero(inner, a, k) for k in MONITORS) if z is not None]
+            zs = monitor_zeros(inner, a)
             fs = [(z - a.slope) / width for z in zs]
             if any(0.0 < f < 1.0 for f in fs):
                 s_rf = min((z for z, f in zip(zs, fs) if 0.0 < f < 1.0), key=lambda z: abs(z - a.slope))
@@ -590,21 +595,18 @@ BRANCH_MID_GAP = 5.0
 
 
 def _branch_end_search(pts, evaluate, tol, done: dict, notes: list) -> list:
-    """Step 6 of the module doc: beyond each end of a stable run (``pts``: every gait solved
-    with multipliers and the failures, sorted by slope), over gaits that are not stable, to the
-    first point without a gait: the unstable branch ends between the last unstable gait and
-    that point. Where a constraint monitor of the last two gaits (clearance, knee margin)
-    falls to zero in that gap, the branch ends at that constraint, and gaits near such an
-    end can be stable again (seen on
-    the consistent nominal: l_bx = 0.04 m and I_b = 0.00199, past a Neimark-Sacker band, 0.01
-    and 0.05 deg wide at the grazing end), where no coarse point lies. Gaits of unknown
-    stability count as the branch too (near a constraint the perturbed steps cross it), but
-    at least one gait beyond must be unstable. The end is located to ``tol`` [deg] without multipliers (the clearance or knee-margin secant, else bisection)
-    and the gait there solved with multipliers (within the perturbed steps' reach of the
-    constraint, ``tol`` farther in). Returns the points solved if that gait is stable and not
-    among ``pts`` yet (a sliver to trace: its gait and the failure beyond bound a new stable
-    run), else []. Searches are kept in ``done`` (trace_value's cache of located ends) under
-    ("branch_end", slope of the last unstable gait, slope of the failure)."""
+    """Step 6 of the module doc. Beyond each end of a stable run (``pts``: every gait solved
+    with multipliers and the failures, sorted by slope), over gaits that are not stable (of
+    unknown stability too: near a constraint the perturbed steps cross it; at least one
+    unstable), to the first point without a gait: the unstable branch ends in between. Where
+    a constraint monitor (clearance, knee margin) of its last two gaits falls to zero in that
+    gap, the branch ends at the constraint, and gaits near such an end can be stable again
+    where no coarse point lies (seen on the consistent nominal, l_bx = 0.04 m and I_b =
+    0.00199: 0.01 and 0.05 deg wide past a Neimark-Sacker band). The end is located by
+    :func:`_branch_end`. Returns its points if one of its gaits with multipliers is stable
+    and not among ``pts`` (a sliver to trace), else []. Searches are cached in ``done``
+    (trace_value's cache of located ends) under ("branch_end", last gait's slope, failure's
+    slope)."""
     have = {p.slope for p in pts}
     for i0, i1 in _runs(pts):
         for i_in, d in ((i0, -1), (i1, 1)):
@@ -621,18 +623,17 @@ def _branch_end_search(pts, evaluate, tol, done: dict, notes: list) -> list:
                     continue
                 inner = pts[j - 2 * d] if pts[j - 2 * d].converged else None
                 lo, hi = sorted((last.slope, fail.slope))
-                if not any(z is not None and lo < z <= hi for z in (monitor_zero(inner, last, k) for k in MONITORS)):
+                if not any(lo < z <= hi for z in monitor_zeros(inner, last)):
                     # no constraint in sight: the failure beyond is not where the branch meets
                     # one (on the first design: Newton from a distant warm start failing at a
                     # coarse slope the unstable branch reaches; bisection took 8 solves to get
                     # there, in 13 of 14 searches, for nothing)
                     continue
-                done[key] = _branch_end(evaluate, last, fail, tol, inner, d, pts[i_in + d].slope)
-                full = [p for p in done[key] if not p.presumed and p.converged]
-                notes.append(f"the branch beyond the window end at {pts[i_in].slope:g} deg ends near "
-                             f"{max((p.slope for p in done[key] if p.converged), key=lambda v: v * d, default=last.slope):.3f}"
-                             " deg; gaits with multipliers there: "
-                             + (", ".join(f"{p.slope:.3f} {p.cls}" for p in full) or "none"))
+                done[key] = found = _branch_end(evaluate, last, fail, tol, inner, d, pts[i_in + d].slope)
+                end = max([last.slope] + [p.slope for p in found if p.converged], key=lambda v: v * d)
+                full = ", ".join(f"{p.slope:.3f} {p.cls}" for p in found if p.converged and not p.presumed)
+                notes.append(f"the branch beyond the window end at {pts[i_in].slope:g} deg ends near {end:.3f} "
+                             f"deg; gaits with multipliers there: {full or 'none'}")
             found = done[key]
             if any(p.stable and not p.presumed and p.slope not in have for p in found):
                 return found
@@ -656,7 +657,7 @@ def _branch_end(evaluate, a: Point, b: Point, tol: float, inner: Optional[Point]
         if abs(b.slope - a.slope) <= tol:
             break
         lo, hi = sorted((a.slope, b.slope))
-        zs = [z for z in (monitor_zero(inner, a, k) for k in MONITORS) if z is not None and lo < z < hi]
+        zs = [z for z in monitor_zeros(inner, a) if lo < z < hi]
         s = min(zs, key=lambda z: abs(z - a.slope)) + 0.45 * tol * d * side if zs else 0.5 * (lo + hi)
         if not lo + 0.05 * tol < s < hi - 0.05 * tol:
             s = 0.5 * (lo + hi)

@@ -462,7 +462,7 @@ def _from_neighbour(spec, h, slope, map_at, known=None):
     # the first substep starts from the hint's Jacobian (the neighbour's, at its gait; a
     # fresh one costs 8 walking steps, a third of a coexistence seed's), each later one
     # from the last one's
-    J = np.asarray(h["jacobian"], float) if h.get("jacobian") is not None else None
+    J = _matrix(h.get("jacobian"))
     src = h.get("from_changes")
     if src:
         changes, axes = spec["task"]["changes"], spec["task"]["axes"]
@@ -481,6 +481,12 @@ def _from_neighbour(spec, h, slope, map_at, known=None):
     if not g.converged or _distance(g.fixed_point, known) <= SAME_GAIT:
         return g
     return _solve(map_at(slope), g.fixed_point, g.jacobian, search, max_iter=search["max_iter"], estimate=False)
+
+
+def _matrix(rows) -> Optional[np.ndarray]:
+    """A Jacobian stored as nested lists (a row's ``jacobian``, an end's ``jacobian_inside``)
+    as an array; None stays None (Newton then differences one afresh)."""
+    return None if rows is None else np.asarray(rows, float)
 
 
 #: [rad, rad/s] a seeded gait this close to the value's own gait at that slope is that gait
@@ -744,8 +750,8 @@ def _arc(spec) -> dict:
         z = ea.get("monitor_zero") if ea.get("monitor_zero") is not None else ea["slope"]
         dB_ds = -m_in / (z - ea["bracket"][0]) if m_in and z != ea["bracket"][0] else -1e-3 * outward
         inside = 1.0
-    J_a = np.asarray(ea["jacobian_inside"], float) if ea.get("jacobian_inside") is not None else None
-    start = ArcPoint(to_axis(arc["p"][0]), ea["slope"], warm=(np.asarray(ea["x_inside"], float), ea["bracket"][0], J_a, None))
+    start = ArcPoint(to_axis(arc["p"][0]), ea["slope"],
+                     warm=(np.asarray(ea["x_inside"], float), ea["bracket"][0], _matrix(ea.get("jacobian_inside")), None))
     tr = trace_arc(boundary, start, (to_axis(arc["p"][1]), eb["slope"]), dB_ds, tol, inside=inside,
                    n_sub=arc.get("n_sub", 2), max_points=arc.get("max_points", 12),
                    confirm=None if monitor is None else confirm)
