@@ -371,11 +371,10 @@ def test_missing_windows_are_hinted_from_both_neighbours():
     assert all(h["window"]["lo"]["slope"] == -5.2 and h["from"] == 1 for j in (0, 2) for h in hints[j])
 
 
-def test_a_period_doubling_just_before_a_constraint_is_not_hidden_by_the_presumption():
-    """Near a constraint boundary the inner points are solved without multipliers while the
-    stable end's |lambda| is below 0.85. Here |lambda| climbs from 0.75 at -1.5 deg through 1
-    at -1.45 deg (period doubling) before the scuffing limit at -1.40: the final check of the
-    presumed-stable end catches it and the search goes on with multipliers."""
+def test_a_period_doubling_just_before_a_constraint_is_located():
+    """|lambda| climbs from 0.75 at -1.5 deg through 1 at -1.45 deg (period doubling) before the
+    scuffing limit at -1.40: the window ends at the period doubling, not at the constraint
+    (every point toward the constraint is solved with multipliers)."""
     law = Law(lambda s: complex(-(0.5 + 5.0 * max(0.0, s + 1.55)), 0.0), [(-1.40, 0.0, "scuffing")])
     tr = trace_value(law.coarse(SLOPES), law.evaluate, TOL)
     hi = tr.windows[0].hi
@@ -680,3 +679,29 @@ def test_a_branch_end_without_a_constraint_in_sight_is_not_searched():
     tr = trace_value(law.coarse([-5.5, -4.5, -3.5, -2.5, -1.5, -0.5]), evaluate, TOL)
     assert len(tr.windows) == 1 and tr.windows[0].lo.type == "period_doubling"
     assert sources.count("branch_end") == 0 and not any("ends near" in n for n in tr.notes)
+
+
+def test_an_unstable_band_before_a_constraint_end_is_not_presumed_stable():
+    """The first design's l_bx = 0.04 m (default Fig. 7 study of 2026-12-20): max|lambda|
+    0.60 at the coarse -2.5 deg, an unstable band (a real multiplier above +1, up to 1.41
+    near -1.8 deg), stable gaits again from ~-1.65 deg to the scuffing end at -1.515, and no
+    coarse point in the band. locate used to solve the points toward the scuffing end without
+    multipliers (max|lambda| 0.60 < 0.85 at the stable end) and to check only the last one,
+    so the window ran across the band to the scuffing end. Every point now gets multipliers:
+    the window ends where the band begins (a fold: a real multiplier through +1), located to
+    the tolerance. (The stable stretch beyond the band is not claimed here: the branch-end
+    search runs only where the clearance of the branch's last gaits extrapolates to zero
+    before the failure, which this law's does not.)"""
+    def lead(s):                        # 0.60 at -2.5, 1.41 at -1.85, back below 1 at -1.63
+        return complex(0.6 + 0.81 * max(0.0, 1.0 - ((s + 1.85) / 0.32) ** 2), 0.0)
+
+    def clearance(s):                   # curved (as the walker's): its secant from -3.5, -2.5 overshoots
+        return 0.01 * (1.0 - ((s + 3.515) / 2.0) ** 2)
+    law = Law(lead, [(-1.515, 0.0, "scuffing")], monitors=lambda s: {"clearance": clearance(s), "knee_margin": 0.2})
+    tr = trace_value(law.coarse([-5.5, -4.5, -3.5, -2.5, -1.5, -0.5]), law.evaluate, TOL)
+    band = (-1.85 - 0.32 * math.sqrt(0.4 / 0.81), -1.85 + 0.32 * math.sqrt(0.4 / 0.81))
+    w = tr.windows[0]
+    assert (w.lo.type, w.hi.type) == ("slope_range", "fold") and abs(w.hi.slope - band[0]) <= TOL
+    assert min(w.hi.bracket) <= band[0] <= max(w.hi.bracket)
+    for w in tr.windows:
+        assert not (w.lo.slope < band[0] + TOL and w.hi.slope > band[1] - TOL), tr.windows    # none across the band

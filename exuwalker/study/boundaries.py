@@ -219,18 +219,18 @@ Evaluate = Callable[..., Point]      # evaluate(slope_deg, warm: Point, full: bo
                                     #          a gait farther from the target, for a secant guess)
 
 
-def locate(evaluate: Evaluate, a: Point, b: Point, tol: float, presume_below: float = 0.85,
+def locate(evaluate: Evaluate, a: Point, b: Point, tol: float,
            max_evals: int = 40, inner: Optional[Point] = None) -> tuple[Point, Point, list[Point]]:
     """Shrink the bracket (a stable, b not) to |b - a| <= tol [deg]. Regula falsi (Illinois) on
     max |lambda| - 1 while both ends have multipliers; where b has no gait, the nearest zero of
     a constraint monitor falling toward it (secant through ``inner``, a stable gait farther
     from the boundary, and a; both move as stable gaits are found) if it lies inside the
     bracket; bisection otherwise. A new gait is
-    warm-started from the stable end. Where the far end has no gait and the stable end's max
-    |lambda| is below ``presume_below``, the inner points are solved without multipliers (a
-    converged gait counts as stable: max |lambda| cannot climb from below 0.85 past 1 inside a
-    bracket that short on any walker seen); the final stable end is always solved with them,
-    and if it proves unstable the bracket is searched again with multipliers. An outside end
+    warm-started from the stable end. Every point is solved with multipliers, also toward an
+    end without a gait: a converged gait is not presumed stable (it was, where the stable
+    end's max |lambda| was below 0.85, and the first design's l_bx = 0.04 m then had a window
+    across an unstable band: max |lambda| 0.60 at -2.5 deg, 1.41 at -1.8, below 1 again from
+    -1.65 to the scuffing end at -1.515; only the last point was checked). An outside end
     without a gait that was solved from farther than twice the final bracket is solved again
     from the final stable end (Newton from a distant warm start can fail where a gait exists:
     seen 0.04 deg short of a grazing end, and a whole coarse step short of a steep end); if a
@@ -244,8 +244,6 @@ def locate(evaluate: Evaluate, a: Point, b: Point, tol: float, presume_below: fl
     side = 0
     fa = a.lam - 1.0
     fb = b.lam - 1.0
-    lam_in = a.lam                  # max |lambda| at the last stable end that has it
-    a_full = a                      # the last stable end solved with multipliers
     for _ in range(max_evals):
         if abs(b.slope - a.slope) <= tol:
             if not (b.cls == "no_gait" and b.warm_distance > 2.0 * abs(b.slope - a.slope) + 1e-12):
@@ -256,7 +254,7 @@ def locate(evaluate: Evaluate, a: Point, b: Point, tol: float, presume_below: fl
             if not c.stable:
                 b, fb = c, c.lam - 1.0
                 break
-            inner, a, fa, lam_in, a_full = a, c, c.lam - 1.0, c.lam, c
+            inner, a, fa = a, c, c.lam - 1.0
             if not outs:
                 raise _OutsideStable(c, solved)
             b = outs.pop()
@@ -295,17 +293,12 @@ def locate(evaluate: Evaluate, a: Point, b: Point, tol: float, presume_below: fl
             lo, hi = sorted((a.slope, b.slope))
             if lo + 0.05 * tol < s_rf < hi - 0.05 * tol:
                 s = s_rf
-        # the solve that closes the bracket if it is stable gets multipliers: then it need not
-        # be solved again to verify a presumed end
-        full = not (b.cls == "no_gait" and lam_in < presume_below) or abs(s - b.slope) <= tol
-        c = evaluate(s, a, full, "locate", behind=inner)
+        c = evaluate(s, a, True, "locate", behind=inner)
         c.warm_distance = abs(s - a.slope)
         solved.append(c)
         if c.stable:
             inner = a
-            a, fa = c, (c.lam - 1.0 if not c.presumed else fa)
-            lam_in = lam_in if c.presumed else c.lam
-            a_full = a_full if c.presumed else c
+            a, fa = c, c.lam - 1.0
             if side == 1:
                 fb *= 0.5
             side = 1
@@ -315,13 +308,6 @@ def locate(evaluate: Evaluate, a: Point, b: Point, tol: float, presume_below: fl
             if side == -1:
                 fa *= 0.5
             side = -1
-    if a.presumed:
-        c = evaluate(a.slope, a, True, "locate")
-        solved.append(c)
-        if c.stable:
-            a = c
-        else:      # the presumption failed: search on from the last verified end, with multipliers
-            raise _Presumption(a_full, c, solved)
     return a, b, solved
 
 
@@ -349,15 +335,6 @@ class _OutsideStable(Exception):
     def __init__(self, point, solved):
         super().__init__("the coarse point beyond the window is a stable gait")
         self.point, self.solved = point, solved
-
-
-class _Presumption(Exception):
-    """A presumed-stable end proved not stable (unstable, or its perturbed steps fail): the
-    bracket to search on with multipliers is (inside, outside); ``solved`` so far."""
-
-    def __init__(self, inside, outside, solved):
-        super().__init__("presumed stable gait is not stable")
-        self.inside, self.outside, self.solved = inside, outside, solved
 
 
 def _vertex(l: Point, m: Point, r: Point, peak: bool = False) -> float:
@@ -800,16 +777,9 @@ def _constraint_end(a: Point, b: Point, candidates) -> Optional[tuple[str, float
 
 
 def _locate_end(evaluate, a, b, tol, out, estimate, period_two, inner=None) -> End:
-    first, earlier = a, []
-    try:
-        a, b, solved = locate(evaluate, a, b, tol, inner=inner)
-    except _Presumption as p:
-        out.points.extend(p.solved)
-        earlier = p.solved
-        a, b, solved = locate(evaluate, p.inside, p.outside, tol, presume_below=-1.0,
-                              inner=_behind(p.inside, p.outside, [inner, first] + p.solved))
+    first = a
+    a, b, solved = locate(evaluate, a, b, tol, inner=inner)
     out.points.extend(solved)
-    solved = earlier + solved
     placed = _constraint_end(a, b, [inner, first] + solved)
     kind = placed[0] if placed is not None else _type_without_monitors(a, b)
     end = End(0.5 * (a.slope + b.slope) if placed is None else placed[2], kind, [a.slope, b.slope],
