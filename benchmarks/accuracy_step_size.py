@@ -7,7 +7,7 @@ generalized-alpha step sizes h (and fine restart steps), against
 
 with the median time per walking step (interleaved over the settings, 5 repetitions).
 
-    python benchmarks/accuracy.py [--out benchmarks/results/accuracy.json]
+    python benchmarks/accuracy_step_size.py [--out benchmarks/results/accuracy_step_size.json]
 """
 import argparse
 import statistics
@@ -43,7 +43,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--model", default=str(ROOT / "models" / "nominal_stop.yaml"))
     ap.add_argument("--reps", type=int, default=5)
-    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "accuracy.json"))
+    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "accuracy_step_size.json"))
     a = ap.parse_args()
     p = load_model(a.model)
     t0 = time.perf_counter()

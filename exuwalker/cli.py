@@ -445,6 +445,11 @@ def tolerance_excess(rep: dict, tol_deg: float) -> dict:
 
 def cmd_validate(args):
     from .validate import validate_model
+    if args.against == "reference":
+        for flag, v in (("--contact-stiffness", args.contact_stiffness), ("--friction", args.friction)):
+            if v is not None:
+                raise ModelError(f"{flag} {v:g}: applies only with --against mujoco (the reference "
+                                 "formulation has no compliant contact)")
     p = _load(args)
     _need_x0(p)
     folder = out_dir(args.out) if args.out else None
@@ -481,6 +486,7 @@ def cmd_validate(args):
 def cmd_demo(args):
     model = resolve_model(args.model) if args.model else SHIPPED_MODELS / "nominal.yaml"
     p = load_model(model)
+    _need_x0(p)
     out = out_dir(args.out)
     print(f"exuwalker demo: finding the periodic gait of {model} ...", flush=True)
     t0 = time.perf_counter()
@@ -510,8 +516,10 @@ def cmd_study(args):
     from .study import load_study, run_study
     if args.workers is not None and args.workers < 1:
         raise ModelError(f"--workers must be >= 1, got {args.workers}")
+    if args.out is not None and not args.out.strip():
+        raise ModelError(f"--out must name a folder, got {args.out!r}")
     st = load_study(args.study)
-    out = Path(args.out) if args.out else st.output
+    out = Path(args.out) if args.out is not None else st.output
     n = args.workers
     where = f"Dask scheduler {args.scheduler}" if args.scheduler else f"{n or 'all'} worker process(es)"
     kind = "coarse slopes, boundaries located" if st.spec.method == "boundaries" else "slopes"
@@ -539,7 +547,8 @@ def cmd_study(args):
 
 def cmd_render_study(args):
     from .render import render_study
-    for f in render_study(args.out_dir, png=args.png):
+    png = out_file(args.png, "--png", FIGURE_TYPES) if args.png else None
+    for f in render_study(args.out_dir, png=png):
         print(f"wrote {f}")
     return 0
 
@@ -614,7 +623,7 @@ def build_parser():
 
     s = sub.add_parser("render-study", help="design maps (PNG) of a study results folder")
     s.add_argument("out_dir")
-    s.add_argument("--png", help="file for the Fig. 7 grid (default OUT_DIR/design_maps.png)")
+    s.add_argument("--png", help="file for the Fig. 7 grid (.png, .pdf or .svg; default OUT_DIR/design_maps.png)")
     s.set_defaults(func=cmd_render_study)
     return ap
 

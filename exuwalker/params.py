@@ -428,6 +428,13 @@ def format_validation_error(err: ValidationError, units: bool = False) -> str:
     elif e["type"] in ("too_short", "too_long"):
         msg = f"must have {ctx.get('min_length', ctx.get('max_length'))} items"
     tail = "" if e["type"] in ("missing", "model_type") or isinstance(got, dict) else f", got {got!r}"
+    if e["type"] == "missing":
+        # a misspelt required key shows up as the key missing plus an unknown key beside it
+        typo = next((x["loc"][-1] for x in err.errors()[1:] if x["type"] == "extra_forbidden"
+                     and tuple(x["loc"][:-1]) == tuple(e["loc"][:-1])), None)
+        if typo is not None:
+            where = ".".join(str(p) for p in parts[:-1])
+            tail = f" ({where + ' has' if where else 'there is'} the unknown key {typo!r}: a typo?)"
     return f"{loc or 'model'} {msg}{tail}"
 
 
@@ -456,6 +463,15 @@ def model_from_dict(d: dict, source: Optional[str] = None, base_dir: Optional[Pa
         foot = rolling_foot(p)               # the sole as the model rolls it
     except FootError as err:
         raise ModelError(str(err)) from None
+    if spec.solver.formulation == "tree":
+        # the minimal-coordinate tree holds only a point foot and straight knees
+        # (exuwalker.exudyn_tree): say so here, not in a traceback when the step map is built
+        arc = foot.as_arc()
+        if arc is None or arc[1] != 0.0:
+            raise ModelError(f"solver.formulation: tree needs point feet (foot.type: point), got foot.type "
+                             f"{spec.foot.type}")
+        if not p.knee_locked:
+            raise ModelError("solver.formulation: tree needs locked knees (knee.locked: true), got knee.locked false")
     if p.x0 is not None:
         from .kinematics import PENETRATION_TOL, swing_foot_gap
         gap = swing_foot_gap(p, foot, p.x0[:4])

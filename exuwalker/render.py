@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 import tempfile
 from pathlib import Path
 
@@ -531,7 +532,7 @@ def design_maps(panels, out_png, ncols: int = 4, title=None, dpi=150) -> Path:
     if any_unknown:
         handles.append(Patch(color=UNKNOWN_COLOR, label="stability unknown"))
     if any_missing:
-        handles.append(Patch(color=NOT_COMPUTED_COLOR, label="not computed (task failed)"))
+        handles.append(Patch(color=NOT_COMPUTED_COLOR, label="not computed (task failed or missing)"))
     handles.append(plt.Line2D([], [], marker="s", ls="none", color=NOMINAL_COLOR, label="nominal"))
     fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=9, frameon=False)
     if title:
@@ -696,6 +697,11 @@ def render_study(out, png=None, ncols: int = 4, dpi: int = 110) -> list[Path]:
     from .study.maps import study_maps
     out = Path(out)
     m = study_maps(out)
+    if m["missing"]:
+        n, n_all = len(m["missing"]), len(m["manifest"]["tasks"])
+        print(f"{out}: {n} of {n_all} tasks not computed yet (an interrupted run?), drawn as not computed; "
+              f"continue it with exuwalker study {m['manifest'].get('study_file') or 'STUDY'} --out {out} --resume",
+              file=sys.stderr, flush=True)
     if m["boundaries"] is not None:
         for folder in {out, Path(png).parent if png else out}:
             check_writable_folder(folder, error=ModelError, what="the figures")

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from exuwalker import cli
 from exuwalker.cli import main
@@ -114,3 +115,22 @@ def test_positive_int(text, ok):
     else:
         with pytest.raises(argparse.ArgumentTypeError, match=f"must be an integer >= 1, got '{text}'"):
             cli.positive_int(text)
+
+
+@pytest.mark.parametrize("flag, value", [("--friction", "0.5"), ("--contact-stiffness", "1e7")])
+def test_compliant_contact_options_need_mujoco(capsys, flag, value):
+    """--friction and --contact-stiffness set the compliant engine's contact; with the
+    reference formulation they were silently ignored."""
+    assert main(["validate", "nominal", "--steps", "1", flag, value]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"exuwalker: {flag} {float(value):g}: applies only with --against mujoco"), err
+
+
+def test_demo_without_initial_state_fails_before_it_starts(tmp_path, capsys):
+    d = yaml.safe_load((cli.SHIPPED_MODELS / "nominal.yaml").read_text())
+    d.pop("initial_state")
+    f = tmp_path / "m.yaml"
+    f.write_text(yaml.safe_dump(d))
+    assert main(["demo", "--model", str(f), "--out", str(tmp_path / "o")]) == 2
+    cap = capsys.readouterr()
+    assert cap.out == "" and "initial_state is required" in cap.err and not (tmp_path / "o").exists()

@@ -150,3 +150,21 @@ def test_ints_are_floats_and_numpy_floats_pass(nominal_dict):
     p = model_from_dict(nominal_dict)
     assert p.k == 2000.0 and isinstance(p.k, float)
     assert p.replace(**{"knee.stiffness": np.float64(1500.0)}).k == 1500.0
+
+
+@pytest.mark.parametrize("changes, message", [
+    ({}, "solver.formulation: tree needs point feet (foot.type: point), got foot.type rollover"),
+    ({"foot": {"type": "point"}}, "solver.formulation: tree needs locked knees (knee.locked: true)"),
+])
+def test_tree_formulation_needs_point_feet_and_locked_knees(nominal_dict, changes, message):
+    """An explicit ``formulation: tree`` that the model cannot have is an input error at load
+    time (it was a ValueError traceback when the step map was built, and a failed task in a
+    study)."""
+    nominal_dict.setdefault("solver", {})["formulation"] = "tree"
+    nominal_dict.update(changes)
+    with pytest.raises(ModelError) as e:
+        model_from_dict(nominal_dict)
+    assert message in str(e.value) and "\n" not in str(e.value)
+    nominal_dict["knee"]["locked"] = True
+    if changes:
+        model_from_dict(nominal_dict)          # point feet, locked knees: valid

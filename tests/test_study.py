@@ -46,6 +46,30 @@ def rows_of(out):
      "sweeps.0.parameter unknown model parameter, got 'thigh.bogus'"),
     (dict(grid2d=[{"x": {"parameter": "k", "values": [1.0]}, "y": {"parameter": "c", "values": [1.0]},
                    "color": "blue"}]), "grid2d.0.color must be one of"),
+    # meaningless studies that used to run (found by a user's tour of bad inputs, 2026-12-21)
+    (dict(name=" "), "name must not be empty, got ' '"),
+    (dict(output=""), "output must not be empty, got ''"),
+    (dict(sweeps=[]), "sweeps: a study needs at least one sweep (sweeps:) or 2-D sweep (grid2d:), got none"),
+    (dict(sweeps=[{"parameter": "thigh.inertia", "values": [0.0125]}, {"parameter": "I_a", "values": [0.013]}]),
+     "sweeps.1.parameter thigh.inertia is swept already by sweeps.0, got 'I_a'"),
+    (dict(sweeps=[{"parameter": "thigh.inertia", "values": [0.0125, 0.0125]}]),
+     "sweeps.0.values has 0.0125 twice"),
+    (dict(sweeps=[{"parameter": "thigh.inertia", "values": {"start": 0.01, "stop": 0.012, "num": 1}}]),
+     "sweeps.0.values num 1 gives the one value start (0.01) and ignores stop (0.012)"),
+    (dict(sweeps=[{"parameter": "thigh.inertia", "values": {"start": 0.012, "stop": 0.012, "num": 3}}]),
+     "sweeps.0.values start and stop are the same (0.012): num 3 would repeat one value"),
+    (dict(slopes={"start_deg": -2.25, "stop_deg": -2.8, "step_deg": 0.25}),
+     "slopes.stop_deg -2.8 is not on the grid from -2.25 deg in steps of 0.25 deg (it would end at -2.75 deg"),
+    (dict(slopes={"start_deg": -2.25, "stop_deg": -2.75, "step_deg": 0.25, "seed_every_deg": 0.1}),
+     "slopes.seed_every_deg must be a multiple of slopes.step_deg (0.25), got 0.1"),
+    (dict(boundaries={"slope_tol_deg": 0.05}), "boundaries: settings of method: boundaries, but the study's method is grid"),
+    (dict(method="boundaries", boundaries={"slope_tol_deg": 0.25}),
+     "boundaries.slope_tol_deg must be smaller than the coarse slope step slopes.step_deg (0.25), got 0.25"),
+    (dict(method="boundaries", boundaries={"arclength_types": ["fold", "fold"]}),
+     "boundaries.arclength_types lists fold twice"),
+    (dict(slopes={"start_deg": -2.25, "stop_deg": -2.75, "stepdeg": 0.25}),
+     "slopes.step_deg is required (slopes has the unknown key 'stepdeg': a typo?)"),
+    (dict(model="no_such_model"), "model: "),
 ])
 def test_study_file_errors_are_one_line(tmp_path, change, message):
     f = write_study(tmp_path, **change)
@@ -57,11 +81,23 @@ def test_study_file_errors_are_one_line(tmp_path, change, message):
     assert message in msg
 
 
+def test_study_model_may_be_a_shipped_name(tmp_path):
+    """``model: nominal_stop`` (no such file beside the study) is the shipped model, as on the
+    command line; a file of that name beside the study wins."""
+    f = write_study(tmp_path, model="nominal_stop")
+    assert load_study(f).base.source.endswith("nominal_stop.yaml")
+
+
 def test_cli_reports_bad_study_in_one_line(tmp_path, capsys):
     f = write_study(tmp_path, bogus=1)
     assert main(["study", str(f), "--workers", "1"]) == 2
     err = capsys.readouterr().err.strip()
     assert err == f"exuwalker: {f}: bogus unknown key, got 1"
+
+
+@pytest.mark.parametrize("name", sorted(f.name for f in (ROOT / "studies").glob("*.yaml")))
+def test_every_shipped_study_loads(name):
+    assert load_study(ROOT / "studies" / name).tasks
 
 
 def test_shipped_studies_load():

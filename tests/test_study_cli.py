@@ -107,6 +107,10 @@ BAD = [
      "boundaries.tol unknown key, got 0.01"),
     ("workers 0", {}, ["--workers", "0"], "--workers must be >= 1, got 0"),
     ("workers -1", {}, ["--workers", "-1"], "--workers must be >= 1, got -1"),
+    ("empty --out", {}, ["--workers", "1", "--out", ""], "--out must name a folder, got ''"),
+    ("tree formulation on a rollover walker", dict(model_overrides={"solver.formulation": "tree"}), [],
+     "solver.formulation: tree needs point feet (foot.type: point), got foot.type rollover"),
+    ("shipped model name misspelt", dict(model="nominal_stp"), [], "model: "),
 ]
 
 
@@ -138,7 +142,7 @@ def test_unreachable_scheduler_fails_fast(tmp_path, capsys, address, message):
     assert rc == 2 and time.perf_counter() - t0 < 20
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"exuwalker: --scheduler {address}: {message}"), err
-    assert "Traceback" not in err and not (tmp_path / "o" / "manifest.json").exists()
+    assert "Traceback" not in err and not (tmp_path / "o").exists()      # connected before the folder is made
 
 
 # --------------------------------------------------------------------------- output folders
@@ -235,6 +239,32 @@ def test_render_study_into_a_read_only_folder(done):
         shutil.rmtree(ro)
 
 
+@pytest.mark.parametrize("png, message", [("maps.txt", "--png maps.txt: unknown file type .txt; use .png, .pdf, .svg"),
+                                          ("adir.png", "--png adir.png: is a folder")])
+def test_render_study_bad_png_is_one_line(done, tmp_path, capsys, monkeypatch, png, message):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "adir.png").mkdir()
+    out = copy_of(done, tmp_path)
+    rc, _, err = run_cli(capsys, "render-study", out, "--png", png)
+    assert rc == 2 and err.strip() == f"exuwalker: {message}", err
+    assert not (out / "design_maps.png").exists()
+
+
+def test_render_study_of_an_interrupted_run_says_what_is_missing(done, tmp_path, capsys):
+    """A folder with a task not computed yet (an interrupted run) is drawn, with one line on
+    what is missing and how to continue; its summary says ``missing``, not ``failed``."""
+    out = copy_of(done, tmp_path)
+    gone = sorted((out / "tasks").glob("*.json"))[0]
+    gone.unlink()
+    rc, _, err = run_cli(capsys, "render-study", out)
+    assert rc == 0
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"{out}: 1 of 2 tasks not computed yet"), err
+    assert f"--out {out} --resume" in lines[0]
+    vals = json.loads((out / "summary.json").read_text())["sweeps"][0]["values"]
+    assert [v["missing"] for v in vals].count(True) == 1 and not any(v["failed"] for v in vals)
+
+
 def test_points_csv_is_one_tidy_row_per_point(done):
     with open(done / "points.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
@@ -291,7 +321,7 @@ def test_unreadable_manifest_is_refused(done, tmp_path, capsys):
     rc, _, err = run_cli(capsys, "study", SMALL, "--out", out, "--resume", "--workers", "1", "--no-progress")
     assert rc == 2 and err.strip().startswith(f"exuwalker: {out / 'manifest.json'}: unreadable")
     rc, _, err = run_cli(capsys, "render-study", out)
-    assert rc == 2 and "unreadable" in err
+    assert rc == 2 and "unreadable" in err and "--out" not in err       # render-study has no --out
 
 
 def test_task_file_of_another_study_is_refused(done, tmp_path, capsys):

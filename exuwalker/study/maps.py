@@ -44,7 +44,7 @@ def load_results(out) -> dict:
     if not store.manifest_path.exists():
         raise ModelError(f"{out}: not a study results folder (no manifest.json)")
     store.check_unlocked()
-    manifest = store.read_manifest()
+    manifest = store.read_manifest(hint="")
     digest = manifest.get("study_digest")            # None: a folder from before digests
     n_slopes = len(manifest.get("slopes_deg") or [])
     scan = store.scan(manifest["tasks"], digest, n_slopes)
@@ -125,7 +125,8 @@ def _z_located(windows, color) -> float:
 
 def study_maps(out) -> dict:
     """Panels (for render.design_maps), 2-D maps (for render.map_2d) and a summary (stable
-    windows per value) of a results folder."""
+    windows per value: ``failed`` the task failed, ``missing`` it has not been computed) of a
+    results folder; ``missing`` lists the task ids not computed (an interrupted run)."""
     out = Path(out)
     res = load_results(out)
     spec = study_from_text((out / "study.yaml").read_text(), str(out / "study.yaml"))
@@ -137,7 +138,8 @@ def study_maps(out) -> dict:
     panels, summary = [], []
     for i, a in enumerate(spec.sweeps):
         vals = axis_values(a)
-        S = np.array([stability_codes(by_pos.get(("sweep", i, (j,))), len(slopes)) for j in range(len(vals))])
+        recs = [by_pos.get(("sweep", i, (j,))) for j in range(len(vals))]
+        S = np.array([stability_codes(r, len(slopes)) for r in recs])
         name = canonical_name(a.parameter)
         info = axis_info(a, vals, base)
         panels.append(dict(name=_SYMBOLS.get(name, a.parameter), label=a.label or LABELS.get(name, a.parameter),
@@ -146,7 +148,8 @@ def study_maps(out) -> dict:
         summary.append(dict(parameter=a.parameter, nominal=info["nominal"],
                             values=[dict(value=v, windows=windows(slopes, S[j] == STABLE),
                                          unknown_slopes=[s for s, c in zip(slopes, S[j]) if c == UNKNOWN],
-                                         failed=bool(np.isnan(S[j]).all())) for j, v in enumerate(vals)]))
+                                         failed=recs[j] is not None and recs[j]["status"] != "ok",
+                                         missing=recs[j] is None) for j, v in enumerate(vals)]))
     maps = []
     for i, g in enumerate(spec.grid2d):
         xs, ys = axis_values(g.x), axis_values(g.y)
@@ -177,5 +180,7 @@ def study_maps(out) -> dict:
             bnd = json.loads(f.read_text())
         except ValueError as err:
             raise ModelError(f"{f}: unreadable ({err}); recompute with exuwalker study --resume") from None
-    return dict(panels=panels, maps=maps, summary=summary, manifest=res["manifest"], spec=spec, boundaries=bnd)
+    missing = [tid for tid in res["manifest"]["tasks"] if tid not in res["tasks"]]
+    return dict(panels=panels, maps=maps, summary=summary, manifest=res["manifest"], spec=spec, boundaries=bnd,
+                missing=missing)
 

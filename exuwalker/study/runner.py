@@ -82,6 +82,19 @@ def run_study(study: Study, out=None, workers: Optional[int] = None, scheduler: 
     resume = resume or retry_failed
     out = Path(out) if out is not None else study.output
     store = ResultsStore(out)
+    # a Dask scheduler is connected before the results folder is made: a bad address leaves
+    # nothing behind
+    ex = make_executor(workers, scheduler) if scheduler else None
+    try:
+        return _run_in_folder(study, store, ex, workers, scheduler, resume, progress, only, retry_failed, on_start)
+    finally:
+        if ex is not None:
+            ex.close()
+
+
+def _run_in_folder(study, store, ex, workers, scheduler, resume, progress, only, retry_failed, on_start):
+    """run_study from the results folder on (``ex``: a connected Dask executor, or None)."""
+    out = store.out
     store.prepare()
     with store.locked():
         old = _check_resume(store, study, resume)
@@ -101,8 +114,9 @@ def run_study(study: Study, out=None, workers: Optional[int] = None, scheduler: 
         traced = study.spec.method == "boundaries" and only is None     # seed and closing passes, boundaries.json
         # (a boundaries study has seed and closing passes to run even when every task is done)
         n_par = len(study.tasks) if traced else len(todo)
-        ex = make_executor(workers, scheduler, n_par)         # a Dask scheduler is connected here
         try:
+            if ex is None:
+                ex = make_executor(workers, scheduler, n_par)
             store.remove_temp_files()
             _warn_other_code(store, old)
             store.write_study(study, old)

@@ -34,6 +34,11 @@ class Range(_Strict):
     def _log_positive(self):
         if self.scale == "log" and (self.start <= 0 or self.stop <= 0):
             raise ValueError("log scale needs start and stop > 0")
+        if self.num == 1 and self.start != self.stop:
+            raise ValueError(f"num 1 gives the one value start ({self.start:g}) and ignores stop "
+                             f"({self.stop:g}): give num >= 2, or stop equal to start")
+        if self.num > 1 and self.start == self.stop:
+            raise ValueError(f"start and stop are the same ({self.start:g}): num {self.num} would repeat one value")
         return self
 
 
@@ -181,17 +186,52 @@ _TAGS = {"range", "list", "bool", "int", "float", "str"}
 def _one_line(err: ValidationError) -> str:
     """First error as one line in the words of params.format_validation_error, with union
     member tags dropped from the field path."""
-    e = err.errors()[0]
-    loc = tuple(p for p in e["loc"] if not (isinstance(p, str) and (p in _TAGS or "[" in p)))
+    def untagged(x):
+        return dict(x, loc=tuple(p for p in x["loc"] if not (isinstance(p, str) and (p in _TAGS or "[" in p))))
+    errs = [untagged(x) for x in err.errors()]
+    e, loc = errs[0], errs[0]["loc"]
     if e["type"] in _EXTRA:
         got = e.get("input")
         return f"{'.'.join(map(str, loc)) or 'study'} {_EXTRA[e['type']]}, got {got!r}"
 
     class _One:
         def errors(self):
-            return [dict(e, loc=loc)]
+            return errs
     msg = format_validation_error(_One())
     return "study" + msg[len("model"):] if not loc else msg
+
+
+def _inconsistent(spec: StudyFile, d: dict) -> str:
+    """What makes a study that passed the field checks meaningless ('' if nothing): a
+    blank name, model or output, no sweep at all, a slope grid that does not reach its
+    stop, a seeding grid off the slope grid, boundaries settings without method: boundaries,
+    a location tolerance not below the coarse step, an arclength type listed twice."""
+    for key in ("name", "model", "output"):
+        if not getattr(spec, key).strip():
+            return f"{key} must not be empty, got {getattr(spec, key)!r}"
+    if not spec.sweeps and not spec.grid2d:
+        return "sweeps: a study needs at least one sweep (sweeps:) or 2-D sweep (grid2d:), got none"
+    s = spec.slopes
+    k = abs(s.stop_deg - s.start_deg) / s.step_deg
+    if abs(k - round(k)) > 1e-6 * max(1.0, k):
+        end = s.start_deg + math.copysign(math.floor(k) * s.step_deg, s.stop_deg - s.start_deg)
+        return (f"slopes.stop_deg {s.stop_deg:g} is not on the grid from {s.start_deg:g} deg in steps of "
+                f"{s.step_deg:g} deg (it would end at {end:g} deg: give that, or a step that divides the range)")
+    if s.seed_every_deg is not None:
+        r = s.seed_every_deg / s.step_deg
+        if r < 1.0 - 1e-9 or abs(r - round(r)) > 1e-6 * r:
+            return f"slopes.seed_every_deg must be a multiple of slopes.step_deg ({s.step_deg:g}), got {s.seed_every_deg:g}"
+    if spec.method == "grid" and "boundaries" in d:
+        return "boundaries: settings of method: boundaries, but the study's method is grid (add method: boundaries, " \
+               "or remove them)"
+    b = spec.boundaries
+    if spec.method == "boundaries" and b.slope_tol_deg >= s.step_deg:
+        return (f"boundaries.slope_tol_deg must be smaller than the coarse slope step slopes.step_deg "
+                f"({s.step_deg:g}), got {b.slope_tol_deg:g}")
+    dup = [t for i, t in enumerate(b.arclength_types) if t in b.arclength_types[:i]]
+    if dup:
+        return f"boundaries.arclength_types lists {dup[0]} twice, got {list(b.arclength_types)}"
+    return ""
 
 
 def parse_study(d, where) -> StudyFile:
@@ -202,6 +242,9 @@ def parse_study(d, where) -> StudyFile:
         spec = StudyFile.model_validate(d)
     except ValidationError as err:
         raise ModelError(f"{where}: {_one_line(err)}") from None
+    why = _inconsistent(spec, d)
+    if why:
+        raise ModelError(f"{where}: {why}")
     for key, val in spec.model_overrides.items():
         if isinstance(val, float) and not math.isfinite(val):
             raise ModelError(f"{where}: model_overrides.{key} must be a finite number, got {val!r}")

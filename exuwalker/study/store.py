@@ -76,17 +76,18 @@ class ResultsStore:
     def has_results(self) -> bool:
         return self.manifest_path.exists() or any(self.tasks_dir.glob("*.json"))
 
-    def read_manifest(self) -> Optional[dict]:
-        """The manifest, None if there is none; an unreadable one raises (one line)."""
+    def read_manifest(self, hint: str = "use another --out") -> Optional[dict]:
+        """The manifest, None if there is none; an unreadable one raises (one line, ending with
+        ``hint``: what to do, for a run; render-study has no --out)."""
         if not self.manifest_path.exists():
             return None
         try:
             m = json.loads(self.manifest_path.read_text())
         except (OSError, ValueError) as err:
             raise ModelError(f"{self.manifest_path}: unreadable ({err}); cannot tell which study made these "
-                             "results, use another --out") from None
+                             f"results{', ' + hint if hint else ''}") from None
         if not isinstance(m, dict) or not isinstance(m.get("tasks"), list):
-            raise ModelError(f"{self.manifest_path}: not a study manifest (no task list); use another --out")
+            raise ModelError(f"{self.manifest_path}: not a study manifest (no task list){'; ' + hint if hint else ''}")
         return m
 
     # ------------------------------------------------------------------ lock

@@ -55,6 +55,20 @@ def axis_info(a: Axis, vals, base: WalkerParams) -> dict:
                 log=bool(log and min(vals) > 0 and nominal > 0))
 
 
+def _model_path(study_path: Path, model: str) -> Path:
+    """The study's ``model:``: a file relative to the study file, else (no such file) the
+    name of a shipped model (``nominal_stop`` or ``nominal_stop.yaml``), as on the command line."""
+    path = (Path(study_path).parent / model).resolve()
+    if path.exists():
+        return path
+    m = Path(model)
+    if m.parent == Path(".") and m.suffix in ("", ".yaml", ".yml"):
+        shipped = Path(__file__).resolve().parents[1] / "models" / f"{m.stem}.yaml"
+        if shipped.is_file():
+            return shipped
+    return path
+
+
 class Study:
     """A validated study: ``spec`` (StudyFile), ``path``, ``text`` (file content), ``base``
     (WalkerParams of the base model with overrides), ``slopes`` (grid, deg), ``tasks`` and
@@ -62,8 +76,11 @@ class Study:
 
     def __init__(self, spec: StudyFile, path: Path, text: str):
         self.spec, self.path, self.text = spec, Path(path), text
-        model_path = (self.path.parent / spec.model).resolve()
-        base = load_model(model_path)
+        model_path = _model_path(self.path, spec.model)
+        try:
+            base = load_model(model_path)
+        except ModelError as err:
+            raise ModelError(f"{path}: model: {err}") from None
         if spec.model_overrides:
             try:
                 base = base.replace(**spec.model_overrides)
@@ -77,6 +94,18 @@ class Study:
                 check_parameter(base, a.parameter)
             except ModelError as err:
                 raise ModelError(f"{path}: {where}.parameter {err}") from None
+        seen_sweeps = {}
+        for where, a in self.axes():
+            vals = axis_values(a)
+            dup = next((v for k, v in enumerate(vals) if v in vals[:k]), None)
+            if dup is not None:
+                raise ModelError(f"{path}: {where}.values has {dup:g} twice (a task would be computed twice)")
+            if where.startswith("sweeps."):
+                canon = canonical_name(a.parameter)
+                if canon in seen_sweeps:
+                    raise ModelError(f"{path}: {where}.parameter {canon} is swept already by {seen_sweeps[canon]}, "
+                                     f"got {a.parameter!r} (one sweep per parameter; merge their values)")
+                seen_sweeps[canon] = where
         for i, g in enumerate(spec.grid2d):
             if canonical_name(g.x.parameter) == canonical_name(g.y.parameter):
                 raise ModelError(f"{path}: grid2d.{i}.y.parameter is the same parameter as x "
