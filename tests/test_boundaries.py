@@ -705,3 +705,23 @@ def test_an_unstable_band_before_a_constraint_end_is_not_presumed_stable():
     assert min(w.hi.bracket) <= band[0] <= max(w.hi.bracket)
     for w in tr.windows:
         assert not (w.lo.slope < band[0] + TOL and w.hi.slope > band[1] - TOL), tr.windows    # none across the band
+
+
+def test_a_failed_solve_with_unstable_gaits_beyond_is_not_the_branch_end():
+    """The first design's l_bx = 0.04 m: beyond the window's end at -2.065 deg a solve at
+    -2.042 failed (from a warm start 0.04 deg away) while unstable gaits lie at -1.98 and
+    -1.78 deg, and the coarse -1.5 and -0.5 have none. The branch ends past -1.78, where its
+    search then finds the stable gaits before the scuffing end; the failure at -2.042 is no
+    end. (A failure followed by a stable run ends the branch before it, as before.)"""
+    from exuwalker.study.boundaries import _branch_failure
+    cls = [(-2.5, "stable"), (-2.069, "stable"), (-2.060, "unknown"), (-2.042, "no_gait"), (-1.978, "unstable"),
+           (-1.780, "unstable"), (-1.5, "no_gait"), (-0.5, "no_gait")]
+    lead = {"stable": complex(0.6, 0), "unstable": complex(1.3, 0)}
+    pts = [point_of(s, _gait(None, False, "Newton step failed (scuffing: x)") if c == "no_gait"
+                    else _gait(None, True, "stability unknown: the leading eigenpair is inconsistent") if c == "unknown"
+                    else _gait(lead[c])) for s, c in cls]
+    assert [p.cls for p in pts] == [c for _, c in cls]
+    assert _branch_failure(pts, 1, 1) == 6                       # the coarse -1.5, not -2.042
+    pts2 = pts[:6] + [point_of(-1.6, _gait(lead["stable"]))]     # a stable run beyond: no branch end
+    assert pts2[_branch_failure(pts2, 1, 1)].cls == "stable"
+    assert _branch_failure(pts, 0, -1) == -1                     # nothing on the steep side

@@ -587,9 +587,7 @@ def _branch_end_search(pts, evaluate, tol, done: dict, notes: list) -> list:
     have = {p.slope for p in pts}
     for i0, i1 in _runs(pts):
         for i_in, d in ((i0, -1), (i1, 1)):
-            j = i_in + d
-            while 0 <= j < len(pts) and pts[j].cls in ("unstable", "unknown"):
-                j += d
+            j = _branch_failure(pts, i_in, d)
             if not 0 <= j < len(pts) or pts[j].cls != "no_gait" \
                     or not any(p.cls == "unstable" for p in pts[min(i_in, j):max(i_in, j) + 1]):
                 continue        # (only gaits of unknown stability beyond: a constraint's end)
@@ -615,6 +613,26 @@ def _branch_end_search(pts, evaluate, tol, done: dict, notes: list) -> list:
             if any(p.stable and not p.presumed and p.slope not in have for p in found):
                 return found
     return []
+
+
+def _branch_failure(pts, i_in: int, d: int) -> int:
+    """Index of the failure that ends the branch beyond the stable run end ``pts[i_in]`` in
+    direction ``d``: the first point without a gait, over gaits that are not stable, after
+    which (past any further failures) no such gait follows. A failure with unstable gaits
+    beyond it is a Newton solve that missed the branch, not its end (seen: the first design's
+    l_bx = 0.04 m, a solve 0.04 deg from its warm start failing at -2.042 deg between the
+    window's end at -2.065 and unstable gaits at -1.98 and -1.78 deg)."""
+    j = i_in + d
+    while 0 <= j < len(pts) and pts[j].cls != "stable":
+        if pts[j].cls == "no_gait":
+            k = j
+            while 0 <= k < len(pts) and pts[k].cls == "no_gait":
+                k += d
+            if not (0 <= k < len(pts) and pts[k].cls in ("unstable", "unknown")):
+                break
+            j = k
+        j += d
+    return j
 
 
 def _branch_end(evaluate, a: Point, b: Point, tol: float, inner: Optional[Point], d: float,
