@@ -114,9 +114,9 @@ def _run_in_folder(study, store, ex, workers, scheduler, resume, progress, only,
         traced = study.spec.method == "boundaries" and only is None     # seed and closing passes, boundaries.json
         # (a boundaries study has seed and closing passes to run even when every task is done)
         n_par = len(study.tasks) if traced else len(todo)
+        if ex is None:
+            ex = make_executor(workers, scheduler, n_par)
         try:
-            if ex is None:
-                ex = make_executor(workers, scheduler, n_par)
             store.remove_temp_files()
             _warn_other_code(store, old)
             store.write_study(study, old)
