@@ -29,21 +29,13 @@ from pathlib import Path
 try:                                     # Ctrl-C while the command starts: no traceback either
     import numpy as np
 
-    from .params import ModelError, load_model, STATE_NAMES
+    from .params import ModelError, load_model, STATE_NAMES, shipped_model, shipped_models_dir
 except KeyboardInterrupt:
     sys.stderr.write("exuwalker: interrupted\n")
     sys.exit(130)
 
 
-def _shipped_dir() -> Path:
-    """The shipped models: package data in an installed exuwalker; in a checkout
-    exuwalker/models is a symlink to the top-level models/ folder."""
-    here = Path(__file__).resolve().parent
-    d = here / "models"
-    return d if d.is_dir() else here.parent / "models"
-
-
-SHIPPED_MODELS = _shipped_dir()
+SHIPPED_MODELS = shipped_models_dir()
 
 #: file types the renderers write (matplotlib savefig for figures, Pillow for the animation)
 FIGURE_TYPES = (".png", ".pdf", ".svg")
@@ -122,10 +114,10 @@ def resolve_model(arg: str) -> Path:
     path = Path(arg)
     if path.is_file():
         return path
+    found = shipped_model(arg)
+    if found is not None:
+        return found
     shipped = shipped_models()
-    name = path.stem if path.suffix in (".yaml", ".yml") and path.parent == Path(".") else arg
-    if name in shipped:
-        return shipped[name]
     if path.exists():
         raise ModelError(f"MODEL {arg}: not a file")
     raise ModelError(f"MODEL {arg}: no such file and no shipped model of that name "

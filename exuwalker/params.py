@@ -495,6 +495,23 @@ def _check_geometry(spec: ModelFile) -> None:
         raise ModelError(f"knee.stiffness must be > 0 for a free knee, got {spec.knee.stiffness}")
 
 
+def shipped_models_dir() -> Path:
+    """The shipped models: package data in an installed exuwalker; in a checkout
+    exuwalker/models is a symlink to the top-level models/ folder."""
+    here = Path(__file__).resolve().parent
+    d = here / "models"
+    return d if d.is_dir() else here.parent / "models"
+
+
+def shipped_model(name: str) -> Optional[Path]:
+    """The shipped model called ``name`` (``nominal`` or ``nominal.yaml``, no folder), or None."""
+    n = Path(name)
+    if n.parent != Path(".") or n.suffix not in ("", ".yaml", ".yml"):
+        return None
+    f = shipped_models_dir() / f"{n.stem}.yaml"
+    return f if f.is_file() else None
+
+
 def load_model(path: Union[str, Path], **overrides) -> WalkerParams:
     """Read and validate a model YAML file; ``overrides`` as in :meth:`WalkerParams.replace`."""
     path = Path(path)

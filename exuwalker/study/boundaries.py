@@ -629,9 +629,10 @@ def _branch_failure(pts, i_in: int, d: int) -> int:
             while 0 <= k < len(pts) and pts[k].cls == "no_gait":
                 k += d
             if not (0 <= k < len(pts) and pts[k].cls in ("unstable", "unknown")):
-                break
-            j = k
-        j += d
+                return j                    # no gait of the branch beyond: its end
+            j = k                           # a solve that missed the branch: walk on
+        else:
+            j += d
     return j
 
 

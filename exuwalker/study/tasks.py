@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Optional
 
 from ..io import load_yaml, parse_yaml
-from ..params import ModelError, WalkerParams, load_model
+from ..params import ModelError, WalkerParams, load_model, shipped_model
 from .schema import Axis, Range, StudyFile, axis_values, parse_study, slope_grid
 
 __all__ = ["Study", "load_study", "canonical_name", "MAX_TASKS"]
@@ -59,14 +59,7 @@ def _model_path(study_path: Path, model: str) -> Path:
     """The study's ``model:``: a file relative to the study file, else (no such file) the
     name of a shipped model (``nominal_stop`` or ``nominal_stop.yaml``), as on the command line."""
     path = (Path(study_path).parent / model).resolve()
-    if path.exists():
-        return path
-    m = Path(model)
-    if m.parent == Path(".") and m.suffix in ("", ".yaml", ".yml"):
-        shipped = Path(__file__).resolve().parents[1] / "models" / f"{m.stem}.yaml"
-        if shipped.is_file():
-            return shipped
-    return path
+    return path if path.exists() else (shipped_model(model) or path)
 
 
 class Study:
@@ -96,8 +89,12 @@ class Study:
                 raise ModelError(f"{path}: {where}.parameter {err}") from None
         seen_sweeps = {}
         for where, a in self.axes():
-            vals = axis_values(a)
-            dup = next((v for k, v in enumerate(vals) if v in vals[:k]), None)
+            seen, dup = set(), None
+            for v in axis_values(a):
+                if v in seen:
+                    dup = v
+                    break
+                seen.add(v)
             if dup is not None:
                 raise ModelError(f"{path}: {where}.values has {dup:g} twice (a task would be computed twice)")
             if where.startswith("sweeps."):
