@@ -447,7 +447,8 @@ def test_window_hints_seed_a_constraint_end_from_the_coarse_gait_inside_it():
     plain = window_hints(w)
     assert [h["slope"] for h in plain] == [pytest.approx(-1.6615), -2.255, -1.068]
     hints = window_hints(w, rows)
-    assert hints[:2] == plain[:2]
+    assert hints[0] == dict(slope=-1.5, x=[-1.5] * 8, x_slope=-1.5)     # the centre: the gait nearest it
+    assert hints[1] == plain[1]
     assert hints[2] == dict(slope=-1.5, x=[-1.5] * 8, x_slope=-1.5)
     # an end at the end of the studied slopes is no constraint: its own gait seeds it
     w["lo"] = dict(slope=-2.5, type="slope_range", bracket=[-2.5, -2.5], x_inside=[3.0] * 8)
@@ -725,3 +726,99 @@ def test_a_failed_solve_with_unstable_gaits_beyond_is_not_the_branch_end():
     pts2 = pts[:6] + [point_of(-1.6, _gait(lead["stable"]))]     # a stable run beyond: no branch end
     assert pts2[_branch_failure(pts2, 1, 1)].cls == "stable"
     assert _branch_failure(pts, 0, -1) == -1                     # nothing on the steep side
+
+
+class _DistantStartLaw(Law):
+    """A law whose Newton fails from a warm start farther than ``reach`` [deg] inside
+    ``[lo, hi]`` (knee collapse at the first iterate), as the walker's does from a coarse or
+    a seed's warm start; ``sources`` records the source of every solve."""
+
+    def __init__(self, lead, failures, lo, hi, reach=0.3, monitors=None):
+        super().__init__(lead, failures, monitors)
+        self.lo, self.hi, self.reach, self.sources = lo, hi, reach, []
+
+    def evaluate(self, s, warm, full=True, source="locate", behind=None):
+        self.sources.append((source, s))
+        if self.lo <= s <= self.hi and abs(s - warm.slope) > self.reach:
+            self.calls += 1
+            return point_of(s, _gait(None, False, "Newton step failed (knee_collapse: stance knee flexed)"), full)
+        return super().evaluate(s, warm, full, source, behind)
+
+
+def _weak_band(s):
+    """The consistent nominal at c = 0.5 N m s/rad: stable from a Neimark-Sacker end at -1.94
+    to a period doubling at -1.608 deg, period doubled with max|lambda| <= 1.006 to -1.505,
+    stable again (0.9992 at -1.5) to a scuffing end at -1.103 deg."""
+    if s < -1.94:
+        return complex(0.9, 0.9 * (1.0 + 2.0 * (-1.94 - s)))                 # NS: |z| > 1
+    if s < -1.608:
+        return complex(-(0.75 + 0.25 * (s + 1.94) / 0.332), 0.0)            # -> -1 at -1.608
+    if s < -1.505:
+        u = (s + 1.608) / 0.103
+        return complex(-(1.0 + 0.024 * u * (1.0 - u)), 0.0)                  # <= 1.006
+    return complex(-(1.0 - 0.08 * (s + 1.505) / 0.4), 0.0)
+
+
+def _weak_band_coarse(law):
+    """Coarse points as a seed's trace sees them: -1.5 deg solved from far away, no gait."""
+    pts = law.coarse([-2.5, -1.75, -1.0, -0.5])
+    far = point_of(-1.5, _gait(None, False, "Newton step failed (knee_collapse: stance knee flexed)"))
+    return sorted(pts + [far], key=lambda p: p.slope)
+
+
+def test_a_failure_beyond_a_weakly_unstable_branch_is_solved_again_from_the_branch():
+    """Without the re-solve, the trace stops at the failure that Newton met at -1.5 deg from a
+    distant warm start, and the second window -1.505..-1.103 is lost (as on the consistent
+    nominal's c = 0.5 N m s/rad with the code of ee4f3c2)."""
+    law = _DistantStartLaw(_weak_band, [(-1.103, 0.0, "scuffing")], -1.6, -1.4)
+    tr = trace_value(_weak_band_coarse(law), law.evaluate, TOL)
+    ends = [((w.lo.slope, w.lo.type), (w.hi.slope, w.hi.type)) for w in tr.windows]
+    assert len(ends) == 2, ends
+    (lo1, hi1), (lo2, hi2) = ends
+    assert lo1[1] == "neimark_sacker" and abs(lo1[0] + 1.94) <= TOL
+    assert hi1[1] == "period_doubling" and abs(hi1[0] + 1.608) <= TOL
+    assert lo2[1] == "period_doubling" and abs(lo2[0] + 1.505) <= TOL
+    assert hi2[1] == "scuffing" and abs(hi2[0] + 1.103) <= TOL
+    assert [s for src, s in law.sources if src == "resolve"] == [-1.5]
+    assert any("solved again" in n for n in tr.notes)
+
+
+def test_a_failure_beyond_a_strongly_unstable_branch_or_near_its_warm_start_is_not_solved_again():
+    """The re-solve costs one solve per branch; it is spent only where the branch can turn
+    stable again soon (max|lambda| within WEAK_UNSTABLE of 1) and the failure was not already
+    solved from near the branch."""
+    from exuwalker.study.boundaries import WEAK_UNSTABLE
+
+    def strong(s):                                  # the band 0.3 above 1: same window, no re-solve
+        z = _weak_band(s)
+        return z * (1.0 + 50.0 * (abs(z) - 1.0)) if -1.608 < s < -1.505 else z
+    law = _DistantStartLaw(strong, [(-1.103, 0.0, "scuffing")], -1.6, -1.4)
+    tr = trace_value(_weak_band_coarse(law), law.evaluate, TOL)
+    assert len(tr.windows) == 1 and not [s for src, s in law.sources if src == "resolve"]
+    assert max(p.lam for p in tr.points if p.cls == "unstable" and -1.608 < p.slope < -1.5) > 1.0 + WEAK_UNSTABLE
+    # the failure already solved from near the branch (0.05 deg) is not solved again
+    law = _DistantStartLaw(_weak_band, [(-1.103, 0.0, "scuffing")], -1.6, -1.4)
+    pts = _weak_band_coarse(law)
+    pts[2].warm_distance = 0.05
+    tr = trace_value(pts, law.evaluate, TOL)
+    assert len(tr.windows) == 1 and not [s for src, s in law.sources if src == "resolve"]
+
+
+def test_the_centre_seed_of_a_window_is_its_stable_gait_nearest_the_middle():
+    """The consistent nominal's window at m_b = 0.111 kg, -4.94 (PD)..-2.41 (PD): its coarse
+    solves inside met knee collapse, its located gaits are stable. Seeded from the end gait at
+    -2.41 turned to the middle -3.67, m_b = 0.094 met the ground; the centre hint is now the
+    located gait nearest the middle, at its own slope. Without solved gaits inside, the end
+    nearest the middle is turned to it, as before."""
+    from exuwalker.study.boundaries import window_hints
+    w = dict(lo=dict(slope=-4.942, type="period_doubling", bracket=[-4.9376, -4.9471], x_inside=[1.0] * 8),
+             hi=dict(slope=-2.405, type="period_doubling", bracket=[-2.4098, -2.4003], x_inside=[2.0] * 8))
+    rows = [dict(slope_deg=s, stable=None, fixed_point=[s] * 8) for s in (-2.5, -3.5, -4.5)]
+    solved = [dict(slope_deg=s, stable=st, fixed_point=[s] * 8, jacobian=[[s]]) for s, st in
+              ((-3.4922, True), (-4.0, True), (-2.75, True), (-5.0, False), (-3.6, None))]
+    mid = 0.5 * (-4.9376 - 2.4098)
+    plain = window_hints(w, rows)
+    assert plain[0]["slope"] == mid and plain[0]["x_slope"] in (-4.9376, -2.4098)
+    hints = window_hints(w, rows, solved)
+    assert hints[0] == dict(slope=-3.4922, x=[-3.4922] * 8, x_slope=-3.4922, jacobian=[[-3.4922]])
+    assert hints[1:] == plain[1:]                   # stability ends keep their own gaits

@@ -592,6 +592,9 @@ def _branch_end_search(pts, evaluate, tol, done: dict, notes: list) -> list:
                     or not any(p.cls == "unstable" for p in pts[min(i_in, j):max(i_in, j) + 1]):
                 continue        # (only gaits of unknown stability beyond: a constraint's end)
             last, fail = pts[j - d], pts[j]
+            found = _weak_branch_resolve(evaluate, pts, j, d, done, notes)
+            if found:
+                return found
             key = ("branch_end", last.slope, fail.slope)
             if key not in done:
                 if last.gait is None:           # a point restored from a row: no warm start
@@ -613,6 +616,41 @@ def _branch_end_search(pts, evaluate, tol, done: dict, notes: list) -> list:
             if any(p.stable and not p.presumed and p.slope not in have for p in found):
                 return found
     return []
+
+
+#: a branch whose last gait beyond a window's end is unstable by less than this (max |lambda|
+#: - 1) can turn stable again before a failure that Newton met from a distant warm start (as
+#: the dip search's margin, step 2)
+WEAK_UNSTABLE = 0.05
+
+
+def _weak_branch_resolve(evaluate, pts, j: int, d: int, done: dict, notes: list) -> list:
+    """The failure ``pts[j]`` ending a branch (direction ``d``) whose last gait ``pts[j - d]``
+    is weakly unstable (max |lambda| < 1 + WEAK_UNSTABLE), solved again from that gait where
+    the failure was solved from farther than twice the gap between them (a coarse point, or
+    a seed's: Newton from a distant warm start can fail where the branch goes on; seen: the
+    consistent nominal at c = 0.5 N m s/rad, period doubled with max|lambda| <= 1.006 from
+    -1.608 to -1.505 deg, then stable to -1.103; the coarse solve at -1.5 deg from -2.6 deg
+    met knee collapse, solved from -1.587 deg it is stable). Returns [the new point] if it
+    has a gait, else [] (cached in ``done`` under ("resolve", last's slope, failure's slope))."""
+    last, fail = pts[j - d], pts[j]
+    gap = abs(fail.slope - last.slope)
+    if last.cls != "unstable" or not last.lam < 1.0 + WEAK_UNSTABLE or last.gait is None \
+            or not fail.warm_distance > 2.0 * gap + 1e-12:
+        return []
+    key = ("resolve", last.slope, fail.slope)
+    if key not in done:
+        behind = pts[j - 2 * d] if 0 <= j - 2 * d < len(pts) and pts[j - 2 * d].gait is not None \
+            and pts[j - 2 * d].converged else None
+        c = evaluate(fail.slope, last, True, "resolve", behind=behind)
+        c.warm_distance = gap
+        done[key] = c
+        notes.append(f"the failure at {fail.slope:g} deg beyond a weakly unstable branch (max|lambda| "
+                     f"{last.lam:.4f} at {last.slope:g} deg) solved again from there: "
+                     + (f"{c.cls} gait" + (f" ({c.lam:.4f})" if math.isfinite(c.lam) else "")
+                        if c.converged else f"no gait ({c.failure})"))
+    c = done[key]
+    return [c] if c.converged and all(c is not p for p in pts) else []
 
 
 def _branch_failure(pts, i_in: int, d: int) -> int:
@@ -1142,32 +1180,47 @@ def _without(obj, key: str):
     return obj
 
 
-def window_hints(w: dict, rows: Optional[list] = None) -> list[dict]:
+def window_hints(w: dict, rows: Optional[list] = None, solved: Optional[list] = None) -> list[dict]:
     """Seeds from a window: its centre and the stable ends ({slope, x, x_slope}: the fixed
-    point x found at x_slope, to be turned with the ground to slope). With ``rows`` (the
-    window's value's first-pass rows), an end where a constraint bounds the window is
-    replaced by the stable coarse gait inside the window nearest to it: the end's gait sits
-    on the constraint (zero clearance), and continued to the next parameter value its first
-    step violates it (seen: the consistent nominal's window at c = 0.79 ends in scuffing at
-    -1.063 deg; seeded from there the value c = 0.5 found no gait, seeded from the coarse
-    gait at -1.5 deg it has a window). A stability end and an end at the end of the studied
-    slopes (``slope_range``: no constraint there) keep their own gait (replaced, the steep
-    end -5.5 deg of the consistent nominal's window at l_bx = 0.04 m became the coarse gait
-    at -2.5 deg, and l_bx = 0.05 m lost its window -5.5..-4.02 deg)."""
+    point x found at x_slope, to be turned with the ground to slope). The centre's gait is the
+    stable gait with multipliers nearest the window's middle among ``rows`` (the window's
+    value's first-pass rows) and ``solved`` (every other row solved there: located ends,
+    seeds), solved at its own slope; without such a gait, the end nearest the middle, turned
+    to it (turned 1.26 deg from the period-doubling end of the consistent nominal's window at
+    m_b = 0.111 kg, the seed at m_b = 0.094 met the ground at its first step; the located gait
+    at -3.49 deg lies 0.18 deg from the middle). With ``rows``, an end where a constraint
+    bounds the window is replaced by the stable coarse gait inside the window nearest to it:
+    the end's gait sits on the constraint (zero clearance), and continued to the next
+    parameter value its first step violates it (seen: the consistent nominal's window at
+    c = 0.79 ends in scuffing at -1.063 deg; seeded from there the value c = 0.5 found no
+    gait, seeded from the coarse gait at -1.5 deg it has a window). A stability end and an end
+    at the end of the studied slopes (``slope_range``: no constraint there) keep their own gait
+    (replaced, the steep end -5.5 deg of the consistent nominal's window at l_bx = 0.04 m
+    became the coarse gait at -2.5 deg, and l_bx = 0.05 m lost its window -5.5..-4.02 deg)."""
     ends = [w[e] for e in ("lo", "hi") if w[e].get("x_inside") is not None]
     if not ends:
         return []
     mid = 0.5 * (w["lo"]["bracket"][0] + w["hi"]["bracket"][0])
-    near = min(ends, key=lambda e: abs(e["bracket"][0] - mid))
     lo, hi = sorted((w["lo"]["slope"], w["hi"]["slope"]))
-    inner = [r for r in rows or () if r.get("stable") and r.get("fixed_point") is not None
-             and lo < r["slope_deg"] < hi]
-    hints = [_hint(mid, near["x_inside"], near["bracket"][0], near.get("jacobian_inside"))]
+
+    def inside(rs):
+        return [r for r in rs or () if r.get("stable") and r.get("fixed_point") is not None
+                and lo < r["slope_deg"] < hi]
+
+    def from_row(r):
+        return _hint(r["slope_deg"], r["fixed_point"], r["slope_deg"], r.get("jacobian"))
+
+    inner = inside(rows)
+    centre = inside(list(rows or ()) + list(solved or ()))
+    if centre:
+        hints = [from_row(min(centre, key=lambda r_: abs(r_["slope_deg"] - mid)))]
+    else:
+        near = min(ends, key=lambda e: abs(e["bracket"][0] - mid))
+        hints = [_hint(mid, near["x_inside"], near["bracket"][0], near.get("jacobian_inside"))]
     for e in ends:
         h = _hint(e["bracket"][0], e["x_inside"], e["bracket"][0], e.get("jacobian_inside"))
         if inner and e.get("type") not in STABILITY_TYPES + ("slope_range",):
-            r = min(inner, key=lambda r_: abs(r_["slope_deg"] - e["bracket"][0]))
-            h = _hint(r["slope_deg"], r["fixed_point"], r["slope_deg"], r.get("jacobian"))
+            h = from_row(min(inner, key=lambda r_: abs(r_["slope_deg"] - e["bracket"][0])))
         hints.append(h)
     return hints
 

@@ -381,7 +381,9 @@ def _evaluator(spec, map_at, extra_rows):
                                  stall_tol=search.get("stall_tol"))
         row = _row(task, slope, g, source, warm.slope, record, computed=full)
         extra_rows.append(row)
-        return point_of(slope, g, full, row)
+        p = point_of(slope, g, full, row)
+        p.warm_distance = abs(slope - warm.slope)
+        return p
     return evaluate
 
 
