@@ -36,7 +36,9 @@ algorithm (continuation along the slope grid and seeds, :mod:`.worker`):
    in between; that end is located (constraint monitor secant, bisection) and its gait
    solved with multipliers; if it is stable, it and the failure beyond form a new stable
    run, traced by 3.-4. (seen: windows 0.01-0.05 deg wide at a grazing end past a
-   Neimark-Sacker band).
+   Neimark-Sacker band); where the branch's last gait is weakly unstable, a failure beyond
+   that Newton met from a distant warm start is first solved again from that gait
+   (:func:`_weak_branch_resolve`).
 
 Where no gait lies beyond the bracket, regula falsi has nothing to work on there; the
 constraint monitors of the stable gaits do: a monitor that falls toward zero is extrapolated
