@@ -338,9 +338,13 @@ def test_task_file_of_another_study_is_refused(done, tmp_path, capsys):
 
 
 def test_existing_results_need_resume(done, tmp_path, capsys):
+    """Refused, the run leaves the folder as it was, its lock file too (it names the last run)."""
     out = copy_of(done, tmp_path)
+    (out / ".lock").write_text("12345\n")
+    before = {f: f.read_bytes() for f in out.rglob("*") if f.is_file()}
     rc, _, err = run_cli(capsys, "study", SMALL, "--out", out, "--workers", "1", "--no-progress")
     assert rc == 2 and err.strip() == f"exuwalker: {out}: results exist; use --resume to continue, or another --out"
+    assert {f: f.read_bytes() for f in out.rglob("*") if f.is_file()} == before
 
 
 # --------------------------------------------------------------------------- failures and exit codes

@@ -117,6 +117,7 @@ def _run_in_folder(study, store, ex, workers, scheduler, resume, progress, only,
         if ex is None:
             ex = make_executor(workers, scheduler, n_par)
         try:
+            store.claim()
             store.remove_temp_files()
             _warn_other_code(store, old)
             store.write_study(study, old)

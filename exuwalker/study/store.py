@@ -93,7 +93,9 @@ class ResultsStore:
     # ------------------------------------------------------------------ lock
     @contextlib.contextmanager
     def locked(self):
-        """Hold an exclusive lock on the folder for the run; a second run gets one line."""
+        """Hold an exclusive lock on the folder for the run; a second run gets one line. The
+        file keeps the last run's pid until :meth:`claim` (a run refused by its checks leaves
+        the folder as it was)."""
         import fcntl
         f = open(self.lock_path, "a+")
         try:
@@ -102,13 +104,19 @@ class ResultsStore:
             except BlockingIOError:
                 raise ModelError(f"{self.out}: in use by a running study{self._holder(f)}; wait for it to "
                                  "finish or use another --out") from None
-            f.seek(0)
-            f.truncate()
-            f.write(f"{os.getpid()}\n")
-            f.flush()
+            self._lock_file = f
             yield self
         finally:
+            self._lock_file = None
             f.close()                                # releases the lock
+
+    def claim(self) -> None:
+        """Write this process's pid into the held lock file (named to a second run)."""
+        f = self._lock_file
+        f.seek(0)
+        f.truncate()
+        f.write(f"{os.getpid()}\n")
+        f.flush()
 
     def check_unlocked(self) -> None:
         """Raise one line if a study is running in this folder (readers call this)."""
