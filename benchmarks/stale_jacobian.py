@@ -1,0 +1,98 @@
+"""Could a located gait reuse its warm start's Jacobian for its multipliers? Measured on the
+Jacobians a boundaries study stored.
+
+Every located gait (``source`` locate, verify, branch_end, resolve) is warm-started from a
+gait of the same value whose forward-difference Jacobian J_w is stored, and has its own, J.
+A cheap multiplier would be the two-sided Rayleigh quotient of J_w's leading eigenpair (right
+u, left w) with the true map: lambda ~ w^H (J u) / w^H u, where J u costs 1-2 walking steps
+(a directional difference, as the eigenpair check already does) instead of 8. Here J u is
+taken from the stored J (so the finite-difference noise of J is in both), and the quotient
+is compared with J's own leading multiplier; also the stale multiplier itself (J_w's) and
+how many gaits would change side of |lambda| = 1. Nothing is simulated.
+
+    python benchmarks/stale_jacobian.py RESULTS_FOLDER [--json out.json]
+
+Measured on the default Fig. 7 study (first design, 2026-12-21, 646 pairs, warm starts a
+median 0.063 deg away): the quotient's error is 1.5e-3 at the median and 0.05 at the 90th
+percentile (the stale multiplier's: 0.021 and 0.23), with 82 gaits on the wrong side of 1:
+the step map's Jacobian is far from normal (entries up to ~100 against multipliers below
+0.5; left and right eigenvectors nearly orthogonal), so its leading multiplier is sensitive
+to the change of J between gaits 0.01-1 deg apart, and the shortcut is not accurate enough
+for a boundary located to 0.01 deg.
+"""
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+from pathlib import Path
+
+import numpy as np
+
+from exuwalker.io import write_json
+
+LOCATED = ("locate", "verify", "branch_end", "resolve")
+
+
+def _pairs(folder: Path):
+    """(located row, its warm start's row) for every located gait with multipliers whose warm
+    start's Jacobian is stored."""
+    files = sorted(glob.glob(str(folder / "tasks" / "*.json"))) + sorted(glob.glob(str(folder / "tasks" / "seeds" / "*.json")))
+    for f in files:
+        rec = json.loads(Path(f).read_text())
+        rows = (rec.get("rows") or []) + (rec.get("extra_rows") or [])
+        with_j = {}
+        for r in rows:
+            if r.get("jacobian") is not None and r.get("stability") in ("stable", "unstable"):
+                with_j.setdefault(round(r["slope_deg"], 9), r)
+        for r in rows:
+            if r.get("source") in LOCATED and r.get("jacobian") is not None and r.get("from_slope_deg") is not None \
+                    and r.get("stability") in ("stable", "unstable"):
+                w = with_j.get(round(r["from_slope_deg"], 9))
+                if w is not None and w is not r:
+                    yield r, w
+
+
+def rayleigh_lead(J_warm: np.ndarray, J: np.ndarray) -> tuple[complex, complex]:
+    """(J_warm's leading multiplier, the two-sided Rayleigh quotient of its eigenpair with J)."""
+    lam, V = np.linalg.eig(J_warm)
+    i = int(np.argmax(np.abs(lam)))
+    u = V[:, i] / np.linalg.norm(V[:, i])
+    lam_l, W = np.linalg.eig(J_warm.T)
+    w = W[:, int(np.argmin(np.abs(lam_l - lam[i])))]
+    return complex(lam[i]), complex((w.conj() @ (J @ u)) / (w.conj() @ u))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("folder", type=Path)
+    ap.add_argument("--json", type=Path)
+    a = ap.parse_args(argv)
+    d, err_rq, err_stale, flips = [], [], [], 0
+    for r, w in _pairs(a.folder):
+        J, Jw = np.array(r["jacobian"], float), np.array(w["jacobian"], float)
+        stale, rq = rayleigh_lead(Jw, J)
+        lam = np.linalg.eigvals(J)
+        true = float(np.max(np.abs(lam)))
+        d.append(abs(r["slope_deg"] - r["from_slope_deg"]))
+        err_rq.append(abs(abs(rq) - true))
+        err_stale.append(abs(abs(stale) - true))
+        flips += (abs(rq) < 1.0) != (true < 1.0)
+    if not d:
+        raise SystemExit(f"{a.folder}: no located gait with a stored warm-start Jacobian")
+    pct = (50, 90, 99)
+    out = dict(folder=str(a.folder), pairs=len(d), wrong_side_of_one=int(flips),
+               warm_distance_deg={f"p{q}": float(np.percentile(d, q)) for q in pct},
+               rayleigh_error={f"p{q}": float(np.percentile(err_rq, q)) for q in pct},
+               stale_error={f"p{q}": float(np.percentile(err_stale, q)) for q in pct})
+    print(f"{out['pairs']} located gaits; warm start {out['warm_distance_deg']['p50']:.3f} deg away (median)")
+    for q in pct:
+        print(f"  p{q}: |Rayleigh - own| {out['rayleigh_error'][f'p{q}']:.2e}   "
+              f"|stale - own| {out['stale_error'][f'p{q}']:.2e}")
+    print(f"  on the wrong side of |lambda| = 1 with the Rayleigh quotient: {flips}")
+    if a.json:
+        write_json(a.json, out)
+
+
+if __name__ == "__main__":
+    main()
