@@ -447,14 +447,18 @@ def test_window_hints_seed_a_constraint_end_from_the_coarse_gait_inside_it():
     plain = window_hints(w)
     assert [h["slope"] for h in plain] == [pytest.approx(-1.6615), -2.255, -1.068]
     hints = window_hints(w, rows)
-    assert hints[0] == dict(slope=-1.5, x=[-1.5] * 8, x_slope=-1.5)     # the centre: the gait nearest it
-    assert hints[1] == plain[1]
-    assert hints[2] == dict(slope=-1.5, x=[-1.5] * 8, x_slope=-1.5)
+    # the centre twice (the end's gait turned to the middle; the gait nearest the middle, -1.5),
+    # the period doubling's own gait; the scuffing end's seed is the coarse gait at -1.5 deg
+    # too, already there
+    assert hints == [plain[0], dict(slope=-1.5, x=[-1.5] * 8, x_slope=-1.5), plain[1]]
+    w["hi"]["type"] = "period_doubling"
+    assert window_hints(w, rows)[2:] == plain[1:]                        # stability ends: their own
     # an end at the end of the studied slopes is no constraint: its own gait seeds it
     w["lo"] = dict(slope=-2.5, type="slope_range", bracket=[-2.5, -2.5], x_inside=[3.0] * 8)
+    w["hi"]["type"] = "scuffing"
     rows[-1]["stable"] = True
     hints = window_hints(w, rows)
-    assert hints[1] == dict(slope=-2.5, x=[3.0] * 8, x_slope=-2.5), hints
+    assert dict(slope=-2.5, x=[3.0] * 8, x_slope=-2.5) in hints, hints
 
 
 def test_two_seeds_either_side_of_an_unstable_gap_give_two_windows():
@@ -804,12 +808,12 @@ def test_a_failure_beyond_a_strongly_unstable_branch_or_near_its_warm_start_is_n
     assert len(tr.windows) == 1 and not [s for src, s in law.sources if src == "resolve"]
 
 
-def test_the_centre_seed_of_a_window_is_its_stable_gait_nearest_the_middle():
+def test_a_window_is_also_seeded_from_its_stable_gait_nearest_the_middle():
     """The consistent nominal's window at m_b = 0.111 kg, -4.94 (PD)..-2.41 (PD): its coarse
     solves inside met knee collapse, its located gaits are stable. Seeded from the end gait at
-    -2.41 turned to the middle -3.67, m_b = 0.094 met the ground; the centre hint is now the
-    located gait nearest the middle, at its own slope. Without solved gaits inside, the end
-    nearest the middle is turned to it, as before."""
+    -2.41 turned to the middle -3.67, m_b = 0.094 met the ground; the located gait nearest the
+    middle, at its own slope, is a second centre seed (without solved gaits inside there is
+    only the first)."""
     from exuwalker.study.boundaries import window_hints
     w = dict(lo=dict(slope=-4.942, type="period_doubling", bracket=[-4.9376, -4.9471], x_inside=[1.0] * 8),
              hi=dict(slope=-2.405, type="period_doubling", bracket=[-2.4098, -2.4003], x_inside=[2.0] * 8))
@@ -819,6 +823,7 @@ def test_the_centre_seed_of_a_window_is_its_stable_gait_nearest_the_middle():
     mid = 0.5 * (-4.9376 - 2.4098)
     plain = window_hints(w, rows)
     assert plain[0]["slope"] == mid and plain[0]["x_slope"] in (-4.9376, -2.4098)
+    assert len(plain) == 3                          # the centre and the two ends' own gaits
     hints = window_hints(w, rows, solved)
-    assert hints[0] == dict(slope=-3.4922, x=[-3.4922] * 8, x_slope=-3.4922, jacobian=[[-3.4922]])
-    assert hints[1:] == plain[1:]                   # stability ends keep their own gaits
+    assert hints == [plain[0], dict(slope=-3.4922, x=[-3.4922] * 8, x_slope=-3.4922, jacobian=[[-3.4922]])] \
+        + plain[1:]

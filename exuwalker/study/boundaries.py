@@ -1183,22 +1183,24 @@ def _without(obj, key: str):
 
 
 def window_hints(w: dict, rows: Optional[list] = None, solved: Optional[list] = None) -> list[dict]:
-    """Seeds from a window: its centre and the stable ends ({slope, x, x_slope}: the fixed
-    point x found at x_slope, to be turned with the ground to slope). The centre's gait is the
-    stable gait with multipliers nearest the window's middle among ``rows`` (the window's
+    """Seeds from a window ({slope, x, x_slope}: the fixed point x found at x_slope, to be
+    turned with the ground to slope): its centre, from the end nearest the middle turned to
+    it; the stable gait with multipliers nearest the middle among ``rows`` (the window's
     value's first-pass rows) and ``solved`` (every other row solved there: located ends,
-    seeds), solved at its own slope; without such a gait, the end nearest the middle, turned
-    to it (turned 1.26 deg from the period-doubling end of the consistent nominal's window at
-    m_b = 0.111 kg, the seed at m_b = 0.094 met the ground at its first step; the located gait
-    at -3.49 deg lies 0.18 deg from the middle). With ``rows``, an end where a constraint
-    bounds the window is replaced by the stable coarse gait inside the window nearest to it:
-    the end's gait sits on the constraint (zero clearance), and continued to the next
-    parameter value its first step violates it (seen: the consistent nominal's window at
-    c = 0.79 ends in scuffing at -1.063 deg; seeded from there the value c = 0.5 found no
-    gait, seeded from the coarse gait at -1.5 deg it has a window). A stability end and an end
-    at the end of the studied slopes (``slope_range``: no constraint there) keep their own gait
-    (replaced, the steep end -5.5 deg of the consistent nominal's window at l_bx = 0.04 m
-    became the coarse gait at -2.5 deg, and l_bx = 0.05 m lost its window -5.5..-4.02 deg)."""
+    seeds), at its own slope; and its two ends. The two centre seeds find different windows:
+    on the consistent nominal, m_b = 0.094 kg has a window only from the located gait at
+    -3.49 deg of m_b = 0.111 (the end's gait turned 1.26 deg to the middle met the ground at
+    its first step), and l_bx = 0.0025 m only from the end's gait turned to the middle (the
+    coarse gait at -2.5 deg of l_bx = 0.005 scuffs there). With ``rows``, an end where a
+    constraint bounds the window is replaced by the stable coarse gait inside the window
+    nearest to it: the end's gait sits on the constraint (zero clearance), and continued to
+    the next parameter value its first step violates it (seen: the consistent nominal's
+    window at c = 0.79 ends in scuffing at -1.063 deg; seeded from there the value c = 0.5
+    found no gait, seeded from the coarse gait at -1.5 deg it has a window). A stability end
+    and an end at the end of the studied slopes (``slope_range``: no constraint there) keep
+    their own gait (replaced, the steep end -5.5 deg of the consistent nominal's window at
+    l_bx = 0.04 m became the coarse gait at -2.5 deg, and l_bx = 0.05 m lost its window
+    -5.5..-4.02 deg)."""
     ends = [w[e] for e in ("lo", "hi") if w[e].get("x_inside") is not None]
     if not ends:
         return []
@@ -1212,18 +1214,18 @@ def window_hints(w: dict, rows: Optional[list] = None, solved: Optional[list] = 
     def from_row(r):
         return _hint(r["slope_deg"], r["fixed_point"], r["slope_deg"], r.get("jacobian"))
 
-    inner = inside(rows)
+    near = min(ends, key=lambda e: abs(e["bracket"][0] - mid))
+    hints = [_hint(mid, near["x_inside"], near["bracket"][0], near.get("jacobian_inside"))]
     centre = inside(list(rows or ()) + list(solved or ()))
     if centre:
-        hints = [from_row(min(centre, key=lambda r_: abs(r_["slope_deg"] - mid)))]
-    else:
-        near = min(ends, key=lambda e: abs(e["bracket"][0] - mid))
-        hints = [_hint(mid, near["x_inside"], near["bracket"][0], near.get("jacobian_inside"))]
+        hints.append(from_row(min(centre, key=lambda r_: abs(r_["slope_deg"] - mid))))
+    inner = inside(rows)
     for e in ends:
         h = _hint(e["bracket"][0], e["x_inside"], e["bracket"][0], e.get("jacobian_inside"))
         if inner and e.get("type") not in STABILITY_TYPES + ("slope_range",):
             h = from_row(min(inner, key=lambda r_: abs(r_["slope_deg"] - e["bracket"][0])))
-        hints.append(h)
+        if h not in hints:
+            hints.append(h)
     return hints
 
 
