@@ -4,7 +4,7 @@ Jacobians a boundaries study stored.
 Every located gait (``source`` locate, verify, branch_end, resolve) is warm-started from a
 gait of the same value whose forward-difference Jacobian J_w is stored, and has its own, J.
 A cheap multiplier would be the two-sided Rayleigh quotient of J_w's leading eigenpair (right
-u, left w) with the true map: lambda ~ w^H (J u) / w^H u, where J u costs 1-2 walking steps
+u, left w: w^T J_w = lambda w^T) with the true map: lambda ~ w^T (J u) / w^T u, where J u costs 1-2 walking steps
 (a directional difference, as the eigenpair check already does) instead of 8. Here J u is
 taken from the stored J (so the finite-difference noise of J is in both), and the quotient
 is compared with J's own leading multiplier; also the stale multiplier itself (J_w's) and
@@ -13,12 +13,14 @@ how many gaits would change side of |lambda| = 1. Nothing is simulated.
     python benchmarks/stale_jacobian.py RESULTS_FOLDER [--json out.json]
 
 Measured on the default Fig. 7 study (first design, 2026-12-21, 646 pairs, warm starts a
-median 0.063 deg away): the quotient's error is 1.5e-3 at the median and 0.05 at the 90th
-percentile (the stale multiplier's: 0.021 and 0.23), with 82 gaits on the wrong side of 1:
-the step map's Jacobian is far from normal (entries up to ~100 against multipliers below
-0.5; left and right eigenvectors nearly orthogonal), so its leading multiplier is sensitive
-to the change of J between gaits 0.01-1 deg apart, and the shortcut is not accurate enough
-for a boundary located to 0.01 deg.
+median 0.063 deg away): the quotient's error is 1.1e-3 at the median, 0.042 at the 90th
+percentile and 0.38 at the 99th (the stale multiplier's: 0.021, 0.23, 0.50), with 55 gaits
+on the wrong side of 1 (half of them within 0.003 of 1). Within 0.02 deg of the warm start
+(179 gaits) it is 1.2e-4 at the 90th percentile and 3.3e-3 at most, none on the wrong side:
+as good as the forward differences there. The step map's Jacobian is far from normal
+(entries up to ~100 against multipliers below 0.5), so its leading multiplier moves fast
+with the slope; only the last solves of a location are that close to their warm start, and
+the shortcut would save ~8 walking steps on ~28 % of the located gaits, ~5 % of the study.
 """
 from __future__ import annotations
 
@@ -58,9 +60,9 @@ def rayleigh_lead(J_warm: np.ndarray, J: np.ndarray) -> tuple[complex, complex]:
     lam, V = np.linalg.eig(J_warm)
     i = int(np.argmax(np.abs(lam)))
     u = V[:, i] / np.linalg.norm(V[:, i])
-    lam_l, W = np.linalg.eig(J_warm.T)
+    lam_l, W = np.linalg.eig(J_warm.T)              # w^T J_warm = lambda w^T
     w = W[:, int(np.argmin(np.abs(lam_l - lam[i])))]
-    return complex(lam[i]), complex((w.conj() @ (J @ u)) / (w.conj() @ u))
+    return complex(lam[i]), complex((w @ (J @ u)) / (w @ u))
 
 
 def main(argv=None):

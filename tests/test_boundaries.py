@@ -819,7 +819,7 @@ def test_a_window_is_also_seeded_from_its_stable_gait_nearest_the_middle():
              hi=dict(slope=-2.405, type="period_doubling", bracket=[-2.4098, -2.4003], x_inside=[2.0] * 8))
     rows = [dict(slope_deg=s, stable=None, fixed_point=[s] * 8) for s in (-2.5, -3.5, -4.5)]
     solved = [dict(slope_deg=s, stable=st, fixed_point=[s] * 8, jacobian=[[s]]) for s, st in
-              ((-3.4922, True), (-4.0, True), (-2.75, True), (-5.0, False), (-3.6, None))]
+              ((-4.0, True), (-2.75, True), (-3.4922, True), (-5.0, False), (-3.6, None))]
     mid = 0.5 * (-4.9376 - 2.4098)
     plain = window_hints(w, rows)
     assert plain[0]["slope"] == mid and plain[0]["x_slope"] in (-4.9376, -2.4098)
@@ -827,3 +827,18 @@ def test_a_window_is_also_seeded_from_its_stable_gait_nearest_the_middle():
     hints = window_hints(w, rows, solved)
     assert hints == [plain[0], dict(slope=-3.4922, x=[-3.4922] * 8, x_slope=-3.4922, jacobian=[[-3.4922]])] \
         + plain[1:]
+
+
+def test_centre_seeds_come_from_the_value_and_its_missing_window_seeds_not_a_coexisting_branch():
+    """The rows a window's centre seed is chosen from (runner._solved_rows): the value's own
+    located rows and every row of its seeds from missing windows; a seed toward a coexisting
+    gait (its gaits may lie on the other branch) and a failed record give none."""
+    from exuwalker.study.runner import _solved_rows
+    rec = dict(status="ok", rows=[{"id": "coarse"}], extra_rows=[{"id": "located"}])
+    missing = dict(status="ok", seed_hints=[{"kind": "missing"}], rows=[{"id": "m-hint"}], extra_rows=[{"id": "m-loc"}])
+    coexist = dict(status="ok", seed_hints=[{"kind": "missing"}, {"kind": "coexistence"}],
+                   rows=[{"id": "c-hint"}], extra_rows=[{"id": "c-loc"}])
+    failed = dict(status="failed", seed_hints=[{"kind": "missing"}], rows=[], extra_rows=[{"id": "f"}])
+    ids = [r["id"] for r in _solved_rows(rec, [missing, coexist, failed])]
+    assert sorted(ids) == ["located", "m-hint", "m-loc"]
+    assert _solved_rows(None, []) == [] and _solved_rows(dict(status="failed", rows=[]), []) == []

@@ -629,11 +629,11 @@ WEAK_UNSTABLE = 0.05
 def _weak_branch_resolve(evaluate, pts, j: int, d: int, done: dict, notes: list) -> list:
     """The failure ``pts[j]`` ending a branch (direction ``d``) whose last gait ``pts[j - d]``
     is weakly unstable (max |lambda| < 1 + WEAK_UNSTABLE), solved again from that gait where
-    the failure was solved from farther than twice the gap between them (a coarse point, or
-    a seed's: Newton from a distant warm start can fail where the branch goes on; seen: the
-    consistent nominal at c = 0.5 N m s/rad, period doubled with max|lambda| <= 1.006 from
-    -1.608 to -1.505 deg, then stable to -1.103; the coarse solve at -1.5 deg from -2.6 deg
-    met knee collapse, solved from -1.587 deg it is stable). Returns [the new point] if it
+    the failure was solved from farther than twice the gap between them (a coarse point from
+    its coarse neighbour or the anchor: Newton from a distant warm start can fail where the
+    branch goes on; seen: the consistent nominal at c = 0.5 N m s/rad, period doubled with
+    max|lambda| <= 1.006 from -1.608 to -1.505 deg, then stable to -1.103; the coarse solve at
+    -1.5 deg from -2.6 deg met knee collapse, solved from -1.5625 deg it is stable, 0.9992). Returns [the new point] if it
     has a gait, else [] (cached in ``done`` under ("resolve", last's slope, failure's slope))."""
     last, fail = pts[j - d], pts[j]
     gap = abs(fail.slope - last.slope)
@@ -652,7 +652,7 @@ def _weak_branch_resolve(evaluate, pts, j: int, d: int, done: dict, notes: list)
                      + (f"{c.cls} gait" + (f" ({c.lam:.4f})" if math.isfinite(c.lam) else "")
                         if c.converged else f"no gait ({c.failure})"))
     c = done[key]
-    return [c] if c.converged and all(c is not p for p in pts) else []
+    return [c] if c.converged and c.slope == fail.slope and all(c is not p for p in pts) else []
 
 
 def _branch_failure(pts, i_in: int, d: int) -> int:

@@ -114,10 +114,10 @@ def _run_in_folder(study, store, ex, workers, scheduler, resume, progress, only,
         traced = study.spec.method == "boundaries" and only is None     # seed and closing passes, boundaries.json
         # (a boundaries study has seed and closing passes to run even when every task is done)
         n_par = len(study.tasks) if traced else len(todo)
+        store.claim()                               # the checks passed: this run holds the folder
         if ex is None:
             ex = make_executor(workers, scheduler, n_par)
         try:
-            store.claim()
             store.remove_temp_files()
             _warn_other_code(store, old)
             store.write_study(study, old)
@@ -210,9 +210,14 @@ def _rows(rec) -> list:
 
 
 def _solved_rows(rec, seed_recs) -> list:
-    """The rows a value solved besides its first pass: its own located ends and its seeds'."""
-    return [r for x in ([rec] if rec is not None and rec.get("status") == "ok" else []) + list(seed_recs)
-            for r in (x.get("extra_rows") or []) + (x.get("rows") if x is not rec else [])]
+    """The rows a value solved besides its first pass: its own located ends and those of its
+    seeds from missing windows (not of a seed toward a coexisting gait: its gaits may lie on
+    the other branch)."""
+    own = [rec] if rec is not None and rec.get("status") == "ok" else []
+    seeds = [x for x in seed_recs if x.get("status") == "ok"
+             and not any(h.get("kind") == "coexistence" for h in x.get("seed_hints") or ())]
+    return [r for x in own + seeds for r in (x.get("extra_rows") or [])] \
+        + [r for x in seeds for r in (x.get("rows") or [])]
 
 
 def _run_stored(ex, study, store, specs, summary, fields) -> dict:

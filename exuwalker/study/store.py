@@ -63,6 +63,7 @@ class ResultsStore:
         self.tasks_dir = self.out / "tasks"
         self.manifest_path = self.out / "manifest.json"
         self.lock_path = self.out / ".lock"
+        self._lock_file = None                      # the lock file while locked() holds it
 
     # ------------------------------------------------------------------ checks
     def prepare(self) -> None:
@@ -113,6 +114,8 @@ class ResultsStore:
     def claim(self) -> None:
         """Write this process's pid into the held lock file (named to a second run)."""
         f = self._lock_file
+        if f is None:
+            raise RuntimeError("ResultsStore.claim() outside locked()")
         f.seek(0)
         f.truncate()
         f.write(f"{os.getpid()}\n")

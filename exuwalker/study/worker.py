@@ -443,7 +443,11 @@ def _wants_period_two(spec) -> bool:
 
 def _boundaries(spec, scan) -> dict:
     from .boundaries import point_of
-    coarse = [point_of(spec["slopes"][j], g, True, scan.rows[j]) for j, (g, _, _) in scan.tried.items()]
+    coarse = []
+    for j, (g, _, from_slope) in scan.tried.items():
+        pt = point_of(spec["slopes"][j], g, True, scan.rows[j])
+        pt.warm_distance = abs(spec["slopes"][j] - from_slope)      # from its coarse neighbour or the anchor
+        coarse.append(pt)
     extra_rows: list = []
     tr = _trace_value(coarse, _evaluator(spec, scan.map_at, extra_rows), spec, scan.map_at,
                       spec["boundaries"]["dip_margin"])
