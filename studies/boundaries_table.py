@@ -33,19 +33,37 @@ def _fmt_windows(ws) -> str:
     return "; ".join(parts)
 
 
-def _closing(sw, side) -> str:
+def _closings(sw, side, between, shown: list) -> str:
     """Where the regions close toward one end of the sweep (``side``: "up" toward higher
-    values, "down" toward lower), between the last value with the window and the first without."""
+    values, "down" toward lower), between the last value with the window and the first
+    without, inside the interval ``between`` (the end value and its neighbour); the closings
+    listed are appended to ``shown``."""
     out = []
     for c in sw.get("closings") or []:
-        if c["side"] == side:
-            a, b = sorted(c["between"])
+        a, b = sorted(c["between"])
+        if c["side"] == side and min(between) <= a and b <= max(between):
             out.append(f"closes between {a:.4g} and {b:.4g}")
+            shown.append(c)
     return ", ".join(out)
+
+
+def _other_closings(doc, shown: list) -> str:
+    """The closings no end cell of the table lists (inside a sweep, or beside an end that has
+    windows), one line."""
+    parts = []
+    for sw in doc["sweeps"]:
+        rest = [c for c in sw.get("closings") or [] if not any(c is x for x in shown)]
+        if rest:
+            parts.append(f"{sw['symbol']}: " + ", ".join(
+                f"{'down' if c['side'] == 'down' else 'up'} between {min(c['between']):.4g} and {max(c['between']):.4g}"
+                for c in rest))
+    return ("Other region closings (inside the sweeps; down/up: the region ends toward lower/higher "
+            "values): " + "; ".join(parts) + ".") if parts else ""
 
 
 def table(doc: dict) -> str:
     rows = ["| parameter (nominal) | low end of the sweep | near the nominal | high end |", "|---|---|---|---|"]
+    shown: list = []
     for sw in doc["sweeps"]:
         vals, wins = sw["values"], sw["windows"]
         order = sorted(range(len(vals)), key=lambda j: vals[j])
@@ -56,11 +74,12 @@ def table(doc: dict) -> str:
         for j, nb, side in ((j_lo, nb_lo, "down"), (j_nom, None, None), (j_hi, nb_hi, "up")):
             c = f"{vals[j]:.4g}: " + _fmt_windows(wins[j]) if j != j_nom else _fmt_windows(wins[j])
             if nb is not None and not wins[j]:
-                cl = _closing(sw, side)
+                cl = _closings(sw, side, (vals[j], vals[nb]), shown)
                 c += f" ({cl})" if cl else ""
             cells.append(c)
         rows.append(f"| {sw['symbol']} ({sw['nominal']:.4g}) | " + " | ".join(cells) + " |")
-    return "\n".join(rows)
+    other = _other_closings(doc, shown)
+    return "\n".join(rows + (["", other] if other else []))
 
 
 def statistics_text(doc: dict) -> str:

@@ -842,3 +842,30 @@ def test_centre_seeds_come_from_the_value_and_its_missing_window_seeds_not_a_coe
     ids = [r["id"] for r in _solved_rows(rec, [missing, coexist, failed])]
     assert sorted(ids) == ["located", "m-hint", "m-loc"]
     assert _solved_rows(None, []) == [] and _solved_rows(dict(status="failed", rows=[]), []) == []
+
+
+def test_the_fig7_table_lists_a_closing_at_its_end_cell_and_others_below():
+    """studies/boundaries_table.py: a region closing between the sweep's end value and its
+    neighbour is named in that end's cell; one inside the sweep (or beside an end that has
+    windows) in a line below the table, not in an end's cell (it used to be listed under the
+    low end whatever its place: the first design's l_bx closings at 0.03..0.0325 m under
+    l_bx = -0.02)."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("boundaries_table",
+                                                  Path(__file__).resolve().parents[1] / "studies" / "boundaries_table.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    w = dict(lo=dict(slope=-3.0, type="period_doubling"), hi=dict(slope=-1.5, type="scuffing"))
+    doc = dict(sweeps=[dict(symbol="l_bx", nominal=0.0, log=False, values=[-0.02, -0.01, 0.0, 0.01],
+                            windows=[[], [], [w], [w]],
+                            closings=[dict(side="down", between=[-0.0075, -0.01]),
+                                      dict(side="down", between=[0.0025, 0.0]),
+                                      dict(side="up", between=[0.01, 0.0075])])])
+    out = mod.table(doc)
+    row = next(line for line in out.splitlines() if line.startswith("| l_bx"))
+    assert "-0.02: none |" in row and "closes" not in row
+    other = out.splitlines()[-1]
+    assert "down between -0.01 and -0.0075" in other and "down between 0 and 0.0025" in other
+    assert "up between 0.0075 and 0.01" in other
+    doc["sweeps"][0]["closings"][0]["between"] = [-0.015, -0.02]
+    assert "-0.02: none (closes between -0.02 and -0.015)" in mod.table(doc)

@@ -633,7 +633,8 @@ def _weak_branch_resolve(evaluate, pts, j: int, d: int, done: dict, notes: list)
     its coarse neighbour or the anchor: Newton from a distant warm start can fail where the
     branch goes on; seen: the consistent nominal at c = 0.5 N m s/rad, period doubled with
     max|lambda| <= 1.006 from -1.608 to -1.505 deg, then stable to -1.103; the coarse solve at
-    -1.5 deg from -2.6 deg met knee collapse, solved from -1.5625 deg it is stable, 0.9992). Returns [the new point] if it
+    -1.5 deg from -2.6 deg met knee collapse, solved from the branch's last gait 0.06-0.09 deg
+    away it is stable, 0.9992). Returns [the new point] if it
     has a gait, else [] (cached in ``done`` under ("resolve", last's slope, failure's slope))."""
     last, fail = pts[j - d], pts[j]
     gap = abs(fail.slope - last.slope)
