@@ -869,3 +869,17 @@ def test_the_fig7_table_lists_a_closing_at_its_end_cell_and_others_below():
     assert "up between 0.0075 and 0.01" in other
     doc["sweeps"][0]["closings"][0]["between"] = [-0.015, -0.02]
     assert "-0.02: none (closes between -0.02 and -0.015)" in mod.table(doc)
+
+
+def test_a_narrow_window_beside_a_wide_one_does_not_take_the_wide_ones_region():
+    """The consistent nominal's L_b = 0.335 m: a 0.03 deg window at -5.5..-5.47 deg beside
+    -5.21..-0.96, between values with one window -5.24..-0.94 and -5.41..-0.98. Within the
+    slack of one coarse step the narrow one overlaps the neighbours too; matched in slope
+    order it took their region, and the map had notches. The longest overlap is matched first."""
+    from exuwalker.study.boundaries import match_windows
+
+    def win(lo, hi):
+        return dict(lo=dict(slope=lo), hi=dict(slope=hi))
+    per_value = [[win(-5.24, -0.94)], [win(-5.5, -5.473), win(-5.21, -0.96)], [win(-5.41, -0.98)]]
+    regions = match_windows(per_value, 1.0)
+    assert sorted(regions) == sorted([[(0, 0), (1, 1), (2, 0)], [(1, 0)]])

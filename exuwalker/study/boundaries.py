@@ -894,28 +894,34 @@ def _overlap(w1, w2, slack):
     return min(w1["hi"]["slope"], w2["hi"]["slope"]) + slack >= max(w1["lo"]["slope"], w2["lo"]["slope"])
 
 
+def _overlap_length(w1, w2) -> float:
+    """How far two windows overlap [deg] (negative: the gap between them)."""
+    return min(w1["hi"]["slope"], w2["hi"]["slope"]) - max(w1["lo"]["slope"], w2["lo"]["slope"])
+
+
 def match_windows(per_value: list[list[dict]], slack: float) -> list[list[tuple[int, int]]]:
     """Regions: chains [(value index, window index), ...] of windows of neighbouring values
-    that overlap (within ``slack`` [deg]); each window belongs to one region (the first
-    overlapping one, in slope order)."""
+    that overlap (within ``slack`` [deg]); each window belongs to one region, the pairs with
+    the longest overlap matched first (taken in slope order, a 0.03 deg window at the steep
+    end of the consistent nominal's L_b = 0.335 m took the region of its neighbours' wide
+    windows, and its own wide window began a region of its own: the map had notches)."""
     regions: list[list[tuple[int, int]]] = []
     open_: dict[int, int] = {}          # window index at the previous value -> region
     for j, ws in enumerate(per_value):
+        pairs = sorted(((_overlap_length(w, wp), k, kp) for k, w in enumerate(ws)
+                        for kp, wp in enumerate(per_value[j - 1]) if j > 0 and kp in open_ and _overlap(w, wp, slack)),
+                       key=lambda t: (-t[0], t[1], t[2]))
         now: dict[int, int] = {}
         used = set()
-        for k, w in enumerate(ws):
-            r = None
-            if j > 0:
-                for kp, wp in enumerate(per_value[j - 1]):
-                    if kp in open_ and open_[kp] not in used and _overlap(w, wp, slack):
-                        r = open_[kp]
-                        break
-            if r is None:
+        for _, k, kp in pairs:
+            if k not in now and open_[kp] not in used:
+                now[k] = open_[kp]
+                used.add(open_[kp])
+        for k in range(len(ws)):
+            if k not in now:
                 regions.append([])
-                r = len(regions) - 1
-            used.add(r)
-            regions[r].append((j, k))
-            now[k] = r
+                now[k] = len(regions) - 1
+            regions[now[k]].append((j, k))
         open_ = now
     return regions
 
