@@ -183,6 +183,7 @@ class PoolExecutor:
         if ex is None:
             return
         procs = list((getattr(ex, "_processes", None) or {}).values())
+        manager = getattr(ex, "_executor_manager_thread", None)
         ex.shutdown(wait=False, cancel_futures=True)
         for p in procs:
             with contextlib.suppress(Exception):
@@ -192,11 +193,26 @@ class PoolExecutor:
                 p.join(5)
         with contextlib.suppress(Exception):
             ex.shutdown(wait=True)
+        _forget_wakeup(manager)
 
     def close(self):
         if self._ex is not None:
             self._ex.shutdown(wait=True)
             self._ex = None
+
+
+def _forget_wakeup(manager) -> None:
+    """Drop a stopped pool's manager thread from concurrent.futures' exit hook. Python 3.11's
+    hook writes to the wakeup pipe of every such thread still referenced at exit; the pipe of
+    a pool killed on Ctrl-C is closed by then, and the hook printed "OSError: Bad file
+    descriptor" after "exuwalker: interrupted" (seen once in CI, in the Ctrl-C test while the
+    pool started: a traceback frame still held the thread)."""
+    if manager is None:
+        return
+    with contextlib.suppress(Exception):
+        import concurrent.futures.process as cfp
+        if not manager.is_alive():
+            cfp._threads_wakeups.pop(manager, None)
 
 
 # ----------------------------------------------------------------------------- Dask
