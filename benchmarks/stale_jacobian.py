@@ -69,32 +69,41 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("folder", type=Path)
     ap.add_argument("--json", type=Path)
+    ap.add_argument("--near", type=float, default=0.02, help="also report the gaits this close [deg] to their warm start")
     a = ap.parse_args(argv)
-    d, err_rq, err_stale, flips = [], [], [], 0
+    d, err_rq, err_stale, flip = [], [], [], []
     for r, w in _pairs(a.folder):
         J, Jw = np.array(r["jacobian"], float), np.array(w["jacobian"], float)
         stale, rq = rayleigh_lead(Jw, J)
-        lam = np.linalg.eigvals(J)
-        true = float(np.max(np.abs(lam)))
+        true = float(np.max(np.abs(np.linalg.eigvals(J))))
         d.append(abs(r["slope_deg"] - r["from_slope_deg"]))
         err_rq.append(abs(abs(rq) - true))
         err_stale.append(abs(abs(stale) - true))
-        flips += (abs(rq) < 1.0) != (true < 1.0)
+        flip.append((abs(rq) < 1.0) != (true < 1.0))
     if not d:
         raise SystemExit(f"{a.folder}: no located gait with a stored warm-start Jacobian")
+    d, err_rq, err_stale, flip = map(np.asarray, (d, err_rq, err_stale, flip))
     pct = (50, 90, 99)
-    out = dict(folder=str(a.folder), pairs=len(d), wrong_side_of_one=int(flips),
-               warm_distance_deg={f"p{q}": float(np.percentile(d, q)) for q in pct},
-               rayleigh_error={f"p{q}": float(np.percentile(err_rq, q)) for q in pct},
-               stale_error={f"p{q}": float(np.percentile(err_stale, q)) for q in pct})
-    print(f"{out['pairs']} located gaits; warm start {out['warm_distance_deg']['p50']:.3f} deg away (median)")
-    for q in pct:
-        print(f"  p{q}: |Rayleigh - own| {out['rayleigh_error'][f'p{q}']:.2e}   "
-              f"|stale - own| {out['stale_error'][f'p{q}']:.2e}")
-    print(f"  on the wrong side of |lambda| = 1 with the Rayleigh quotient: {flips}")
+
+    def summary(m):
+        return dict(pairs=int(m.sum()), wrong_side_of_one=int(flip[m].sum()),
+                    warm_distance_deg={f"p{q}": float(np.percentile(d[m], q)) for q in pct},
+                    rayleigh_error={f"p{q}": float(np.percentile(err_rq[m], q)) for q in pct} | {"max": float(err_rq[m].max())},
+                    stale_error={f"p{q}": float(np.percentile(err_stale[m], q)) for q in pct})
+    near = d <= a.near
+    out = dict(folder=str(a.folder), near_deg=a.near, all=summary(d >= 0), **({"near": summary(near)} if near.any() else {}))
+    for name, label in (("all", "located gaits"), ("near", f"of them within {a.near:g} deg of their warm start")):
+        if name not in out:
+            continue
+        o = out[name]
+        print(f"{o['pairs']} {label}; warm start {o['warm_distance_deg']['p50']:.3f} deg away (median)")
+        for q in pct:
+            print(f"  p{q}: |Rayleigh - own| {o['rayleigh_error'][f'p{q}']:.2e}   "
+                  f"|stale - own| {o['stale_error'][f'p{q}']:.2e}")
+        print(f"  max |Rayleigh - own| {o['rayleigh_error']['max']:.2e}; on the wrong side of |lambda| = 1: "
+              f"{o['wrong_side_of_one']}")
     if a.json:
         write_json(a.json, out)
-
 
 if __name__ == "__main__":
     main()

@@ -55,7 +55,7 @@ def _other_closings(doc, shown: list) -> str:
         rest = [c for c in sw.get("closings") or [] if not any(c is x for x in shown)]
         if rest:
             parts.append(f"{sw['symbol']}: " + ", ".join(
-                f"{'down' if c['side'] == 'down' else 'up'} between {min(c['between']):.4g} and {max(c['between']):.4g}"
+                f"{c['side']} between {min(c['between']):.4g} and {max(c['between']):.4g}"
                 for c in rest))
     return ("Other region closings (inside the sweeps; down/up: the region ends toward lower/higher "
             "values): " + "; ".join(parts) + ".") if parts else ""

@@ -908,9 +908,9 @@ def match_windows(per_value: list[list[dict]], slack: float) -> list[list[tuple[
     regions: list[list[tuple[int, int]]] = []
     open_: dict[int, int] = {}          # window index at the previous value -> region
     for j, ws in enumerate(per_value):
-        pairs = sorted(((_overlap_length(w, wp), k, kp) for k, w in enumerate(ws)
-                        for kp, wp in enumerate(per_value[j - 1]) if j > 0 and kp in open_ and _overlap(w, wp, slack)),
-                       key=lambda t: (-t[0], t[1], t[2]))
+        prev = per_value[j - 1] if j else []
+        pairs = sorted(((_overlap_length(w, wp), k, kp) for k, w in enumerate(ws) for kp, wp in enumerate(prev)
+                        if kp in open_ and _overlap(w, wp, slack)), key=lambda t: (-t[0], t[1], t[2]))
         now: dict[int, int] = {}
         used = set()
         for _, k, kp in pairs:

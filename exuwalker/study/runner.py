@@ -170,9 +170,7 @@ def _seed_passes(ex, study, store, records, summary) -> dict:
             per_value = [merged_windows(records.get(t), seeds.get(t, [])) for t in tids]
             changes = [tasks[tid]["changes"] for tid in tids]
             hints = {j: [dict(h_, kind="missing", from_changes=changes[w["from"]], **{"from": w["from"]})
-                         for w in ws for h_ in window_hints(w["window"], _rows(records.get(tids[w["from"]])),
-                                                            _solved_rows(records.get(tids[w["from"]]),
-                                                                         seeds.get(tids[w["from"]], [])))]
+                         for w in ws for h_ in window_hints(w["window"], *_value_rows(records, seeds, tids[w["from"]]))]
                      for j, ws in missing_windows(per_value, slack).items()}
             if rnd == 0:
                 for j, hs in coexistence_hints(per_value, [records.get(t) for t in tids], slack).items():
@@ -207,6 +205,13 @@ def _seed_passes(ex, study, store, records, summary) -> dict:
 def _rows(rec) -> list:
     """The first-pass rows of a task record (none for a failed or missing task)."""
     return rec["rows"] if rec is not None and rec.get("status") == "ok" else []
+
+
+def _value_rows(records, seeds, tid) -> tuple[list, list]:
+    """(first-pass rows, every other row solved) of the value of task ``tid``: the rows its
+    windows' seeds are chosen from (boundaries.window_hints)."""
+    rec = records.get(tid)
+    return _rows(rec), _solved_rows(rec, seeds.get(tid, []))
 
 
 def _solved_rows(rec, seed_recs) -> list:
@@ -259,15 +264,14 @@ def _closing_passes(ex, study, store, records, seeds, summary) -> tuple[list, li
                 active.append(dict(sweep=i, info=info, param=a.parameter, key=f"{tids[order[j_in]]}-{side}{k_in}",
                                    j_in=j_in, k_in=k_in, side=side, p_in=vals[order[j_in]], p_out=vals[order[j_out]],
                                    window=ws_sorted[j_in][k_in], found=[],
-                                   rows=_rows(records.get(tids[order[j_in]])),
-                                   solved=_solved_rows(records.get(tids[order[j_in]]), seeds.get(tids[order[j_in]], []))))
+                                   rows=_value_rows(records, seeds, tids[order[j_in]])))
     probes = []
     rounds = study.spec.boundaries.closing_bisections
     for rnd in range(rounds):
         specs, todo = [], []
         for c in active:
             p_m = (math.sqrt(c["p_in"] * c["p_out"]) if c["info"]["log"] else 0.5 * (c["p_in"] + c["p_out"]))
-            hints = [dict(h_, from_changes={c["param"]: c["p_in"]}) for h_ in window_hints(c["window"], c["rows"], c["solved"])]
+            hints = [dict(h_, from_changes={c["param"]: c["p_in"]}) for h_ in window_hints(c["window"], *c["rows"])]
             pid = f"{c['key']}~close{rnd}"
             old = store.read_seed(pid, study.digest)
             if old is not None and old.get("probe_hints") == hints and old.get("value") == p_m:
@@ -288,7 +292,7 @@ def _closing_passes(ex, study, store, records, seeds, summary) -> tuple[list, li
             match = [w for w in (res.get("windows") or []) if res["status"] == "ok" and _overlap(w, c["window"], slack)]
             if match:
                 c["p_in"], c["window"] = res["value"], match[0]
-                c["rows"], c["solved"] = _rows(res), _solved_rows(res, [])
+                c["rows"] = _rows(res), _solved_rows(res, [])
                 c["found"].append((res["value"], match[0]))
             else:
                 c["p_out"] = res["value"]
