@@ -178,6 +178,7 @@ class ExudynWalker:
         self.X0 = [0.0, 0.0]          # no-slip references of the two feet [m]
         self.n_foot_calls = 0
         self.callbacks = CallbackGuard()
+        self.tangent = None           # a StepTangent (exudyn_tangent) while a step's tangent is taken
         self._error = ""
         self._sc = exu.SystemContainer()
         self.mbs = self._sc.AddSystem()
@@ -392,6 +393,17 @@ class ExudynWalker:
         solve and repeated with the step it asks for (Exudyn's post-Newton step rejection).
         Returns False if Exudyn's solver failed (message: :meth:`last_error`); exceptions of
         our own callbacks propagate."""
+        tangent = self.tangent
+        if tangent is not None:             # before the integrator's start-up (it resets it)
+            from .exudyn_tangent import TangentUnsupported
+            if post_step is None:
+                raise TangentUnsupported("trial steps (event location without an interpolant)")
+            tangent.restart(q, v, t0)
+            inner = post_step
+
+            def post_step(t):
+                tangent.time_step(t)
+                return inner(t)
         sd = self.mbs.systemData
         sd.SetODE2Coordinates(q, exu.ConfigurationType.Initial)
         sd.SetODE2Coordinates_t(v, exu.ConfigurationType.Initial)

@@ -175,6 +175,9 @@ class StepMap:
                 m.set_cap_engaged(leg, m.knee_angle(leg, q) >= p.psi0)
             lam = np.zeros(m.n_ae)
             samples.append((t, q, v, lam, double, tuple(m.cap_engaged)))
+            tan = m.tangent
+            if tan is not None:
+                self._tangent_start(tan, x, q, v, double)
             flexed = m.knee_angle(1, q) < p.psi0           # swing knee off its cap
             knee_struck = False
             fine = True
@@ -182,6 +185,8 @@ class StepMap:
             for k_phase in range(10_000):
                 end = self._phase(samples, double, fine, k_phase)
                 t, q, v = end.t, end.sample[1], end.sample[2]
+                if tan is not None and end.guard is not None and end.action != "spurious":
+                    self._tangent_event(tan, end, double)
                 # no fine restart steps after an arc switch of a chain foot: the velocities are
                 # continuous there (only the curvature jumps); the fine steps changed the step
                 # by < 1e-6 at 1.9x the cost (16 arcs, measured 2026-12-14)
@@ -208,6 +213,8 @@ class StepMap:
                     events.append(Event("toe_off", t, 2))
                 elif end.action == "heel_strike":
                     q, v = m.feet.roll_on_contact_arc(m, 1, q, v)   # arc chains: the contact arc
+                    if tan is not None:
+                        self._tangent_impact(tan, q, v)
                     try:
                         vp, info = self.impact(q, v)
                     except StepFailure as f:
@@ -295,6 +302,84 @@ class StepMap:
         if sol is None:
             raise StepFailure("invalid_state", "singular double-stance projection", 0.0)
         return sol[0]
+
+    # ------------------------------------------------------------ tangent (exudyn_tangent)
+    def tangent_jacobian(self, x):
+        """(StepResult P(x), DP(x) by tangent propagation or None, why None): the step map's
+        Jacobian from one walking step with its linearization (:mod:`exuwalker.exudyn_tangent`)
+        instead of 8 perturbed steps; call it on a frozen schedule (:meth:`frozen_at`) for the
+        Jacobian of the smooth frozen map. None where the step takes a path the tangent does
+        not cover (trial-step event location, arc-chain switches, a grazing guard)."""
+        from ..exudyn_tangent import StepTangent, TangentUnsupported
+        m = self.model
+        x = np.asarray(x, float)
+        m.tangent = tan = StepTangent(m, len(x))
+        try:
+            r = self(x, record=False)
+        except TangentUnsupported as e:
+            return None, None, str(e)
+        finally:
+            m.tangent = None
+        if not r.ok:
+            return r, None, f"the step failed: {r.failure}: {r.reason}"
+        return r, tan.result, ""
+
+    def _tangent_start(self, tan, x, q, v, double):
+        """The tangent of the start state (q, v) along the unit directions of x."""
+        m = self.model
+
+        def start(z):
+            qq, vv, dbl = self.initial_coordinates(z)
+            if double:
+                vv = self._project(qq, vv)
+            return np.r_[qq, vv]
+        from ..exudyn_tangent import _directional
+        T = _directional(start, x, np.eye(len(x)), f0=np.r_[q, v])
+        n = m.n_ode2
+        tan.start(0.0, q, v, T[:n], T[n:])
+
+    def _interpolate_raw(self, a, b, t):
+        """:meth:`_interpolate` without the move onto the constraints (for the tangent: the
+        perturbed steps' constraints carry their own no-slip references, which the move would
+        replace by the unperturbed ones; the move changes the located state by ~1e-9)."""
+        m = self.model
+        acc = [m.consistent_accelerations(s_[1], s_[2], s_[0]) for s_ in (a, b)]
+        q = hermite3(a[0], a[1], a[2], b[0], b[1], b[2], t)[0]
+        v = hermite3(a[0], a[2], acc[0], b[0], b[2], acc[1], t)[0]
+        w = (t - a[0]) / (b[0] - a[0])
+        lam = (1.0 - w) * np.asarray(a[3]) + w * np.asarray(b[3])
+        return (t, q, v, lam, a[4], a[5])
+
+    def _tangent_event(self, tan, end, double):
+        """The saltation of a located event (the phase's crossing step: the interpolant's ends)."""
+        from ..exudyn_tangent import TangentUnsupported
+        if end.action == "switch_arc":
+            raise TangentUnsupported("arc-chain switch")
+        ends = self._interp_ends
+        if self.tolerance is None or ends is None:
+            raise TangentUnsupported("event located without the interpolant")
+        a, b = ends[0], ends[1]
+        guard = end.guard
+        loc = guard.locate_value or (lambda w_, s_: guard.value(w_))
+
+        def g(s_):
+            return float(loc(self.witness(s_[1], s_[2], s_[3], double), s_))
+        tan.event(a, b, end.t, end.sample, self._interpolate_raw, g)
+
+    def _tangent_impact(self, tan, q, v):
+        """DP: the tangent of x_end = relabel(state(q, v+ of the heel-strike impact))."""
+        m = self.model
+        n = m.n_ode2
+        Tq, Tv = tan.tangent_at(tan.last_event_time)
+        stance_active = True
+
+        def after(z):
+            m.set_foot_active(0, stance_active)
+            vp, _ = self.impact(z[:n], z[n:])
+            return relabel(m.state_from_coordinates(z[:n], vp))
+        from ..exudyn_tangent import _directional
+        tan.result = _directional(after, np.r_[q, v], np.vstack([Tq, Tv]))
+        m.set_foot_active(0, True)
 
     def finer(self):
         """(a step map of the same model integrated 8x more tightly, factor) such that the

@@ -1,0 +1,327 @@
+"""Tangent (sensitivity) propagation through the Exudyn walker's step: the derivative of the
+frozen step map, DP = dx_end/dx, along a set of directions, carried through every accepted
+generalized-alpha time step, every restart of the integrator and every located event.
+
+The integrator's state after a time step is z = (q, v, a, a_bar): positions, velocities,
+accelerations and the algorithmic accelerations of Exudyn's generalized-alpha (Arnold and
+Bruls 2007, Algorithm 1, as implemented in Exudyn's CSolverImplicitSecondOrderTimeInt, index-3
+position constraints). One step of length h from z_n solves, for a = a_{n+1} and lambda,
+
+    R1 = M(q) a - f(q, v) + C_q(q)^T lambda = 0,    R2 = C(q) = 0 (active constraints;
+    lambda = 0 rows for inactive ones),
+    q = q_n + h v_n + h^2 (1/2 - beta) a_bar_n + h^2 beta a_bar,
+    v = v_n + h (1 - gamma) a_bar_n + h gamma a_bar,
+    a_bar = (alpha_f a_n - alpha_m a_bar_n) / (1 - alpha_m) + (1 - alpha_f) / (1 - alpha_m) a,
+
+so its tangent is one linear (KKT) solve with the residual's derivatives at the converged
+state: dR1/dq (stiffness of the forces, the kneecaps of eq. (2) among them, minus the
+derivatives of M(q) a and of the joint reactions C_q^T lambda, which Exudyn's own Jacobians
+leave out: taken here by differencing Exudyn's residual in the body angles, the only
+coordinates they depend on), dR1/dv (Exudyn's ODE2 Jacobian), M, and the constraint
+Jacobian. A restart (every call of the integrator: a phase's start, a window's start)
+recomputes consistent accelerations from (q, v): its tangent is the directional difference of
+that solve. A located event (a guard crossing on the Hermite interpolant of a time step) has
+the saltation of its event time: dt_e = -(dg/dz . dz) / (dg/dt), both by differences of the
+(cheap, smooth) interpolant and guard at fixed time. The heel-strike impact, the relabelling
+and the start state's coordinates are differenced as functions.
+
+Only the directional differences of cheap functions (no walking steps) are finite
+differences; the time stepping is linearized exactly, so DP agrees with the finite-difference
+Jacobian of the same frozen map to the differencing error of those pieces (measured:
+docs/performance.md, "Tangent Jacobian").
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["ga_coefficients", "StepTangent", "TangentUnsupported"]
+
+#: relative step of the directional differences of the cheap functions (restarts, events,
+#: impact): their inputs are O(1) rad, m, rad/s; directions are scaled to unit norm first
+FD_EPS = 1e-6
+
+
+class TangentUnsupported(Exception):
+    """The step took a path whose tangent is not implemented (e.g. a trial-step event
+    location or an arc-chain switch); the caller falls back to finite differences."""
+
+
+def ga_coefficients(rho: float):
+    """(alpha_m, alpha_f, beta, gamma) of Exudyn's generalized-alpha for spectral radius rho."""
+    alpha_m = (2.0 * rho - 1.0) / (rho + 1.0)
+    alpha_f = rho / (rho + 1.0)
+    gamma = 0.5 + alpha_f - alpha_m
+    beta = 0.25 * (gamma + 0.5) ** 2
+    return alpha_m, alpha_f, beta, gamma
+
+
+def _directional(f, z0, dirs, f0=None, eps=FD_EPS):
+    """Columns (f(z0 + e d) - f(z0)) / e for the columns d of ``dirs`` (each scaled to unit
+    norm for the difference, the result scaled back)."""
+    out = None
+    for j in range(dirs.shape[1]):
+        d = dirs[:, j]
+        nd = float(np.linalg.norm(d))
+        if nd == 0.0:
+            continue
+        e = eps * max(1.0, float(np.max(np.abs(z0)))) / nd
+        col = (f(z0 + e * d) - f(z0 - e * d)) / (2 * e)
+        if out is None:
+            out = np.zeros((len(col), dirs.shape[1]))
+        out[:, j] = col
+    return out
+
+
+def _rot(phi):
+    c, s = math.cos(phi), math.sin(phi)
+    return np.array([[c, -s], [s, c]])
+
+
+def _geometric_terms(walker):
+    """A function (q, a, lambda) -> the derivative, in the body coordinates, of the terms of
+    the residual R1 that Exudyn's ODE2 Jacobian does not hold: M(q) a of rigid bodies whose
+    centre of mass is off the node (d/dphi of m A'(phi) c a_phi and of m (A'(phi) c) . a_r),
+    the moment of their weight m (A'(phi) c) . g (Exudyn's ODE2 Jacobian leaves out loads)
+    and the joint reactions C_q^T lambda of the revolute joints (d/dphi of (A'(phi) p) .
+    lambda at each marker). Only the body-angle columns are non-zero. Checked against
+    differences of Exudyn's residual (:meth:`StepTangent.residual_q_by_differences`)."""
+    mbs, n = walker.mbs, walker.n_ode2
+    g = [float(walker.g_vec[0]), float(walker.g_vec[1])]
+    bodies = []                      # (x, y, phi indices, m, c)
+    for k, b in enumerate(walker.bodies):
+        o = mbs.GetObject(b)
+        c = np.array(o["centerOfMass"], float)[:2]
+        if np.any(c != 0.0):
+            bodies.append((tuple(int(i) for i in walker.idx[k]), float(o["mass"]), [float(c[0]), float(c[1])]))
+    body_index = {int(b): k for k, b in enumerate(walker.bodies)}
+    joints = []                      # (AE rows, [(phi index, p, sign)])
+    sd = mbs.systemData
+    for j in walker.joints:
+        o = mbs.GetObject(j)
+        if o["objectType"] != "JointRevolute2D":
+            continue
+        ends = []
+        for sign, mk in zip((-1.0, 1.0), o["markerNumbers"]):
+            mo = mbs.GetMarker(mk)
+            if mo["markerType"] != "BodyPosition" or int(mo["bodyNumber"]) not in body_index:
+                raise TangentUnsupported(f"revolute joint {j} on a marker the tangent does not know")
+            p = [float(c_) for c_ in mo["localPosition"][:2]]
+            if p[0] != 0.0 or p[1] != 0.0:
+                ends.append((int(walker.idx[body_index[int(mo["bodyNumber"])]][2]), p, sign))
+        rows = [int(r) for r in sd.GetObjectLTGAE(j)]
+        joints.append(((rows[0], rows[1]), ends))
+
+    def terms(q, a, lam):
+        G = np.zeros((n, n))
+        for (ix, iy, ip), m, c in bodies:
+            cs, sn = math.cos(q[ip]), math.sin(q[ip])
+            acx, acy = cs * c[0] - sn * c[1], sn * c[0] + cs * c[1]
+            G[ix, ip] -= m * acx * a[ip]
+            G[iy, ip] -= m * acy * a[ip]
+            G[ip, ip] += m * (acx * (g[0] - a[ix]) + acy * (g[1] - a[iy]))   # and the weight's moment
+        for (r0, r1), ends in joints:
+            l0, l1 = lam[r0], lam[r1]
+            for ip, (px, py), sign in ends:
+                cs, sn = math.cos(q[ip]), math.sin(q[ip])
+                G[ip, ip] -= sign * ((cs * px - sn * py) * l0 + (sn * px + cs * py) * l1)
+        return G
+    return terms
+
+
+class StepTangent:
+    """The tangent of one walking step of :class:`~exuwalker.formulations.bodies.StepMap`
+    along ``n_dir`` directions of x. The step map calls :meth:`start`, the walker's
+    integration calls :meth:`restart` and :meth:`time_step`, the step map :meth:`event` and
+    :meth:`finish`. Tangents of (q, v) are kept per sample time for the event saltations."""
+
+    def __init__(self, walker, n_dir: int):
+        self.w = walker
+        self.n = walker.n_ode2
+        self.n_dir = n_dir
+        self.alpha_m, self.alpha_f, self.beta, self.gamma = ga_coefficients(walker.p.solver.rho_inf)
+        self.Tz = None                       # (4n, n_dir): tangent of (q, v, a, a_bar)
+        self.target = None                   # (n_ae, n_dir): tangent of the constraints' offsets
+        self.at = {}                         # sample time [s] -> (Tq, Tv)
+        self._t = None                       # time of the integrator's current state
+        sol = walker.solver
+        self._angles = [int(walker.idx[b][2]) for b in range(5)]
+        self._sol = sol
+        self._geometric = _geometric_terms(walker)
+        self.steps = 0
+        self.last_event_time = None
+        self.result = None                   # DP (n_dir columns) once the heel strike is reached
+
+    # ---------------------------------------------------------------- pieces
+    def start(self, t, q, v, Tq, Tv):
+        """The tangent of the step's start state (q, v) at time t. The feet's no-slip
+        references are set from the start state, so the constraints' offsets move with it:
+        their tangent is C_q Tq there (zero for the joints)."""
+        self.at = {t: (Tq, Tv)}
+        self.w.set_current(np.asarray(q, float), np.asarray(v, float))
+        self.target = self._constraint_jacobian() @ Tq
+
+    def _constraint_jacobian(self):
+        return np.asarray(self.w.constraint_jacobian(), float)
+
+    def tangent_at(self, t):
+        try:
+            return self.at[t]
+        except KeyError:
+            raise TangentUnsupported(f"no tangent recorded for the sample at t = {t!r}") from None
+
+    def set_sample(self, t, Tq, Tv):
+        self.at[t] = (Tq, Tv)
+
+    def restart(self, q, v, t):
+        """The integrator restarts from (q, v) at t (consistent accelerations, a_bar = a): the
+        tangent of the new integrator state. Must run before the integrator's own
+        initialization (it resets the integrator)."""
+        Tq, Tv = self.tangent_at(t)
+        w, n = self.w, self.n
+        q, v = np.asarray(q, float), np.asarray(v, float)
+
+        def acc(z):
+            return np.asarray(w.consistent_accelerations(z[:n], z[n:], t), float)
+        Ta = _directional(acc, np.r_[q, v], np.vstack([Tq, Tv]))
+        self.Tz = np.vstack([Tq, Tv, Ta, Ta])
+        self._t = t
+
+    def time_step(self, t):
+        """The integrator accepted the step ending at t (its state is the converged one):
+        propagate the tangent through it and record the tangent of (q, v) at t."""
+        if self.Tz is None or self._t is None:
+            raise TangentUnsupported("a time step before any restart")
+        h = t - self._t
+        if h <= 0.0:
+            return
+        n, w, sol = self.n, self.w, self._sol
+        am, af, be, ga = self.alpha_m, self.alpha_f, self.beta, self.gamma
+        fj = (1.0 - af) / (1.0 - am)
+        Tz = self.Tz
+        Tq, Tv, Ta, Tb = Tz[:n], Tz[n:2 * n], Tz[2 * n:3 * n], Tz[3 * n:]
+        Tp = (af * Ta - am * Tb) * (1.0 / (1.0 - am))
+        Tq_s = Tq + h * Tv + (h * h * (0.5 - be)) * Tb + (h * h * be) * Tp
+        Tv_s = Tv + (h * (1.0 - ga)) * Tb + (h * ga) * Tp
+        self._h = h
+        Rq, Rv, M, JA = self._residual_derivatives()
+        cq, cv = h * h * be * fj, h * ga * fj
+        A = JA                                   # the KKT matrix, built in place
+        Cq = JA[n:, :n].copy()
+        A[:n, :n] = M + Rq * cq + Rv * cv
+        A[n:, :n] *= cq
+        active = self._active_rows(Cq)
+        rhs = np.empty((A.shape[0], Tz.shape[1]))
+        rhs[:n] = -(Rq @ Tq_s + Rv @ Tv_s)
+        rhs[n:] = -(Cq @ Tq_s)
+        rhs[n:][active] += self.target[active]   # inactive rows: d lambda = 0
+        Td = np.linalg.solve(A, rhs)[:n]
+        out = np.empty_like(Tz)
+        out[:n] = Tq_s + cq * Td
+        out[n:2 * n] = Tv_s + cv * Td
+        out[2 * n:3 * n] = Td
+        out[3 * n:] = Tp + fj * Td
+        self.Tz = out
+        self._t = t
+        self.at[t] = (out[:n], out[n:2 * n])
+        self.steps += 1
+
+    @staticmethod
+    def _active_rows(Cq):
+        return np.any(Cq != 0.0, axis=1)
+
+    def _residual_derivatives(self):
+        """(dR1/dq, dR1/dv, M, constraint Jacobian rows [C_q | AE-AE; C_q^T block]) of the step
+        residual (unscaled) at the current state. dR1/dq = -K (Exudyn's ODE2 Jacobian) plus
+        the derivatives of M(q) a and C_q^T lambda in the body angles, by central differences
+        of Exudyn's residual (they are smooth, O(1) terms). Restores the state."""
+        w, sol, mbs, n = self.w, self._sol, self.w.mbs, self.n
+        sd = mbs.systemData
+        q = np.array(sd.GetODE2Coordinates())
+        sol.ComputeJacobianODE2RHS(mbs, scalarFactor_ODE2=1.0, scalarFactor_ODE2_t=0.0, scalarFactor_ODE1=1.0)
+        K = np.array(sol.GetSystemJacobian())[:n, :n]
+        sol.ComputeJacobianODE2RHS(mbs, scalarFactor_ODE2=0.0, scalarFactor_ODE2_t=1.0, scalarFactor_ODE1=1.0)
+        D = np.array(sol.GetSystemJacobian())[:n, :n]
+        sol.ComputeJacobianODE2RHS(mbs, scalarFactor_ODE2=0.0, scalarFactor_ODE2_t=0.0, scalarFactor_ODE1=0.0)
+        sol.ComputeJacobianAE(mbs, scalarFactor_ODE2=1.0, scalarFactor_ODE2_t=0.0, scalarFactor_ODE1=1.0,
+                              velocityLevel=False)
+        JA = np.array(sol.GetSystemJacobian())
+        # the residual's q-derivative beyond -K: M(q) a and C_q^T lambda (body angles only)
+        Rq = self._geometric(q, np.array(sd.GetODE2Coordinates_tt()), np.array(sd.GetAECoordinates())) - K
+        sol.ComputeMassMatrix(mbs)
+        M = np.array(sol.GetSystemMassMatrix())
+        return Rq, -D, M, JA
+
+    def residual_q_by_differences(self):
+        """dR1/dq at the current state by central differences of Exudyn's residual in every
+        coordinate (the check of :func:`_geometric_terms`; restores the state)."""
+        w, sol, mbs, n = self.w, self._sol, self.w.mbs, self.n
+        sd = mbs.systemData
+        q = np.array(sd.GetODE2Coordinates())
+        h = self._sol.it.currentStepSize
+        s = self.beta * h * h
+        out = np.empty((n, n))
+        for j in range(n):
+            e = 1e-7 * max(1.0, abs(q[j]))
+            cols = []
+            for sign in (1.0, -1.0):
+                qp = q.copy()
+                qp[j] += sign * e
+                sd.SetODE2Coordinates(qp.tolist())
+                sol.ComputeNewtonResidual(mbs, w.settings)
+                cols.append(np.array(sol.GetSystemResidual())[:n])
+            out[:, j] = (cols[0] - cols[1]) / (2 * e) / s
+        sd.SetODE2Coordinates(q.tolist())
+        sol.ComputeNewtonResidual(mbs, w.settings)
+        return out
+
+    def _residual_scale(self):
+        """Exudyn scales the ODE2 residual by beta h^2 (h the current step)."""
+        h = self._sol.it.currentStepSize
+        if abs(h - self._h) > 1e-12 * self._h:
+            self.mismatch = getattr(self, "mismatch", 0) + 1
+        h = self._h
+        return self.beta * h * h
+
+    def event(self, a, b, te, located, interpolate, guard_value):
+        """Saltation at an event located at te inside the step from sample a to sample b:
+        ``interpolate(a, b, t) -> sample``, ``guard_value(sample) -> g`` (the located guard's
+        value); records the tangent of the located sample's (q, v) at te."""
+        n = self.n
+        Tqa, Tva = self.tangent_at(a[0])
+        Tqb, Tvb = self.tangent_at(b[0])
+        za = np.r_[a[1], a[2]]
+        zb = np.r_[b[1], b[2]]
+        Tza, Tzb = np.vstack([Tqa, Tva]), np.vstack([Tqb, Tvb])
+
+        def sample(za_, zb_, t):
+            return interpolate((a[0], za_[:n], za_[n:]) + tuple(a[3:]), (b[0], zb_[:n], zb_[n:]) + tuple(b[3:]), t)
+
+        def state(s_):
+            return np.r_[s_[1], s_[2]]
+        s0 = sample(za, zb, te)
+        z0, g0 = state(s0), guard_value(s0)
+        dt = max(1e-9, 1e-4 * (b[0] - a[0]))
+        sp, sm = sample(za, zb, te + dt), sample(za, zb, te - dt)
+        gdot = (guard_value(sp) - guard_value(sm)) / (2 * dt)
+        zdot = (state(sp) - state(sm)) / (2 * dt)
+        if not math.isfinite(gdot) or gdot == 0.0:
+            raise TangentUnsupported("event with a stationary guard (grazing)")
+        Tz = np.empty((2 * n, self.n_dir))
+        scale = max(1.0, float(np.max(np.abs(np.r_[za, zb]))))
+        for j in range(self.n_dir):
+            d = np.r_[Tza[:, j], Tzb[:, j]]
+            nd = float(np.linalg.norm(d))
+            if nd == 0.0:
+                Tz[:, j] = 0.0
+                continue
+            e = FD_EPS * scale / nd
+            s_p = sample(za + e * Tza[:, j], zb + e * Tzb[:, j], te)
+            s_m = sample(za - e * Tza[:, j], zb - e * Tzb[:, j], te)
+            dz = (state(s_p) - state(s_m)) / (2 * e)
+            dg = (guard_value(s_p) - guard_value(s_m)) / (2 * e)
+            Tz[:, j] = dz - zdot * (dg / gdot)
+        self.at[te] = (Tz[:n], Tz[n:])
+        self.at[located[0]] = (Tz[:n], Tz[n:])
+        self.last_event_time = located[0]

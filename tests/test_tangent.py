@@ -1,0 +1,80 @@
+"""The tangent Jacobian of the Exudyn step map (exuwalker.exudyn_tangent) against finite
+differences of the same frozen map: the residual derivatives Exudyn leaves out, one step's
+DP, and that taking the tangent leaves the step map unchanged."""
+import numpy as np
+import pytest
+
+from exuwalker import gait
+from exuwalker.exudyn_tangent import StepTangent
+from exuwalker.params import load_model
+from exuwalker.study.worker import step_map
+
+from conftest import NOMINAL
+
+
+@pytest.fixture(scope="module")
+def first_design():
+    m = load_model(NOMINAL)
+    P = step_map(m)
+    g = gait.find_fixed_point(P, np.array(m.x0), stability=False, record=False, error_estimate=False)
+    assert g.converged
+    return P, g.fixed_point
+
+
+def test_geometric_terms_match_differences_of_exudyns_residual(first_design):
+    """d(M(q) a + C_q^T lambda - weight)/dq in closed form against central differences of
+    Exudyn's own step residual, at several converged time steps of a walking step (a missing
+    or wrongly signed term is O(0.1-10) here: the weight's moment alone was 0.18)."""
+    P, x = first_design
+    W = P.model
+    W.tangent = tan = StepTangent(W, 8)
+    errs, scale = [], []
+    inner = tan.time_step
+
+    def checked(t):
+        if tan.steps % 150 == 7:
+            sd, n = W.mbs.systemData, W.n_ode2
+            q, a, lam = (np.array(f()) for f in (sd.GetODE2Coordinates, sd.GetODE2Coordinates_tt,
+                                                    sd.GetAECoordinates))
+            W.solver.ComputeJacobianODE2RHS(W.mbs, 1.0, 0.0, 1.0)
+            K = np.array(W.solver.GetSystemJacobian())[:n, :n]
+            fd = tan.residual_q_by_differences()
+            errs.append(np.abs(fd - (tan._geometric(q, a, lam) - K)).max())
+            scale.append(np.abs(fd + K).max())
+        inner(t)
+    tan.time_step = checked
+    try:
+        assert P(x, record=False).ok
+    finally:
+        W.tangent = None
+    assert len(errs) >= 4
+    assert max(errs) < 1e-4 and min(scale) > 1.0, (errs, scale)
+
+
+def test_tangent_jacobian_matches_central_differences(first_design):
+    """DP from one walking step and its linearization against the central-difference Jacobian
+    of the same frozen map: the leading multiplier within 2e-4 (the map's own multiplier
+    error estimates are ~1e-4; central differences at 3e-5..3e-6 agree to 1e-6 here, the
+    tangent was measured 4e-5 off them) and every entry closer than the forward-difference
+    Jacobian is (|J| ~ 90)."""
+    P, x = first_design
+    with P.frozen_at(x) as r0:
+        r, DP, why = P.tangent_jacobian(x)
+        assert DP is not None, why
+        assert np.abs(r.x_end - r0.x_end).max() < 1e-9
+        Jc = gait.jacobian(P, x, 1, eps=1e-5, central=True)
+        Jf = gait.jacobian(P, x, 1, eps=1e-5, fx=r0.x_end)
+    lt, lc = gait.multipliers(DP), gait.multipliers(Jc)
+    assert abs(lt[0] - lc[0]) < 2e-4
+    assert np.allclose(np.abs(lt[:3]), np.abs(lc[:3]), atol=2e-4)
+    assert np.abs(DP - Jc).max() < 0.2 * np.abs(Jf - Jc).max()
+
+
+def test_taking_the_tangent_leaves_the_step_map_unchanged(first_design):
+    P, x = first_design
+    with P.frozen_at(x):
+        before = P(x, record=False).x_end
+        P.tangent_jacobian(x)
+        after = P(x, record=False).x_end
+    assert np.array_equal(before, after)
+    assert P.model.tangent is None
