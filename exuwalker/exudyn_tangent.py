@@ -35,6 +35,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.linalg.lapack import dgesv as _dgesv
 
 __all__ = ["ga_coefficients", "StepTangent", "TangentUnsupported"]
 
@@ -149,6 +150,8 @@ class StepTangent:
         self._angles = [int(walker.idx[b][2]) for b in range(5)]
         self._sol = sol
         self._geometric = _geometric_terms(walker)
+        self._map_cache = {}
+        self._h = None
         self.steps = 0
         self.last_event_time = None
         self.result = None                   # DP (n_dir columns) once the heel strike is reached
@@ -196,62 +199,87 @@ class StepTangent:
         h = t - self._t
         if h <= 0.0:
             return
-        n, w, sol = self.n, self.w, self._sol
-        am, af, be, ga = self.alpha_m, self.alpha_f, self.beta, self.gamma
-        fj = (1.0 - af) / (1.0 - am)
-        Tz = self.Tz
-        Tq, Tv, Ta, Tb = Tz[:n], Tz[n:2 * n], Tz[2 * n:3 * n], Tz[3 * n:]
-        Tp = (af * Ta - am * Tb) * (1.0 / (1.0 - am))
-        Tq_s = Tq + h * Tv + (h * h * (0.5 - be)) * Tb + (h * h * be) * Tp
-        Tv_s = Tv + (h * (1.0 - ga)) * Tb + (h * ga) * Tp
+        n = self.n
         self._h = h
-        Rq, Rv, M, JA = self._residual_derivatives()
-        cq, cv = h * h * be * fj, h * ga * fj
-        A = JA                                   # the KKT matrix, built in place
+        pre, post, cq, cv = self._maps(h)
+        Tz = self.Tz
+        Ts = pre @ Tz                            # (q*, v*): the step's predictor part, 2n x n_dir
+        Rqv, M, JA = self._residual_derivatives()
+        # the KKT matrix, in place: [M + Rq cq + Rv cv, C_q^T-block; C_q cq, AE-AE block]
+        A = JA
         Cq = JA[n:, :n].copy()
-        A[:n, :n] = M + Rq * cq + Rv * cv
+        A[:n, :n] = M + Rqv[:, :n] * cq + Rqv[:, n:] * cv
         A[n:, :n] *= cq
-        active = self._active_rows(Cq)
         rhs = np.empty((A.shape[0], Tz.shape[1]))
-        rhs[:n] = -(Rq @ Tq_s + Rv @ Tv_s)
-        rhs[n:] = -(Cq @ Tq_s)
+        np.matmul(Rqv, Ts, out=rhs[:n])
+        rhs[:n] *= -1.0
+        np.matmul(Cq, Ts[:n], out=rhs[n:])
+        rhs[n:] *= -1.0
+        active = np.any(Cq != 0.0, axis=1)
         rhs[n:][active] += self.target[active]   # inactive rows: d lambda = 0
-        Td = np.linalg.solve(A, rhs)[:n]
-        out = np.empty_like(Tz)
-        out[:n] = Tq_s + cq * Td
-        out[n:2 * n] = Tv_s + cv * Td
-        out[2 * n:3 * n] = Td
-        out[3 * n:] = Tp + fj * Td
+        _, _, sol_, info = _dgesv(A, rhs, overwrite_a=1, overwrite_b=1)
+        if info != 0:
+            raise TangentUnsupported(f"singular step linearization (LAPACK info {info})")
+        out = post @ np.vstack([Tz, sol_[:n]])
         self.Tz = out
         self._t = t
         self.at[t] = (out[:n], out[n:2 * n])
         self.steps += 1
 
-    @staticmethod
-    def _active_rows(Cq):
-        return np.any(Cq != 0.0, axis=1)
+    def _maps(self, h):
+        """For a step of length h: the linear maps z_n -> (q*, v*) (the Newmark predictor with
+        a_bar's known part) and (z_n, da) -> z_{n+1}, and the factors cq, cv of da in q, v
+        (cached: a schedule has few distinct steps)."""
+        m = self._map_cache.get(h)
+        if m is not None:
+            return m
+        n = self.n
+        am, af, be, ga = self.alpha_m, self.alpha_f, self.beta, self.gamma
+        fj = (1.0 - af) / (1.0 - am)
+        I = np.eye(n)
+        pa, pb = af / (1.0 - am), -am / (1.0 - am)          # a_bar's known part: pa a_n + pb a_bar_n
+        pre = np.zeros((2 * n, 4 * n))
+        pre[:n, :n] = I
+        pre[:n, n:2 * n] = h * I
+        pre[:n, 2 * n:3 * n] = h * h * be * pa * I
+        pre[:n, 3 * n:] = (h * h * (0.5 - be) + h * h * be * pb) * I
+        pre[n:, n:2 * n] = I
+        pre[n:, 2 * n:3 * n] = h * ga * pa * I
+        pre[n:, 3 * n:] = (h * (1.0 - ga) + h * ga * pb) * I
+        cq, cv = h * h * be * fj, h * ga * fj
+        post = np.zeros((4 * n, 5 * n))
+        post[:2 * n, :4 * n] = pre
+        post[:n, 4 * n:] = cq * I
+        post[n:2 * n, 4 * n:] = cv * I
+        post[2 * n:3 * n, 4 * n:] = I
+        post[3 * n:, 2 * n:3 * n] = pa * I
+        post[3 * n:, 3 * n:4 * n] = pb * I
+        post[3 * n:, 4 * n:] = fj * I
+        m = (pre, post, cq, cv)
+        if len(self._map_cache) < 64:
+            self._map_cache[h] = m
+        return m
 
     def _residual_derivatives(self):
-        """(dR1/dq, dR1/dv, M, constraint Jacobian rows [C_q | AE-AE; C_q^T block]) of the step
-        residual (unscaled) at the current state. dR1/dq = -K (Exudyn's ODE2 Jacobian) plus
-        the derivatives of M(q) a and C_q^T lambda in the body angles, by central differences
-        of Exudyn's residual (they are smooth, O(1) terms). Restores the state."""
+        """([dR1/dq | dR1/dv], M, the constraint blocks [C_q^T-block; C_q | AE-AE]) of the
+        step residual (unscaled) at the current state: dR1/dq = -K (Exudyn's ODE2 Jacobian)
+        plus the derivatives of M(q) a, of the weight's moment and of C_q^T lambda in the body
+        angles (:func:`_geometric_terms`), dR1/dv = -D."""
         w, sol, mbs, n = self.w, self._sol, self.w.mbs, self.n
         sd = mbs.systemData
-        q = np.array(sd.GetODE2Coordinates())
-        sol.ComputeJacobianODE2RHS(mbs, scalarFactor_ODE2=1.0, scalarFactor_ODE2_t=0.0, scalarFactor_ODE1=1.0)
+        sol.ComputeJacobianODE2RHS(mbs, 1.0, 0.0, 1.0)
         K = np.array(sol.GetSystemJacobian())[:n, :n]
-        sol.ComputeJacobianODE2RHS(mbs, scalarFactor_ODE2=0.0, scalarFactor_ODE2_t=1.0, scalarFactor_ODE1=1.0)
-        D = np.array(sol.GetSystemJacobian())[:n, :n]
-        sol.ComputeJacobianODE2RHS(mbs, scalarFactor_ODE2=0.0, scalarFactor_ODE2_t=0.0, scalarFactor_ODE1=0.0)
-        sol.ComputeJacobianAE(mbs, scalarFactor_ODE2=1.0, scalarFactor_ODE2_t=0.0, scalarFactor_ODE1=1.0,
-                              velocityLevel=False)
+        sol.ComputeJacobianODE2RHS(mbs, 0.0, 1.0, 1.0)            # D in the ODE2 block, zero elsewhere
+        sol.ComputeJacobianAE(mbs, 1.0, 0.0, 1.0, False)           # adds the constraint blocks
         JA = np.array(sol.GetSystemJacobian())
-        # the residual's q-derivative beyond -K: M(q) a and C_q^T lambda (body angles only)
-        Rq = self._geometric(q, np.array(sd.GetODE2Coordinates_tt()), np.array(sd.GetAECoordinates())) - K
+        Rqv = np.empty((n, 2 * n))
+        Rqv[:, :n] = self._geometric(sd.GetODE2Coordinates().tolist(), sd.GetODE2Coordinates_tt().tolist(),
+                                      sd.GetAECoordinates().tolist()) - K
+        Rqv[:, n:] = -JA[:n, :n]
+        JA[:n, :n] = 0.0
         sol.ComputeMassMatrix(mbs)
         M = np.array(sol.GetSystemMassMatrix())
-        return Rq, -D, M, JA
+        return Rqv, M, JA
 
     def residual_q_by_differences(self):
         """dR1/dq at the current state by central differences of Exudyn's residual in every
@@ -275,14 +303,6 @@ class StepTangent:
         sd.SetODE2Coordinates(q.tolist())
         sol.ComputeNewtonResidual(mbs, w.settings)
         return out
-
-    def _residual_scale(self):
-        """Exudyn scales the ODE2 residual by beta h^2 (h the current step)."""
-        h = self._sol.it.currentStepSize
-        if abs(h - self._h) > 1e-12 * self._h:
-            self.mismatch = getattr(self, "mismatch", 0) + 1
-        h = self._h
-        return self.beta * h * h
 
     def event(self, a, b, te, located, interpolate, guard_value):
         """Saltation at an event located at te inside the step from sample a to sample b:

@@ -131,6 +131,23 @@ def jacobian(P, x, k=1, eps=1e-7, central=False, fx=None, failures=None):
     return J
 
 
+def tangent_jacobian(P, x, k=1, eps=1e-7, fx=None, failures=None):
+    """DP^k at x from the step map's tangent (``P.tangent_jacobian``: one walking step with
+    its linearization, :mod:`exuwalker.exudyn_tangent`) where the map has one and k = 1 (call
+    it on a frozen schedule), else the forward-difference :func:`jacobian`; also where the
+    step takes a path the tangent does not cover."""
+    tj = getattr(P, "tangent_jacobian", None)
+    if tj is not None and k == 1:
+        r, DP, _ = tj(x)
+        if DP is not None:
+            return DP
+        if r is not None and not r.ok:
+            if failures is not None:
+                failures.append(r)
+            return None
+    return jacobian(P, x, k, eps=eps, fx=fx, failures=failures)
+
+
 def eigenpair_residual(P, x, k, J, fx, eps) -> Optional[float]:
     """|P^k'(x) u - lambda u| for the leading eigenpair (lambda, u, |u| = 1) of the Jacobian
     J, with P^k'(x) u by a forward difference along u (its real and imaginary parts: 1 or 2
@@ -153,18 +170,24 @@ def eigenpair_residual(P, x, k, J, fx, eps) -> Optional[float]:
     return float(np.linalg.norm(Pu - lam[i] * u))
 
 
-def checked_jacobian(P, x, k, fx, eps, central=False, first=None):
+def checked_jacobian(P, x, k, fx, eps, central=False, first=None, tangent=False):
     """The multipliers' finite-difference Jacobian of P^k at x with its leading eigenpair
     checked (:func:`eigenpair_residual` <= ``EIGENPAIR_TOL``): at ``eps`` (``first``: one
     already computed there), else at ``eps * SMALLER_STABILITY_EPS`` (if at least
     ``MIN_STABILITY_EPS``). Returns (J, note, "") or (None, "", reason why stability is
-    unknown); a note says when the smaller step was needed and why."""
+    unknown); a note says when the smaller step was needed and why. ``tangent``: the first
+    Jacobian from the step map's tangent (:func:`tangent_jacobian`), the smaller-step retry
+    by forward differences."""
     tried, fails = [], []
     for e in (eps, eps * SMALLER_STABILITY_EPS):
         if e != eps and e < MIN_STABILITY_EPS:
             break
-        J = first if (first is not None and e == eps) else \
-            jacobian(P, x, k, eps=e, central=central, fx=None if central else fx, failures=fails)
+        if first is not None and e == eps:
+            J = first
+        elif tangent and e == eps:
+            J = tangent_jacobian(P, x, k, eps=e, fx=fx, failures=fails)
+        else:
+            J = jacobian(P, x, k, eps=e, central=central, fx=None if central else fx, failures=fails)
         if J is None:
             f = fails[-1] if fails else None
             tried.append(("a perturbed step failed" + (f" ({f.failure}: {f.reason})" if f else "")))
@@ -228,7 +251,8 @@ def find_fixed_point(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
     estimates are computed. With ``stability="forward"`` stage two starts from the
     forward-difference Jacobian at its start point (the multipliers' own, reused if Newton
     moves x by at most ``STABILITY_REUSE_STEP``): stage one's Broyden estimate took ~3
-    iterations there, this one takes one."""
+    iterations there, this one takes one. ``stability="tangent"`` does the same with the
+    tangent Jacobian."""
     freeze = getattr(P, "frozen_at", None)
     if freeze is None:
         return shoot(P, x0, k, tol, max_iter, eps, jacobian0, stability, stability_eps, record, error_estimate,
@@ -238,7 +262,8 @@ def find_fixed_point(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
 
     def stage_two(x, J, r):
         return shoot(P, x, k, tol, max_iter, eps, J, stability, stability_eps, record, error_estimate,
-                     first=r if k == 1 else None, stall_tol=stall_tol, stability_first=stability == "forward")
+                     first=r if k == 1 else None, stall_tol=stall_tol,
+                     stability_first=stability in ("forward", "tangent"))
     with freeze(x0) as r0:
         g = shoot(P, x0, k, tol1, max_iter, eps, jacobian0, False, stability_eps, False, False,
                   first=r0 if k == 1 else None, stall_tol=stall_tol)
@@ -266,7 +291,8 @@ def shoot(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
     tiny jumps when an event crosses a point of the fixed time grid (~1e-10 for the nominal
     walker, ~1e-7 for Garcia's at h = 0.01), small against its curvature. ``stability``:
     "central" (2n steps, default; True means the same), "forward" (n steps, error ~1e-3 in
-    the multipliers) or False (no multipliers; ``jacobian`` is then the last Broyden
+    the multipliers), "tangent" (as "forward", the Jacobian from the step map's tangent where
+    it has one, :func:`tangent_jacobian`: ~4 walking steps instead of 8) or False (no multipliers; ``jacobian`` is then the last Broyden
     estimate). A warm-start ``jacobian0`` is recomputed when it stops giving descent.
     ``record=False`` skips the trajectory of the final step (metrics without forces).
     ``error_estimate``: with the multipliers, estimate the errors of the fixed point and the
@@ -291,7 +317,11 @@ def shoot(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
     x_start, J_start = x.copy(), None
     if stability_first and stability == "forward":
         J_start = jacobian(P, x, k, eps=stability_eps, fx=fx)
-    J = J_start if J_start is not None else jacobian0 if jacobian0 is not None else jacobian(P, x, k, eps, fx=fx)
+    elif stability_first and stability == "tangent":
+        J_start = tangent_jacobian(P, x, k, eps=stability_eps, fx=fx)
+    # Newton's own Jacobians: from the tangent too when the multipliers' come from it
+    newton_jacobian = tangent_jacobian if stability == "tangent" else jacobian
+    J = J_start if J_start is not None else jacobian0 if jacobian0 is not None else newton_jacobian(P, x, k, eps, fx=fx)
     if J is None:
         return GaitResult(False, reason="a perturbed step failed while computing the Jacobian", period_k=k)
     A = J - np.eye(len(x))
@@ -323,7 +353,7 @@ def shoot(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
                 break           # stalled on the map's noise floor, below stall_tol: converged
             if not fresh and refreshes < MAX_JACOBIAN_REFRESHES:
                 # Broyden Jacobian gone stale: recompute it at x and retry
-                J = jacobian(P, x, k, eps, fx=x + F)
+                J = newton_jacobian(P, x, k, eps, fx=x + F)
                 if J is None:
                     return GaitResult(False, fixed_point=x, reason="a perturbed step failed", iterations=it,
                                       period_k=k)
@@ -359,11 +389,12 @@ def shoot(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
     if stability is False or stability is None:
         out.jacobian = A + np.eye(len(x))
     else:
-        fwd = stability == "forward"
+        fwd = stability in ("forward", "tangent")
         moved = float(np.max(np.abs(x - x_start) / np.maximum(1.0, np.abs(x_start))))
         reuse = J_start if J_start is not None and moved <= STABILITY_REUSE_STEP else None
         # (J_start is at x_start, within `moved` of x: below the forward difference's error)
-        Jc, note, unknown = checked_jacobian(P, x, k, x + F, stability_eps, central=not fwd, first=reuse)
+        Jc, note, unknown = checked_jacobian(P, x, k, x + F, stability_eps, central=not fwd, first=reuse,
+                                             tangent=stability == "tangent")
         if note:
             out.reason = note + (f"; {out.reason}" if out.reason else "")
         if Jc is None:

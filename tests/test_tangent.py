@@ -78,3 +78,27 @@ def test_taking_the_tangent_leaves_the_step_map_unchanged(first_design):
         after = P(x, record=False).x_end
     assert np.array_equal(before, after)
     assert P.model.tangent is None
+
+
+def test_gait_with_tangent_multipliers_matches_forward_differences(first_design):
+    """find_fixed_point(stability="tangent"): the same gait as with forward differences and
+    its leading multiplier within 2e-4 of theirs (both ~5e-5 from central differences)."""
+    P, x = first_design
+    kw = dict(stability_eps=1e-5, record=False, error_estimate=False)
+    gf = gait.find_fixed_point(P, x, stability="forward", **kw)
+    gt = gait.find_fixed_point(P, x, stability="tangent", **kw)
+    assert gf.converged and gt.converged
+    assert np.abs(gt.fixed_point - gf.fixed_point).max() < 1e-8
+    assert abs(gt.max_multiplier - gf.max_multiplier) < 2e-4
+    assert gt.stability == gf.stability == "stable"
+
+
+def test_tangent_falls_back_to_forward_differences_on_other_maps(first_design):
+    """A step map without a tangent (here the Exudyn map behind a plain function) gets
+    forward differences."""
+    P, x = first_design
+    with P.frozen_at(x) as r0:
+        def plain(z, record=False):
+            return P(z, record=record)
+        J = gait.tangent_jacobian(plain, x, 1, eps=1e-5, fx=r0.x_end)
+        assert np.array_equal(J, gait.jacobian(plain, x, 1, eps=1e-5, fx=r0.x_end))

@@ -101,7 +101,7 @@ class Search(_Strict):
     stall_tol: float = Field(default=1e-6, gt=0)
     max_iter: int = Field(default=25, ge=1, le=1000)
     seed_max_iter: int = Field(default=12, ge=1, le=1000)
-    stability: Literal["central", "forward"] = "forward"   # multipliers by finite differences
+    stability: Literal["central", "forward", "tangent"] = "forward"   # multipliers' Jacobian (gait.shoot)
 
 
 class Record(_Strict):
