@@ -149,7 +149,9 @@ class StepTangent:
         sol = walker.solver
         self._angles = [int(walker.idx[b][2]) for b in range(5)]
         self._sol = sol
-        self._geometric = _geometric_terms(walker)
+        if getattr(walker, "_tangent_terms", None) is None:      # built once per walker
+            walker._tangent_terms = _geometric_terms(walker)
+        self._geometric = walker._tangent_terms
         self._map_cache = {}
         self._h = None
         self.steps = 0

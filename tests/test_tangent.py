@@ -102,3 +102,30 @@ def test_tangent_falls_back_to_forward_differences_on_other_maps(first_design):
             return P(z, record=record)
         J = gait.tangent_jacobian(plain, x, 1, eps=1e-5, fx=r0.x_end)
         assert np.array_equal(J, gait.jacobian(plain, x, 1, eps=1e-5, fx=r0.x_end))
+
+
+def test_paths_without_a_tangent_say_so_and_fall_back():
+    """An arc-chain sole (its contact passes from arc to arc) and a fixed-step map (events
+    located by trial steps): tangent_jacobian returns None with the reason, and
+    gait.tangent_jacobian gives the forward-difference Jacobian instead."""
+    from conftest import ROOT
+    for model, kw in ((ROOT / "models" / "noncircular_sole.yaml", {}), (NOMINAL, {"step_size": 1e-3})):
+        m = load_model(model)
+        P = step_map(m) if not kw else type(step_map(m))(m, **kw)
+        x = np.array(m.x0)
+        with (P.frozen_at(x) if P.tolerance is not None else _no_freeze(P, x)) as r0:
+            r, DP, why = P.tangent_jacobian(x)
+            assert DP is None and why, model
+            J = gait.tangent_jacobian(P, x, 1, eps=1e-5, fx=r0.x_end)
+            assert np.array_equal(J, gait.jacobian(P, x, 1, eps=1e-5, fx=r0.x_end))
+
+
+class _no_freeze:
+    def __init__(self, P, x):
+        self.r = P(x, record=False)
+
+    def __enter__(self):
+        return self.r
+
+    def __exit__(self, *a):
+        return False

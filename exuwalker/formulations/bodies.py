@@ -313,7 +313,13 @@ class StepMap:
         from ..exudyn_tangent import StepTangent, TangentUnsupported
         m = self.model
         x = np.asarray(x, float)
-        m.tangent = tan = StepTangent(m, len(x))
+        if self.tolerance is None:
+            return None, None, "fixed-step map: events are located by trial steps"
+        try:
+            tan = StepTangent(m, len(x))
+        except TangentUnsupported as e:
+            return None, None, str(e)
+        m.tangent = tan
         try:
             r = self(x, record=False)
         except TangentUnsupported as e:
