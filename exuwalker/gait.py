@@ -260,18 +260,27 @@ def find_fixed_point(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
     x0 = np.asarray(x0, float)
     tol1 = FIRST_STAGE_TOL_FACTOR * tol
 
+    # with the tangent, each stage's controlled step (the one recording its schedule) carries
+    # the tangent along where a Jacobian is wanted there: stage one's Newton Jacobian without a
+    # warm start, stage two's multipliers
+    use_tangent = stability == "tangent" and k == 1 and getattr(P, "tangent_jacobian", None) is not None
+
+    def frozen(x, want):
+        return freeze(x, tangent=True) if use_tangent and want else freeze(x)
+
     def stage_two(x, J, r):
         return shoot(P, x, k, tol, max_iter, eps, J, stability, stability_eps, record, error_estimate,
                      first=r if k == 1 else None, stall_tol=stall_tol,
-                     stability_first=stability in ("forward", "tangent"))
-    with freeze(x0) as r0:
-        g = shoot(P, x0, k, tol1, max_iter, eps, jacobian0, False, stability_eps, False, False,
-                  first=r0 if k == 1 else None, stall_tol=stall_tol)
+                     stability_first=stability in ("forward", "tangent"), newton_tangent=use_tangent)
+    with frozen(x0, jacobian0 is None) as r0:
+        J0 = jacobian0 if jacobian0 is not None else r0.info.get("tangent_jacobian")
+        g = shoot(P, x0, k, tol1, max_iter, eps, J0, False, stability_eps, False, False,
+                  first=r0 if k == 1 else None, stall_tol=stall_tol, newton_tangent=use_tangent)
         if g.converged and np.array_equal(g.fixed_point, x0):
             return stage_two(x0, g.jacobian, r0)   # no iteration: x0's schedule is the found point's
     if not g.converged:
         return g
-    with freeze(g.fixed_point) as r1:
+    with frozen(g.fixed_point, True) as r1:
         return stage_two(g.fixed_point, g.jacobian, r1)
 
 
@@ -279,7 +288,7 @@ def shoot(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
           eps: float = 1e-7, jacobian0=None, stability="central",
           stability_eps: float = 1e-5, record: bool = True,
           error_estimate: bool = True, first=None, stall_tol: Optional[float] = None,
-          stability_first: bool = False) -> GaitResult:
+          stability_first: bool = False, newton_tangent: Optional[bool] = None) -> GaitResult:
     """Newton shooting for P^k(x) = x from the guess x0 (``first``: the StepResult P(x0) if
     already computed, e.g. by ``frozen_at``, whose controlled step differs from the frozen
     replay by ~1e-12). The Jacobian is computed by finite
@@ -303,7 +312,10 @@ def shoot(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
     converged, with the stall in ``reason``; None: only ``tol`` counts. ``stability_first``
     (with ``stability="forward"``): the multipliers' Jacobian is computed at x0 and drives
     Newton (``jacobian0`` only if a perturbed step fails); it is the multipliers' if Newton moves x by at most
-    ``STABILITY_REUSE_STEP``, else it is computed again at the fixed point."""
+    ``STABILITY_REUSE_STEP``, else it is computed again at the fixed point. With
+    ``stability="tangent"`` that Jacobian is ``first.info["tangent_jacobian"]`` where the
+    step at x0 carried the tangent (``frozen_at(x, tangent=True)``). ``newton_tangent``:
+    Newton's own Jacobians from the tangent (default: when ``stability="tangent"``)."""
     x = np.asarray(x0, float).copy()
     if first is not None and k == 1:
         fx, res = (first.x_end if first.ok else None), [first]
@@ -318,9 +330,13 @@ def shoot(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
     if stability_first and stability == "forward":
         J_start = jacobian(P, x, k, eps=stability_eps, fx=fx)
     elif stability_first and stability == "tangent":
-        J_start = tangent_jacobian(P, x, k, eps=stability_eps, fx=fx)
+        J_start = first.info.get("tangent_jacobian") if first is not None and k == 1 else None
+        if J_start is None:
+            J_start = tangent_jacobian(P, x, k, eps=stability_eps, fx=fx)
     # Newton's own Jacobians: from the tangent too when the multipliers' come from it
-    newton_jacobian = tangent_jacobian if stability == "tangent" else jacobian
+    if newton_tangent is None:
+        newton_tangent = stability == "tangent"
+    newton_jacobian = tangent_jacobian if newton_tangent else jacobian
     J = J_start if J_start is not None else jacobian0 if jacobian0 is not None else newton_jacobian(P, x, k, eps, fx=fx)
     if J is None:
         return GaitResult(False, reason="a perturbed step failed while computing the Jacobian", period_k=k)

@@ -411,13 +411,22 @@ class StepMap:
         return RecordingControl(self.tolerance, self.last_schedule.setdefault(k_phase, []))
 
     @contextmanager
-    def frozen_at(self, x):
+    def frozen_at(self, x, tangent: bool = False):
         """Within the block, every call replays the step schedule that error control chose for
         the step from x (a smooth map for Newton shooting and finite differences); yields the
-        error-controlled StepResult at x. Phases the schedule does not have are controlled."""
+        error-controlled StepResult at x. Phases the schedule does not have are controlled.
+        With ``tangent``, the controlled step carries the tangent along: its
+        ``info["tangent_jacobian"]`` is DP at x on that schedule (None where the tangent does
+        not cover the step), for one walking step fewer than a tangent taken after."""
         saved = self._frozen
         self._frozen = None
-        r = self(x, record=False)
+        r = None
+        if tangent:
+            r, DP, _ = self.tangent_jacobian(x)
+            if r is not None:
+                r.info["tangent_jacobian"] = DP
+        if r is None:
+            r = self(x, record=False)
         self._frozen = dict(self.last_schedule) if self.tolerance is not None else None
         try:
             yield r
