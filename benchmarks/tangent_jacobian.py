@@ -60,8 +60,8 @@ def main(argv=None):
             P(x, record=False)
             t4 = time.perf_counter()
         if DP is None or Jf is None or Jc is None:
-            rows.append(dict(task=tid, slope_deg=slope, unsupported=why or "a perturbed step failed"))
-            print(tid, slope, "skipped:", rows[-1]["unsupported"], flush=True)
+            rows.append(dict(task=tid, slope_deg=slope, skipped=why or "a perturbed step of the differences failed"))
+            print(tid, slope, "skipped:", rows[-1]["skipped"], flush=True)
             continue
         lc, lt, lf = (float(abs(gait.multipliers(J)[0])) for J in (Jc, DP, Jf))
         row = dict(task=tid, slope_deg=slope, lam_central=lc, lam_tangent=lt, lam_forward=lf,
@@ -75,7 +75,7 @@ def main(argv=None):
     st, sf = np.array([r["steps_tangent"] for r in ok]), np.array([r["steps_forward"] for r in ok])
     def across(key):            # on the other side of |lambda| = 1 from the central value
         return int(sum((r["lam_central"] < 1.0) != (r[key] < 1.0) for r in ok))
-    summary = dict(gaits=len(ok), unsupported=len(rows) - len(ok),
+    summary = dict(gaits=len(ok), skipped=len(rows) - len(ok),
                    tangent_err=dict(median=float(np.median(et)), p90=float(np.quantile(et, 0.9)), max=float(et.max())),
                    forward_err=dict(median=float(np.median(ef)), p90=float(np.quantile(ef, 0.9)), max=float(ef.max())),
                    tangent_walking_steps=float(np.median(st)), forward_walking_steps=float(np.median(sf)),

@@ -14,11 +14,12 @@ position constraints). One step of length h from z_n solves, for a = a_{n+1} and
     a_bar = (alpha_f a_n - alpha_m a_bar_n) / (1 - alpha_m) + (1 - alpha_f) / (1 - alpha_m) a,
 
 so its tangent is one linear (KKT) solve with the residual's derivatives at the converged
-state: dR1/dq (stiffness of the forces, the kneecaps of eq. (2) among them, minus the
-derivatives of M(q) a and of the joint reactions C_q^T lambda, which Exudyn's own Jacobians
-leave out: taken here by differencing Exudyn's residual in the body angles, the only
-coordinates they depend on), dR1/dv (Exudyn's ODE2 Jacobian), M, and the constraint
-Jacobian. A restart (every call of the integrator: a phase's start, a window's start)
+state: dR1/dq (Exudyn's ODE2 Jacobian: the stiffness of the forces, the kneecaps of eq. (2)
+among them; plus, in closed form, the derivatives Exudyn's Jacobians leave out: of M(q) a
+for bodies whose centre of mass is off the node, of their weight's moment and of the joint
+reactions C_q^T lambda, all in the body angles, :func:`_geometric_terms`), dR1/dv (Exudyn's
+ODE2 Jacobian), M, and the constraint Jacobian; the feet's no-slip references, set from the
+start state, move the constraints' offsets with it. A restart (every call of the integrator: a phase's start, a window's start)
 recomputes consistent accelerations from (q, v): its tangent is the directional difference of
 that solve. A located event (a guard crossing on the Hermite interpolant of a time step) has
 the saltation of its event time: dt_e = -(dg/dz . dz) / (dg/dt), both by differences of the
@@ -28,7 +29,7 @@ and the start state's coordinates are differenced as functions.
 Only the directional differences of cheap functions (no walking steps) are finite
 differences; the time stepping is linearized exactly, so DP agrees with the finite-difference
 Jacobian of the same frozen map to the differencing error of those pieces (measured:
-docs/performance.md, "Tangent Jacobian").
+docs/performance.md, "The tangent Jacobian").
 """
 from __future__ import annotations
 
@@ -147,7 +148,6 @@ class StepTangent:
         self.at = {}                         # sample time [s] -> (Tq, Tv)
         self._t = None                       # time of the integrator's current state
         sol = walker.solver
-        self._angles = [int(walker.idx[b][2]) for b in range(5)]
         self._sol = sol
         if getattr(walker, "_tangent_terms", None) is None:      # built once per walker
             walker._tangent_terms = _geometric_terms(walker)
@@ -165,19 +165,15 @@ class StepTangent:
         their tangent is C_q Tq there (zero for the joints)."""
         self.at = {t: (Tq, Tv)}
         self.w.set_current(np.asarray(q, float), np.asarray(v, float))
-        self.target = self._constraint_jacobian() @ Tq
-
-    def _constraint_jacobian(self):
-        return np.asarray(self.w.constraint_jacobian(), float)
+        self.target = np.asarray(self.w.constraint_jacobian(), float) @ Tq
 
     def tangent_at(self, t):
+        """(Tq, Tv) of the sample at time t [s] (phase-local step numbering: the samples of
+        a phase follow its start by the frozen schedule's steps)."""
         try:
             return self.at[t]
         except KeyError:
             raise TangentUnsupported(f"no tangent recorded for the sample at t = {t!r}") from None
-
-    def set_sample(self, t, Tq, Tv):
-        self.at[t] = (Tq, Tv)
 
     def restart(self, q, v, t):
         """The integrator restarts from (q, v) at t (consistent accelerations, a_bar = a): the
