@@ -59,26 +59,23 @@ def ga_coefficients(rho: float):
     return alpha_m, alpha_f, beta, gamma
 
 
-def _directional(f, z0, dirs, f0=None, eps=FD_EPS):
-    """Columns (f(z0 + e d) - f(z0)) / e for the columns d of ``dirs`` (each scaled to unit
-    norm for the difference, the result scaled back)."""
+def _directional(f, z0, dirs, eps=FD_EPS):
+    """Columns (f(z0 + e d) - f(z0 - e d)) / (2 e) for the columns d of ``dirs`` (central
+    differences; e = eps max(1, |z0|_inf) / |d|, so every difference moves z0 alike); zero
+    columns for zero directions."""
     out = None
+    scale = eps * max(1.0, float(np.max(np.abs(z0))))
     for j in range(dirs.shape[1]):
         d = dirs[:, j]
         nd = float(np.linalg.norm(d))
         if nd == 0.0:
             continue
-        e = eps * max(1.0, float(np.max(np.abs(z0)))) / nd
+        e = scale / nd
         col = (f(z0 + e * d) - f(z0 - e * d)) / (2 * e)
         if out is None:
             out = np.zeros((len(col), dirs.shape[1]))
         out[:, j] = col
     return out
-
-
-def _rot(phi):
-    c, s = math.cos(phi), math.sin(phi)
-    return np.array([[c, -s], [s, c]])
 
 
 def _geometric_terms(walker):
@@ -135,8 +132,9 @@ def _geometric_terms(walker):
 class StepTangent:
     """The tangent of one walking step of :class:`~exuwalker.formulations.bodies.StepMap`
     along ``n_dir`` directions of x. The step map calls :meth:`start`, the walker's
-    integration calls :meth:`restart` and :meth:`time_step`, the step map :meth:`event` and
-    :meth:`finish`. Tangents of (q, v) are kept per sample time for the event saltations."""
+    integration calls :meth:`restart` and :meth:`time_step`, the step map :meth:`event` at
+    each located event and sets ``result`` (DP) at the heel strike. Tangents of (q, v) are
+    kept per sample time for the event saltations."""
 
     def __init__(self, walker, n_dir: int):
         self.w = walker
@@ -153,7 +151,6 @@ class StepTangent:
             walker._tangent_terms = _geometric_terms(walker)
         self._geometric = walker._tangent_terms
         self._map_cache = {}
-        self._h = None
         self.steps = 0
         self.last_event_time = None
         self.result = None                   # DP (n_dir columns) once the heel strike is reached
@@ -198,7 +195,6 @@ class StepTangent:
         if h <= 0.0:
             return
         n = self.n
-        self._h = h
         pre, post, cq, cv = self._maps(h)
         Tz = self.Tz
         Ts = pre @ Tz                            # (q*, v*): the step's predictor part, 2n x n_dir
@@ -302,44 +298,25 @@ class StepTangent:
         sol.ComputeNewtonResidual(mbs, w.settings)
         return out
 
-    def event(self, a, b, te, located, interpolate, guard_value):
-        """Saltation at an event located at te inside the step from sample a to sample b:
+    def event(self, a, b, te, interpolate, guard_value):
+        """Saltation at an event located at te [s] inside the step from sample a to sample b:
         ``interpolate(a, b, t) -> sample``, ``guard_value(sample) -> g`` (the located guard's
-        value); records the tangent of the located sample's (q, v) at te."""
+        value). The located state moves with the ends of the step at fixed time, and with the
+        event time, dt_e = -dg / (dg/dt); records the tangent of its (q, v) at te."""
         n = self.n
-        Tqa, Tva = self.tangent_at(a[0])
-        Tqb, Tvb = self.tangent_at(b[0])
-        za = np.r_[a[1], a[2]]
-        zb = np.r_[b[1], b[2]]
-        Tza, Tzb = np.vstack([Tqa, Tva]), np.vstack([Tqb, Tvb])
+        Tza, Tzb = np.vstack(self.tangent_at(a[0])), np.vstack(self.tangent_at(b[0]))
+        rest_a, rest_b = tuple(a[3:]), tuple(b[3:])
 
-        def sample(za_, zb_, t):
-            return interpolate((a[0], za_[:n], za_[n:]) + tuple(a[3:]), (b[0], zb_[:n], zb_[n:]) + tuple(b[3:]), t)
-
-        def state(s_):
-            return np.r_[s_[1], s_[2]]
-        s0 = sample(za, zb, te)
-        z0, g0 = state(s0), guard_value(s0)
+        def located(z, t=te):             # (q, v, g) at time t on the interpolant between the ends z
+            s_ = interpolate((a[0], z[:n], z[n:2 * n]) + rest_a, (b[0], z[2 * n:3 * n], z[3 * n:]) + rest_b, t)
+            return np.r_[s_[1], s_[2], guard_value(s_)]
+        z0 = np.r_[a[1], a[2], b[1], b[2]]
         dt = max(1e-9, 1e-4 * (b[0] - a[0]))
-        sp, sm = sample(za, zb, te + dt), sample(za, zb, te - dt)
-        gdot = (guard_value(sp) - guard_value(sm)) / (2 * dt)
-        zdot = (state(sp) - state(sm)) / (2 * dt)
+        rate = (located(z0, te + dt) - located(z0, te - dt)) / (2 * dt)
+        gdot = rate[-1]
         if not math.isfinite(gdot) or gdot == 0.0:
             raise TangentUnsupported("event with a stationary guard (grazing)")
-        Tz = np.empty((2 * n, self.n_dir))
-        scale = max(1.0, float(np.max(np.abs(np.r_[za, zb]))))
-        for j in range(self.n_dir):
-            d = np.r_[Tza[:, j], Tzb[:, j]]
-            nd = float(np.linalg.norm(d))
-            if nd == 0.0:
-                Tz[:, j] = 0.0
-                continue
-            e = FD_EPS * scale / nd
-            s_p = sample(za + e * Tza[:, j], zb + e * Tzb[:, j], te)
-            s_m = sample(za - e * Tza[:, j], zb - e * Tzb[:, j], te)
-            dz = (state(s_p) - state(s_m)) / (2 * e)
-            dg = (guard_value(s_p) - guard_value(s_m)) / (2 * e)
-            Tz[:, j] = dz - zdot * (dg / gdot)
+        D = _directional(located, z0, np.vstack([Tza, Tzb]))
+        Tz = D[:-1] - np.outer(rate[:-1], D[-1] / gdot)
         self.at[te] = (Tz[:n], Tz[n:])
-        self.at[located[0]] = (Tz[:n], Tz[n:])
-        self.last_event_time = located[0]
+        self.last_event_time = te

@@ -340,21 +340,9 @@ class StepMap:
                 vv = self._project(qq, vv)
             return np.r_[qq, vv]
         from ..exudyn_tangent import _directional
-        T = _directional(start, x, np.eye(len(x)), f0=np.r_[q, v])
+        T = _directional(start, x, np.eye(len(x)))
         n = m.n_ode2
         tan.start(0.0, q, v, T[:n], T[n:])
-
-    def _interpolate_raw(self, a, b, t):
-        """:meth:`_interpolate` without the move onto the constraints (for the tangent: the
-        perturbed steps' constraints carry their own no-slip references, which the move would
-        replace by the unperturbed ones; the move changes the located state by ~1e-9)."""
-        m = self.model
-        acc = [m.consistent_accelerations(s_[1], s_[2], s_[0]) for s_ in (a, b)]
-        q = hermite3(a[0], a[1], a[2], b[0], b[1], b[2], t)[0]
-        v = hermite3(a[0], a[2], acc[0], b[0], b[2], acc[1], t)[0]
-        w = (t - a[0]) / (b[0] - a[0])
-        lam = (1.0 - w) * np.asarray(a[3]) + w * np.asarray(b[3])
-        return (t, q, v, lam, a[4], a[5])
 
     def _tangent_event(self, tan, end, double):
         """The saltation of a located event (the phase's crossing step: the interpolant's ends)."""
@@ -370,22 +358,20 @@ class StepMap:
 
         def g(s_):
             return float(loc(self.witness(s_[1], s_[2], s_[3], double), s_))
-        tan.event(a, b, end.t, end.sample, self._interpolate_raw, g)
+        tan.event(a, b, end.t, lambda a_, b_, t_: self._interpolate(a_, b_, t_, onto_constraints=False), g)
 
     def _tangent_impact(self, tan, q, v):
         """DP: the tangent of x_end = relabel(state(q, v+ of the heel-strike impact))."""
+        from ..exudyn_tangent import _directional
         m = self.model
         n = m.n_ode2
-        Tq, Tv = tan.tangent_at(tan.last_event_time)
-        stance_active = True
 
         def after(z):
-            m.set_foot_active(0, stance_active)
+            m.set_foot_active(0, True)          # the impact may release the trailing foot
             vp, _ = self.impact(z[:n], z[n:])
             return relabel(m.state_from_coordinates(z[:n], vp))
-        from ..exudyn_tangent import _directional
-        tan.result = _directional(after, np.r_[q, v], np.vstack([Tq, Tv]))
-        m.set_foot_active(0, True)
+        tan.result = _directional(after, np.r_[q, v], np.vstack(tan.tangent_at(tan.last_event_time)))
+        m.set_foot_active(0, True)              # as before the differences: the impact follows
 
     def finer(self):
         """(a step map of the same model integrated 8x more tightly, factor) such that the
@@ -433,7 +419,7 @@ class StepMap:
         finally:
             self._frozen = saved
 
-    def _interpolate(self, a, b, t):
+    def _interpolate(self, a, b, t, onto_constraints: bool = True):
         """The sample at time t [s] inside the time step from sample a to sample b, for locating
         events under error control: positions on the cubic Hermite interpolant of the
         integrator's q and v, velocities on that of v and the accelerations consistent with the
@@ -446,7 +432,11 @@ class StepMap:
         design 2.0e-5 against 7.0e-6, non-circular sole 2.9e-5 against 3.0e-5), a walking step
         costs 62 ms instead of 72 (no trial solves), and the located state is continuous where
         the crossing moves to the next step. Called only after the phase's integration has
-        stopped (the consistent solves reset the integrator)."""
+        stopped (the consistent solves reset the integrator). Without ``onto_constraints``
+        (the tangent's event saltation, :mod:`exuwalker.exudyn_tangent`) the state stays on
+        the interpolant: perturbed steps carry their own no-slip references, which the move
+        would replace by the unperturbed ones (the leading multiplier 0.18 off), and the move
+        changes the located state by ~1e-9."""
         m = self.model
         ends = self._interp_ends
         if ends is None or ends[0] is not a or ends[1] is not b:     # the samples themselves: times recur
@@ -455,7 +445,8 @@ class StepMap:
         acc = self._interp_ends[2]
         q = hermite3(a[0], a[1], a[2], b[0], b[1], b[2], t)[0]
         v = hermite3(a[0], a[2], acc[0], b[0], b[2], acc[1], t)[0]
-        q, v = m.onto_constraints(q, v)
+        if onto_constraints:
+            q, v = m.onto_constraints(q, v)
         w = (t - a[0]) / (b[0] - a[0])
         lam = (1.0 - w) * np.asarray(a[3]) + w * np.asarray(b[3])
         return (t, q, v, lam, a[4], a[5])
