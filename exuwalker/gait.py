@@ -560,9 +560,14 @@ def _trajectory_clearance(tr, p, t_knee_strike) -> float:
     rel = tr.contact_x[:, 1] - tr.contact_x[:, 0]
     flexed = np.maximum.accumulate(tr.q[:, 5] < p.psi0) & (not p.knee_locked)
     struck = tr.t >= t_knee_strike if math.isfinite(t_knee_strike) else np.zeros(len(tr.t), bool)
-    watched = np.array([clearance_watched(a, p.leg_length, f, k) for a, f, k in zip(rel, flexed, struck)])
-    watched &= tr.force[:, 3] == 0.0
-    return float(np.min(tr.gap[watched, 1])) if np.any(watched) else float("nan")
+    single = tr.force[:, 3] == 0.0
+    gap = tr.gap[:, 1]
+    # the highest gap before each sample since lift-off (double stance: the foot on the ground)
+    gap_max = np.r_[0.0, np.maximum.accumulate(np.where(single, gap, 0.0))[:-1]]
+    watched = np.array([clearance_watched(g, gm, a, p.leg_length, f, k)
+                        for g, gm, a, f, k in zip(gap, gap_max, rel, flexed, struck)])
+    watched &= single
+    return float(np.min(gap[watched])) if np.any(watched) else float("nan")
 
 
 @dataclass

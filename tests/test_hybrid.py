@@ -72,6 +72,47 @@ def test_touchdown_found_when_the_last_sample_lies_within_lift_tol_of_the_ground
     assert abs(end.t - 0.01) < 1e-9
 
 
+def _one_step_phase(gap, psi2, t_step=0.02, cap_first=True):
+    """run_phase over a single time step 0 -> t_step [s] with a touch-down guard on ``gap(t)``
+    and the swing kneecap's guard (engaged, fires when psi2 < 0) on ``psi2(t)``, located by
+    trial steps to 1e-12 s."""
+    def integrate(s_, t_end, h, post_step, controlled=True):
+        post_step(t_step)
+        return True
+
+    backend = PhaseBackend(integrate=integrate, current=lambda t: (t,), trial=lambda s_, dt: (s_[0] + dt,),
+                           witness=lambda s_: _w(gap=gap(s_[0]), psi2=psi2(s_[0]), ahead=0.1),
+                           error=lambda: "")
+    rules = FailureRules(load_model(NOMINAL), 1e-4)
+    guards = [cap_guard(1, True), touchdown_guard()]
+    return run_phase([(0.0,)], backend, guards if cap_first else guards[::-1], rules,
+                     [Window(t_step, t_step)], 1e-12, 1e-14)
+
+
+@pytest.mark.parametrize("cap_first", [True, False])
+@pytest.mark.parametrize("t_touch, t_cap", [(0.0028, 0.0148), (0.0148, 0.0028)])
+def test_the_earliest_of_two_guards_firing_in_one_step_is_the_event(t_touch, t_cap, cap_first):
+    """The heel strike and the swing knee leaving its cap inside one time step (seen in a
+    design study: 0.14 and 0.74 of the way through it). The event is the earlier crossing,
+    whichever guard is listed first; locating the kneecap first restarted the phase with the
+    foot below the ground, where the touch-down guard is not armed, and the heel strike was
+    missed (the step ended as 'scuffing' 0.17 s later)."""
+    end = _one_step_phase(lambda t: t_touch - t, lambda t: t_cap - t, cap_first=cap_first)
+    assert end.guard.name == ("touchdown" if t_touch < t_cap else "cap2")
+    assert end.t == pytest.approx(min(t_touch, t_cap), abs=1e-10)
+
+
+@pytest.mark.parametrize("cap_first", [True, False])
+def test_an_earlier_crossing_than_its_secant_says_is_found_by_the_check_at_the_located_event(cap_first):
+    """The foot's gap falls as 2.25e-4 - t^2: its secant over the step 0 -> 0.02 s crosses at
+    0.01125 s, before the kneecap's guard at 0.012 s, but the foot reaches the ground at
+    0.015 s. The touch-down located first is checked against the kneecap's guard, which is
+    past there: the event is the kneecap's, at 0.012 s."""
+    end = _one_step_phase(lambda t: 2.25e-4 - t * t, lambda t: 0.012 - t, cap_first=cap_first)
+    assert end.guard.name == "cap2"
+    assert end.t == pytest.approx(0.012, abs=1e-10)
+
+
 @pytest.mark.parametrize("ahead, scuff, kind", [
     (0.10, True, "heel_strike"), (0.021, False, "heel_strike"),
     (0.01, True, "scuffing"), (-0.05, True, "scuffing"), (0.01, False, None)])
@@ -323,18 +364,22 @@ def test_solver_failure_reports_exudyns_own_message():
 def test_constraint_monitors_match_the_recorded_trajectory():
     """The failure rules' monitors, kept from the witnesses during the step, against the
     same margins computed afterwards from the recorded trajectory (consistent-multiplier
-    resampling of every sample): swing-foot clearance in single stance from lift-off to the
-    knee strike, and the stance knee's margin to the collapse limit."""
-    from exuwalker.hybrid.guards import PASSING
+    resampling of every sample): swing-foot clearance in single stance, from where the foot
+    comes down again (DIP below its highest gap so far) to the knee strike, and the stance
+    knee's margin to the collapse limit."""
+    from exuwalker.hybrid.guards import DIP
     p = load_model(NOMINAL)
     r = StepMap(p)(np.array(p.x0), record=True)
     assert r.ok
     tr, mon = r.trajectory, r.info["monitors"]
-    # watched: in single stance, from PASSING L behind the stance foot to the knee strike
-    rel = tr.contact_x[:, 1] - tr.contact_x[:, 0]
-    watched = (rel > -PASSING * p.leg_length) & (tr.t < r.event_time("knee_strike")) & (tr.force[:, 3] == 0.0)
-    assert mon["clearance"] == pytest.approx(np.min(tr.gap[watched, 1]), abs=1e-12)
+    single = tr.force[:, 3] == 0.0
+    gap = tr.gap[:, 1]
+    highest = np.r_[0.0, np.maximum.accumulate(np.where(single, gap, 0.0))[:-1]]
+    watched = single & (gap < highest - DIP) & (tr.t < r.event_time("knee_strike"))
+    assert mon["clearance"] == pytest.approx(np.min(gap[watched]), abs=1e-12)
     assert 0.0 < mon["clearance"] < 0.1
+    # the lift-off is not a clearance: the gap rises from the ground at the step's start
+    assert gap[single][0] < 1e-6 < mon["clearance"]
     collapse = p.psi0 - math.radians(p.solver.knee_collapse_deg)
     assert mon["knee_margin"] == pytest.approx(np.min(tr.q[:, 3]) - collapse, abs=1e-9)
 

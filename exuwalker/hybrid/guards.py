@@ -22,14 +22,16 @@ from dataclasses import dataclass
 from typing import Callable, Optional
 
 __all__ = ["Guard", "cap_guard", "arc_guard", "toe_off_guard", "touchdown_guard", "FailureRules",
-           "LIFT_TOL", "classify_touchdown", "UP", "DOWN", "MONITORS", "PASSING", "clearance_watched"]
+           "LIFT_TOL", "DIP", "classify_touchdown", "UP", "DOWN", "MONITORS", "PASSING", "clearance_watched"]
 
 UP, DOWN = +1, -1
 
 LIFT_TOL = 1e-7      # [m] a foot counts as touching down only after it was this far up
                      # (a foot released at toe off grazes the ground at ~1e-12 m)
-PASSING = 0.25       # [leg lengths] the swing foot's clearance is watched from PASSING L behind
-                     # the stance foot (after lift-off) on (see clearance_watched)
+DIP = 1e-4           # [m] the swing foot's clearance is watched once its gap has fallen this
+                     # far below the highest it reached since lift-off (see clearance_watched)
+PASSING = 0.25       # [leg lengths] with locked knees the clearance is watched until the swing
+                     # foot is PASSING L ahead of the stance foot (see clearance_watched)
 
 #: constraint monitors of a step (:class:`FailureRules`), each the margin of one failure rule,
 #: with the boundary a gait family meets where it reaches zero: ``clearance`` [m] the smallest
@@ -40,13 +42,17 @@ PASSING = 0.25       # [leg lengths] the swing foot's clearance is watched from 
 MONITORS = {"clearance": "scuffing", "knee_margin": "knee_collapse"}
 
 
-def clearance_watched(ahead: float, leg_length: float, swing_flexed: bool, knee_struck: bool) -> bool:
-    """Whether the swing foot's gap counts for the clearance: from PASSING L behind the stance
-    foot (the lift-off at toe off is not a clearance) until the swing knee strikes its cap
-    (the descent to the heel strike follows), or, for a swing knee that never flexed (locked
-    knees), until PASSING L ahead of the stance foot. ``ahead`` [m] of the swing foot over the
-    stance foot."""
-    if ahead <= -PASSING * leg_length:
+def clearance_watched(gap: float, gap_max: float, ahead: float, leg_length: float, swing_flexed: bool,
+                      knee_struck: bool) -> bool:
+    """Whether the swing foot's gap [m] counts for the clearance: once the foot is coming down
+    again, its gap DIP below ``gap_max`` [m], the highest it reached since lift-off (the
+    lift-off itself, the gap rising from 0 at toe off, is not a clearance: a window opening at
+    a fixed distance behind the stance foot read it as one where steps are short, and put
+    spurious scuffing ends 0.1-0.2 deg inside gaits whose foot cleared the ground by 6 mm),
+    until the swing knee strikes its cap (the descent to the heel strike follows), or, for a
+    swing knee that never flexed (locked knees), until PASSING L ahead of the stance foot.
+    ``ahead`` [m] of the swing foot over the stance foot."""
+    if not gap < gap_max - DIP:
         return False
     if swing_flexed:
         return not knee_struck
@@ -166,6 +172,7 @@ class FailureRules:
         self.monitors = {k: math.inf for k, on in (("clearance", self.scuff_fails),
                                                    ("knee_margin", self.knee_free)) if on}
         self._swing_flexed = self._knee_struck = False
+        self._gap_max = 0.0                 # the swing foot's highest gap since lift-off [m]
 
     def start_phase(self):
         self._prev = None
@@ -178,9 +185,14 @@ class FailureRules:
                 self._swing_flexed = True
             elif self._swing_flexed:
                 self._knee_struck = True
-        if self.scuff_fails and not w["double"] and w["gap"] < mon["clearance"] and \
-                clearance_watched(w["ahead"], self.leg_length, self._swing_flexed, self._knee_struck):
-            mon["clearance"] = w["gap"]
+        if w["double"]:
+            self._gap_max = 0.0
+        elif self.scuff_fails:
+            gap = w["gap"]
+            if gap < mon["clearance"] and clearance_watched(gap, self._gap_max, w["ahead"], self.leg_length,
+                                                            self._swing_flexed, self._knee_struck):
+                mon["clearance"] = gap
+            self._gap_max = max(self._gap_max, gap)
         if self.knee_free:
             km = w["psi1"] + self.psi0 - self.psi_collapse
             if km < mon["knee_margin"]:

@@ -106,18 +106,22 @@ def run_phase(samples: list, backend: PhaseBackend, guards: Sequence[Guard], rul
         if f is not None:
             st["hit"] = StepFailure(f[0], f[1], tt)
             return False
-        for g in guards:
-            if g.crossed(st["prev"], w, settled, was_armed.get(g.name)):
-                try:
-                    action = g.action if classify is None else classify(g, w, tt)
-                except StepFailure as f:         # e.g. a touch-down beside the stance foot
-                    st["hit"] = f
-                    return False
-                if action is None:
-                    was_armed[g.name] = False    # not an event (a graze): go on, re-arm when up
-                    break
-                st["hit"], st["w"], st["action"] = g, w, action
+        crossed = [g for g in guards if g.crossed(st["prev"], w, settled, was_armed.get(g.name))]
+        # several guards can fire in one time step (seen: the swing knee leaving its cap
+        # and the heel strike 0.14 and 0.74 of the way through one step): the earliest
+        # crossing comes first (the located one is checked against the others, _locate)
+        for g in sorted(crossed, key=lambda g: _crossing_fraction(g, st["prev"], w)):
+            try:
+                action = g.action if classify is None else classify(g, w, tt)
+            except StepFailure as f:         # e.g. a touch-down beside the stance foot
+                st["hit"] = f
                 return False
+            if action is None:
+                was_armed[g.name] = False    # not an event (a graze): go on, re-arm when up
+                break
+            st["hit"], st["w"], st["action"] = g, w, action
+            st["others"] = [o for o in crossed if o is not g]
+            return False
         st["prev"] = w
         for g in guards:
             if g.armed is not None and not was_armed[g.name]:
@@ -141,13 +145,53 @@ def run_phase(samples: list, backend: PhaseBackend, guards: Sequence[Guard], rul
         if end_ok:
             return PhaseEnd(None, None, samples[-1], st["prev"], t_now)
         raise StepFailure("no_heel_strike", f"no heel strike within {windows[-1].t_end - t_start:g} s", t_now)
-    return _locate(samples, first, backend, hit, st["action"], st["prev"], st["w"], rules,
-                   event_tolerance, dt_min, classify, bracket_from_previous)
+    guard, action, others = hit, st["action"], st["others"]
+    st["end"] = samples[-1]
+    while True:
+        end = _locate(samples, first, backend, guard, action, st["prev"], st["w"], rules,
+                      event_tolerance, dt_min, classify, bracket_from_previous)
+        if end.action == "spurious":
+            return end
+        earlier = [o for o in others if o.beyond(_located_value(o, end.w, end.sample))]
+        if not earlier:
+            return _checked(end, guard, rules, classify)
+        # another guard of the step had crossed before the located event: locate that one
+        # (from the step's end again)
+        samples[-1] = st["end"]
+        others = [o for o in others if o is not earlier[0]]
+        guard = earlier[0]
+        action = guard.action if classify is None else classify(guard, st["w"], st["end"][0])
+        if action is None:          # a graze first: the phase restarts at the located event
+            return _checked(end, end.guard, rules, classify)
+
+
+def _crossing_fraction(g: Guard, wa: dict, wb: dict) -> float:
+    """Where in the time step from witness wa to wb the guard g crosses, on the secant of its
+    value (0: at wa, 1: at wb), to order guards firing in one step."""
+    ga, gb = g.value(wa), g.value(wb)
+    return min(max(ga / (ga - gb), 0.0), 1.0) if ga != gb else 1.0
+
+
+def _located_value(g: Guard, w: dict, s_) -> float:
+    return g.locate_value(w, s_) if g.locate_value is not None else g.value(w)
+
+
+def _checked(end: PhaseEnd, guard: Guard, rules, classify) -> PhaseEnd:
+    """The located event after the failure rules at its state (and the classification of a
+    touch-down there)."""
+    f = rules.check(end.w)
+    if f is not None and guard.action != "release_foot":
+        raise StepFailure(f[0], f[1], end.t)
+    action = end.action
+    if classify is not None:
+        action = classify(guard, end.w, end.t, located=True) or "graze"
+    return PhaseEnd(guard, action, end.sample, end.w, end.t)
 
 
 def _locate(samples, first, backend, guard, action, wa, wb, rules, tol, dt_min, classify, from_previous):
     """Locate the crossing of ``guard`` inside the last time step (regula falsi on its length):
-    on the step's interpolant if the backend has one, else by trial steps."""
+    on the step's interpolant if the backend has one, else by trial steps. The located sample
+    replaces the step's end in ``samples``; the failure rules are not yet checked there."""
     end = samples.pop()
     a = samples[-1]
     t_a, t_b = a[0], end[0]
@@ -203,14 +247,8 @@ def _locate(samples, first, backend, guard, action, wa, wb, rules, tol, dt_min, 
     if res is None:
         res = trial(hi)[2]
     s_, w = res
-    te = t_a + hi
     samples.append(s_)
-    f = rules.check(w)
-    if f is not None and guard.action != "release_foot":
-        raise StepFailure(f[0], f[1], te)
-    if classify is not None:
-        action = classify(guard, w, te, located=True) or "graze"
-    return PhaseEnd(guard, action, s_, w, te)
+    return PhaseEnd(guard, action, s_, w, t_a + hi)
 
 
 def hermite3(t0, q0, v0, t1, q1, v1, t):
