@@ -240,6 +240,19 @@ def test_a_monitor_whose_zero_lies_far_beyond_the_end_neither_types_nor_misleads
     assert abs(hi.bracket[0] - hi.bracket[1]) <= TOL
 
 
+@pytest.mark.parametrize("lead, kind", [(0.94, "fold"), (-0.5, "branch_end")])
+def test_a_constraint_failure_beyond_a_clear_falling_monitor_is_a_newton_iterates(lead, kind):
+    """No gait beyond -0.869 deg, the failed solves' iterates scuffing, while the gaits' clearance
+    is 4.4 mm at the end and falls by only 0.5 mm per 0.01 deg (its zero ~0.09 deg beyond, nine
+    brackets): the gait family did not reach the ground, its Newton iterates did. With a real
+    leading multiplier near +1 the branch turns back (fold; as the first design at l_bx =
+    0.02 m: 0.94, 0.96, 0.99 at -0.875, -0.872, -0.869 deg), else it ends (branch_end)."""
+    law = Law(lambda s: complex(lead, 0), [(-0.869, 0.0, "scuffing")],
+              monitors=lambda s: {"clearance": 4.4e-3 + 0.05 * (-0.869 - s), "knee_margin": 0.17})
+    w = trace_value(law.coarse(SLOPES), law.evaluate, TOL).windows[0]
+    assert w.hi.type == kind and min(w.hi.bracket) <= -0.869 <= max(w.hi.bracket)
+
+
 def test_a_constant_monitor_leaves_the_failure_code_and_bisection():
     law = Law(lambda s: complex(0.5, 0), [(-6.0, -4.123, "knee_collapse")],
               monitors=lambda s: {"clearance": 0.02, "knee_margin": 0.17})

@@ -113,6 +113,27 @@ def test_an_earlier_crossing_than_its_secant_says_is_found_by_the_check_at_the_l
     assert end.t == pytest.approx(0.012, abs=1e-10)
 
 
+def test_a_phase_starting_with_the_swing_foot_below_the_ground_fails_loudly():
+    """A restart with the swing foot 0.2 mm below the ground ahead of the stance foot (a heel
+    strike not located before it, as the kneecap switch located first once made): the
+    touch-down guard is not armed there, so the foot would sink through the ground until it
+    was called 'scuffing' far behind. The failure rules report the solver's failure at once."""
+    from exuwalker.hybrid.stepmap import StepFailure
+
+    def integrate(s_, t_end, h, post_step, controlled=True):
+        for t in (0.001, 0.002):
+            if not post_step(t):
+                return True
+        return True
+
+    backend = PhaseBackend(integrate=integrate, current=lambda t: (t,), trial=lambda s_, dt: (s_[0] + dt,),
+                           witness=lambda s_: _w(gap=-2e-4 - 0.1 * s_[0], ahead=0.1), error=lambda: "")
+    rules = FailureRules(load_model(NOMINAL), 1e-4)
+    with pytest.raises(StepFailure) as e:
+        run_phase([(0.0,)], backend, [touchdown_guard()], rules, [Window(0.002, 1e-3)], 1e-12, 1e-14)
+    assert e.value.code == "solver_failure" and "heel strike not located" in e.value.reason
+
+
 @pytest.mark.parametrize("ahead, scuff, kind", [
     (0.10, True, "heel_strike"), (0.021, False, "heel_strike"),
     (0.01, True, "scuffing"), (-0.05, True, "scuffing"), (0.01, False, None)])

@@ -167,6 +167,7 @@ class FailureRules:
 
     def start_step(self):
         self._prev = None
+        self._up = False
         # the monitors of the rules in force (a clearance where scuffing is ignored, e.g.
         # Garcia's walker whose foot passes through the ground, bounds nothing)
         self.monitors = {k: math.inf for k, on in (("clearance", self.scuff_fails),
@@ -174,8 +175,10 @@ class FailureRules:
         self._swing_flexed = self._knee_struck = False
         self._gap_max = 0.0                 # the swing foot's highest gap since lift-off [m]
 
-    def start_phase(self):
+    def start_phase(self, w: Optional[dict] = None):
+        """A restart at witness ``w`` (the phase's start state)."""
         self._prev = None
+        self._up = w is not None and w["gap"] > LIFT_TOL     # the touch-down guard's latch
 
     def watch(self, w: dict) -> None:
         """Update the constraint monitors with the witness w."""
@@ -208,10 +211,16 @@ class FailureRules:
             return "fall", "hip moving backwards"
         if self.knee_free and w["psi1"] + self.psi0 < self.psi_collapse:
             return "knee_collapse", f"stance knee flexed to {math.degrees(w['psi1'] + self.psi0):.1f} deg"
-        if (self.scuff_fails and not w["double"] and w["gap"] < -self.pen_tol
-                and w["ahead"] <= self.hs_min_distance):
-            return "scuffing", f"swing foot dragged {1e3 * -w['gap']:.2f} mm into the ground " \
-                               f"{1e3 * w['ahead']:.1f} mm from the stance foot"
+        if self.scuff_fails and not w["double"] and w["gap"] < -self.pen_tol:
+            if w["ahead"] <= self.hs_min_distance:
+                return "scuffing", f"swing foot dragged {1e3 * -w['gap']:.2f} mm into the ground " \
+                                   f"{1e3 * w['ahead']:.1f} mm from the stance foot"
+            if not self._up:
+                # below the ground ahead of the stance foot without having been up in this
+                # phase: the touch-down guard is not armed, a heel strike was not located
+                return "solver_failure", f"swing foot {1e3 * -w['gap']:.2f} mm below the ground " \
+                    f"{1e3 * w['ahead']:.1f} mm ahead of the stance foot since a restart (heel strike not located)"
+        self._up = self._up or w["gap"] > LIFT_TOL
         prev, self._prev = self._prev, w
         if prev is None or not forces:
             return None

@@ -84,8 +84,8 @@ def run_phase(samples: list, backend: PhaseBackend, guards: Sequence[Guard], rul
     call at the start time (explicit solvers report their start). Failures raise
     StepFailure."""
     first = len(samples) - 1
-    rules.start_phase()
     st = {"prev": backend.witness(samples[-1]), "hit": None, "n": 0}
+    rules.start_phase(st["prev"])
     # latches of the guards' arming conditions (e.g. the swing foot has been up in this phase)
     was_armed = {g.name: g.armed(st["prev"]) for g in guards if g.armed is not None}
     t_start = samples[-1][0]

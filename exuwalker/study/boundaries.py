@@ -23,7 +23,9 @@ algorithm (continuation along the slope grid and seeds, :mod:`.worker`):
    secant through the two stable gaits nearest the end puts its zero inside the final bracket,
    or at most one bracket width beyond it; this comes first: the failure code beyond is that of
    a Newton iterate), because the step map fails (its failure code:
-   ``scuffing``, ``knee_collapse``, ``slip``, ...), because the branch turns back (``fold``:
+   ``scuffing``, ``knee_collapse``, ``slip``, ...; not where that constraint's monitor is
+   still clear and falls too slowly to reach it: then the code is a Newton iterate's,
+   :func:`_iterates_failure`), because the branch turns back (``fold``:
    Newton finds no fixed point and the stable end's leading multiplier is real and near +1) or
    because it ends otherwise (``branch_end``); ``slope_range``: the window reaches the end of
    the studied slopes;
@@ -190,11 +192,34 @@ def crossing_type(inside: Point, outside: Point, inner: Optional[Point] = None) 
     ``inner``: the stable gait solved next to ``inside``, farther from the boundary (for the
     constraint monitors' secant)."""
     placed = _constraint_end(inside, outside, [inner])
-    return placed[0] if placed is not None else _type_without_monitors(inside, outside)
+    return placed[0] if placed is not None else _type_without_monitors(inside, outside, [inner])
 
 
-def _type_without_monitors(inside: Point, outside: Point) -> str:
-    """The type from the multipliers and the failure code alone (module doc)."""
+def _iterates_failure(inside: Point, outside: Point, candidates) -> bool:
+    """Whether the constraint failure code of ``outside`` (no gait: scuffing, knee collapse)
+    is that of a Newton iterate rather than the gait family's: the stable end's monitor of that
+    constraint is clear of it (above TOUCH) and falls toward the end, but by the secant
+    through the nearest stable gait behind it reaches zero only more than two bracket widths
+    beyond (the family did not reach its constraint; a monitor that does not fall, e.g. the
+    knee margin of a knee held on its cap, leaves the code: such a knee collapses without a
+    warning in its margin). Seen on
+    the first design at l_bx = 0.02 m: a fold (max|lambda| 0.94, 0.96, 0.99 at -0.875,
+    -0.872, -0.869 deg, no gait beyond) typed 'scuffing' from the iterates of the failed solve
+    beyond, with 5 mm of clearance at the end."""
+    key = next((k for k, kind in MONITORS.items() if kind == outside.failure), None)
+    m = inside.monitors.get(key) if key is not None else None
+    if m is None or not m > TOUCH:
+        return False
+    behind = _behind(inside, outside, candidates)
+    if behind is None or key not in behind.monitors:
+        return False
+    z = monitor_zero(behind, inside, key)
+    return z is not None and abs(z - inside.slope) > 2.0 * abs(outside.slope - inside.slope)
+
+
+def _type_without_monitors(inside: Point, outside: Point, candidates=()) -> str:
+    """The type from the multipliers and the failure code alone (module doc); ``candidates``:
+    stable gaits solved behind ``inside`` (:func:`_iterates_failure`)."""
     if outside.cls == "unstable":
         z = outside.lead
         if abs(z.imag) > 1e-6 * max(abs(z), 1e-300):
@@ -206,7 +231,8 @@ def _type_without_monitors(inside: Point, outside: Point) -> str:
         return outside.failure or "unknown"
     if outside.cls == "stable":
         raise ValueError("both ends of the bracket are stable")
-    if outside.failure not in ("no_convergence", "invalid_state"):
+    if outside.failure not in ("no_convergence", "invalid_state") \
+            and not _iterates_failure(inside, outside, candidates):
         # (invalid_state: a Newton iterate put a foot below the ground; that says nothing
         # about the walker)
         return outside.failure
@@ -841,7 +867,7 @@ def _locate_end(evaluate, a, b, tol, out, estimate, period_two, inner=None) -> E
     a, b, solved = locate(evaluate, a, b, tol, inner=inner)
     out.points.extend(solved)
     placed = _constraint_end(a, b, [inner, first] + solved)
-    kind = placed[0] if placed is not None else _type_without_monitors(a, b)
+    kind = placed[0] if placed is not None else _type_without_monitors(a, b, [inner, first] + solved)
     end = End(0.5 * (a.slope + b.slope) if placed is None else placed[2], kind, [a.slope, b.slope],
               lam_inside=a.lam, lam_outside=b.lam, x_inside=_x(a), monitors_inside=dict(a.monitors) or None,
               monitor_zero=None if placed is None else placed[1], jacobian_inside=_jac(a))
