@@ -141,3 +141,27 @@ def test_confirm_ends_the_trace_where_the_constraint_stops_bounding_stable_gaits
     assert tr.end == "lost" and tr.reason == "unstable there"
     assert all(pt.p <= 0.6 for pt in tr.points) and len(tr.points) >= 3
     assert max(checked) > 0.6
+
+
+@pytest.mark.parametrize("bend, near", [(0.5, 0.2), (1.0, 0.4)])
+def test_no_point_is_taken_at_an_edge_where_newton_failed_from_afar(bend, near):
+    """A constraint curve whose gaits within ``near`` deg of it are found only from a warm
+    start within 0.2 (Newton from afar fails there, as the walker's does near a grazing swing
+    foot): the solves from the previous curve point fail short of the curve. The corrector
+    once took the edge of those failures for the curve (points and a landing 0.2-0.4 deg off,
+    their monitor far from zero); every point it takes now lies on the curve, whether the trace
+    reaches the next value or is lost on the way."""
+    curve = lambda p: -1.5 + bend * p * p
+
+    def boundary(p, s, warm):
+        if s < curve(p):
+            return None
+        if s - curve(p) < near and warm is not None and math.hypot(p - warm[0], s - warm[1]) > 0.2:
+            return None
+        return 0.02 * (s - curve(p)), (p, s)
+    tr = trace_arc(boundary, ArcPoint(0.0, curve(0.0), warm=(0.0, curve(0.0))), (1.0, curve(1.0)), dB_ds=0.02,
+                   tol=TOL, inside=1.0)
+    for pt in tr.points:
+        assert -TOL < pt.slope - curve(pt.p) < TOL, (pt.p, pt.slope, curve(pt.p))
+    if tr.end == "reached":
+        assert abs(tr.landing - curve(1.0)) < TOL

@@ -150,9 +150,18 @@ def _correct(boundary, u_pred, n, g, scale, tol, inside, warm, max_evals, max_mo
     it far off); where no gait exists, bisection toward the admissible side. At most
     ``max_evals`` evaluations that find a gait and ``MAX_NO_GAIT`` that find none (those end
     in the step map's first step: a predictor beyond a constraint boundary, cheap). Returns
-    (ArcPoint or None, the secant's dB/dtau or None, evaluations, reason)."""
+    (ArcPoint or None, the secant's dB/dtau or None, evaluations, reason).
+
+    A constraint boundary's point at the edge of the gaits found (no gait within tol beyond
+    the last one) is accepted only where the monitor's secant puts its zero there too. Else
+    the solve beyond failed from a distant warm start (seen: the first design's scuffing
+    curve from l_bx = 0 toward 0.01 m, the predictor 0.3 deg past the curve, the solves from
+    the previous curve point failing where a gait exists, and a landing 'reached' at a gait
+    with 2.8 mm of clearance, 0.33 deg from the curve): it is solved again from the edge's
+    gait, and if it still finds none, the gaits end before the constraint (lost)."""
     tol_tau = 0.5 * tol / (scale[1] * max(abs(n[1]), 1e-3))
     good, bad = [], []                            # (tau, B, warm) with a gait; taus without one
+    bad_from = {}                                 # tau without a gait -> the warm start it was solved from
     tau, last_warm = 0.0, warm
     evals = 0
     while len(good) < max_evals and len(bad) < MAX_NO_GAIT:
@@ -161,6 +170,7 @@ def _correct(boundary, u_pred, n, g, scale, tol, inside, warm, max_evals, max_mo
         res = boundary(float(p), float(s), last_warm)
         if res is None:
             bad.append(tau)
+            bad_from[tau] = last_warm
         else:
             good.append((tau, float(res[0]), res[1]))
             last_warm = res[1]
@@ -170,6 +180,14 @@ def _correct(boundary, u_pred, n, g, scale, tol, inside, warm, max_evals, max_mo
             # predictor overshot a bend); the caller shortens the step
             return None, None, evals, "the corrector's line runs along the curve"
         nxt, done = _next_tau(good, bad, g, inside, tol_tau, max(max_move, 4.0 * tol_tau))
+        if done is not None and inside > 0 and good and not _zero_at(done[0], good, g, tol_tau):
+            b = _edge(good[-1][0], done[0], good, g, bad, tol_tau)
+            if b is not None and bad_from.get(b) is not last_warm:
+                bad.remove(b)                     # solved again from the edge's gait
+                tau = b
+                continue
+            return None, None, evals, (f"the gaits end before the constraint: no gait {abs(b - good[-1][0]) if b is not None else 0:.2g} "
+                                       f"beyond one whose monitor is {good[-1][1]:.3g}")
         if done is not None:
             tau_z, B_z, w_z = done
             p, s = (u_pred + tau_z * n) * scale
@@ -179,6 +197,24 @@ def _correct(boundary, u_pred, n, g, scale, tol, inside, warm, max_evals, max_mo
         tau = nxt
     return None, None, evals, (f"the corrector did not converge in {evals} solves ({len(good)} with a gait, "
                                f"{len(bad)} without)")
+
+
+def _zero_at(tau, good, g, tol_tau) -> bool:
+    """Whether a constraint monitor's zero by the secant through the last solved gaits (or the
+    expected slope ``g``) lies within 2 tol_tau of ``tau``."""
+    tau_l, B_l, _ = good[-1]
+    slope = _secant_slope(good) or g
+    if not slope:
+        return True                               # nothing to judge it by
+    return abs(tau_l - B_l / slope - tau) <= 2.0 * tol_tau
+
+
+def _edge(tau_l, tau, good, g, bad, tol_tau) -> Optional[float]:
+    """The tau without a gait nearest ``tau_l`` (the last gait) toward the monitor's zero."""
+    slope = _secant_slope(good) or g
+    z = tau_l - good[-1][1] / slope if slope else tau
+    side = [b for b in bad if (b - tau_l) * (z - tau_l) > 0]
+    return min(side, key=lambda b: abs(b - tau_l)) if side else None
 
 
 def _secant_slope(good):
