@@ -242,7 +242,8 @@ EIGENPAIR_TOL = 0.02
 def find_fixed_point(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
                      eps: float = 1e-7, jacobian0=None, stability="central",
                      stability_eps: float = 1e-5, record: bool = True,
-                     error_estimate: bool = True, stall_tol: Optional[float] = None) -> GaitResult:
+                     error_estimate: bool = True, stall_tol: Optional[float] = None,
+                     predictor: bool = False) -> GaitResult:
     """Newton shooting for P^k(x) = x (see :func:`shoot`). On an error-controlled step map
     (one with ``frozen_at(x)``, whose step schedule depends on x and would make it jump where
     a step is just accepted or rejected), the solve runs on a frozen step schedule: first the
@@ -252,7 +253,11 @@ def find_fixed_point(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
     forward-difference Jacobian at its start point (the multipliers' own, reused if Newton
     moves x by at most ``STABILITY_REUSE_STEP``): stage one's Broyden estimate took ~3
     iterations there, this one takes one. ``stability="tangent"`` does the same with the
-    tangent Jacobian."""
+    tangent Jacobian. ``predictor`` (with ``stability=False``): stage one only, a guess for a
+    later solve (a continuation substep), not a gait to report: its residual is below
+    ``FIRST_STAGE_TOL_FACTOR * tol`` on the schedule chosen at x0."""
+    if predictor and stability is not False:
+        raise ValueError("find_fixed_point: predictor=True is a solve without multipliers (stability=False)")
     freeze = getattr(P, "frozen_at", None)
     if freeze is None:
         return shoot(P, x0, k, tol, max_iter, eps, jacobian0, stability, stability_eps, record, error_estimate,
@@ -276,9 +281,9 @@ def find_fixed_point(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
         J0 = jacobian0 if jacobian0 is not None else r0.info.get("tangent_jacobian")
         g = shoot(P, x0, k, tol1, max_iter, eps, J0, False, stability_eps, False, False,
                   first=r0 if k == 1 else None, stall_tol=stall_tol, newton_tangent=use_tangent)
-        if g.converged and np.array_equal(g.fixed_point, x0):
+        if g.converged and np.array_equal(g.fixed_point, x0) and not predictor:
             return stage_two(x0, g.jacobian, r0)   # no iteration: x0's schedule is the found point's
-    if not g.converged:
+    if not g.converged or predictor:
         return g
     with frozen(g.fixed_point, True) as r1:
         return stage_two(g.fixed_point, g.jacobian, r1)

@@ -201,3 +201,36 @@ def test_a_newton_that_stalls_again_after_a_fresh_jacobian_gives_up():
     assert gait.MAX_JACOBIAN_REFRESHES == 1
     assert len(calls) == 1 + gait.MAX_JACOBIAN_REFRESHES            # the first one and one refresh
     assert "recomputed 1x already" in g.reason
+
+
+def test_a_predictor_solve_stops_after_stage_one_and_leads_to_the_same_gait(nominal_gait):
+    """A continuation substep's guess (predictor=True): Newton on the schedule chosen at its
+    start only, to 100 tol, in fewer walking steps than a full solve without multipliers;
+    the full solve from it finds the gait of the fixed point above (the reference
+    formulation's to within the map's own error, test above)."""
+    p, P, g = nominal_gait
+    guess = X_STAR.copy()
+    guess[4] *= 1.01
+    count = {"n": 0}
+    inner = P.__call__
+
+    class Counted:
+        def __init__(self):
+            self.frozen_at = P.frozen_at
+
+        def __call__(self, x, record=True):
+            count["n"] += 1
+            return inner(x, record=record)
+    Pc = Counted()
+    pred = find_fixed_point(Pc, guess, tol=1e-9, stability=False, predictor=True, record=False,
+                            error_estimate=False)
+    n_pred, count["n"] = count["n"], 0
+    full = find_fixed_point(Pc, guess, tol=1e-9, stability=False, record=False, error_estimate=False)
+    n_full = count["n"]
+    assert pred.converged and pred.residual < 1e-7 and pred.multipliers is None
+    assert n_pred < n_full, (n_pred, n_full)
+    again = find_fixed_point(P, pred.fixed_point, tol=1e-9, jacobian0=pred.jacobian, stability=False,
+                             record=False, error_estimate=False)
+    assert again.converged and np.max(np.abs(again.fixed_point - g.fixed_point)) < 1e-7
+    with pytest.raises(ValueError, match="predictor"):
+        find_fixed_point(P, guess, stability="forward", predictor=True)

@@ -116,16 +116,18 @@ def _admissible(P, x):
     return x
 
 
-def _solve(P, guess, J, search, max_iter=None, stability=None, estimate=True, retry=True):
+def _solve(P, guess, J, search, max_iter=None, stability=None, estimate=True, retry=True, predictor=False):
     """The gait from ``guess`` (warm Jacobian ``J``); once more with a fresh Jacobian where a
-    warm one failed (``retry``)."""
+    warm one failed (``retry``). ``predictor``: a continuation substep's guess for the next
+    solve (gait.find_fixed_point), never a row."""
     mi = max_iter or search["max_iter"]
     if stability is None:
         stability = search.get("stability", "forward")
     check_interrupt()
     guess = _admissible(P, guess)
     g = find_fixed_point(P, guess, tol=search["tol"], max_iter=mi, jacobian0=J, stability=stability,
-                         record=False, error_estimate=estimate, stall_tol=search.get("stall_tol"))
+                         record=False, error_estimate=estimate, stall_tol=search.get("stall_tol"),
+                         predictor=predictor)
     if retry and not g.converged and J is not None and g.reason.startswith(("Newton step failed", "singular")):
         # a stale warm-start Jacobian: retry with a fresh finite-difference one
         check_interrupt()
@@ -259,7 +261,7 @@ def _scan(spec) -> _Scan:
         if psi0_key is not None:            # knees sit on their caps: move psi with psi0
             guess = np.array(x, float)
             guess[[1, 3]] += math.radians(ch[psi0_key] - psi0_now)
-        g = _solve(step_map(p), guess, J, search, stability=False, retry=False)
+        g = _solve(step_map(p), guess, J, search, stability=False, retry=False, predictor=True)
         if g.converged:
             x, f_done = g.fixed_point, f
             if g.jacobian is not None:
@@ -477,7 +479,8 @@ def _from_neighbour(spec, h, slope, map_at, known=None):
             for (name, v), ax in zip(changes.items(), axes):
                 a = src.get(name, v)
                 ch[name] = float(a * (v / a) ** f) if ax["log"] and a > 0 and v > 0 else float(a + (v - a) * f)
-            g = _solve(_map_at(spec, ch)(slope), x, J, search, stability=False, estimate=False, retry=False)
+            g = _solve(_map_at(spec, ch)(slope), x, J, search, stability=False, estimate=False, retry=False,
+                       predictor=True)
             if not g.converged:
                 break
             x, J = g.fixed_point, g.jacobian
@@ -720,7 +723,13 @@ def _arc(spec) -> dict:
         guess = _shift(x_w, slope - s_w) if near else _guess(pc, slope)
         # a stability boundary's B is max|lambda| - 1; a constraint's is its monitor, solved
         # without multipliers (confirm() checks that the curve point's gait is stable)
-        pt = solve(pc, slope, guess, J_w, s_w, search.get("stability", "forward") if monitor is None else False)
+        stability = search.get("stability", "forward") if monitor is None else False
+        pt = solve(pc, slope, guess, J_w, s_w, stability)
+        if not pt.converged and pt.reason.startswith("initial guess:"):
+            # the guess's own step fails (seen: the trailing foot scuffing just after toe off,
+            # 0.1 m behind the stance foot, where a gait exists): that says nothing about the
+            # gait there; once more from the other guess (cheap: such a step fails early)
+            pt = solve(pc, slope, _guess(pc, slope) if near else _shift(x_w, slope - s_w), J_w, s_w, stability)
         if not pt.converged or pt.cls == "unknown":
             return None
         w = (pt.gait.fixed_point, slope, pt.gait.jacobian, pc)
