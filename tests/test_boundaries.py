@@ -896,3 +896,18 @@ def test_a_narrow_window_beside_a_wide_one_does_not_take_the_wide_ones_region():
     per_value = [[win(-5.24, -0.94)], [win(-5.5, -5.473), win(-5.21, -0.96)], [win(-5.41, -0.98)]]
     regions = match_windows(per_value, 1.0)
     assert sorted(regions) == sorted([[(0, 0), (1, 1), (2, 0)], [(1, 0)]])
+
+
+def test_a_period_doubling_behind_a_band_where_newton_fails_is_found_past_it():
+    """The period-one branch goes through a period doubling at -2.046 deg, but Newton finds no
+    fixed point within 0.006 deg of it (every step succeeding: no convergence), as on the first
+    design at l_bx = 0.04 m. The stable end's multiplier is real, near -1: the gaits are solved
+    again farther past it, the first one found is unstable, and the end is the period doubling,
+    interpolated across the band (not a branch end at the band's edge)."""
+    s_pd = -2.046
+    law = Law(lambda s: complex(-(1.0 + 0.3 * math.tanh(4.0 * (s - s_pd))), 0.0), [(-2.052, -2.040, "noconv")])
+    coarse = [p for p in law.coarse(SLOPES) if p.slope <= -2.5 or p.slope >= -1.0]
+    tr = trace_value(coarse, law.evaluate, TOL)
+    hi = tr.windows[0].hi
+    assert hi.type == "period_doubling" and abs(hi.slope - s_pd) <= TOL, (hi.type, hi.slope, hi.bracket)
+    assert any("past the stable end" in n for n in tr.notes)

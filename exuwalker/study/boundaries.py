@@ -862,13 +862,53 @@ def _constraint_end(a: Point, b: Point, candidates) -> Optional[tuple[str, float
     return None
 
 
+#: a stable end whose leading multiplier is real and below -PAST_BAND_LAM, with no fixed point
+#: found beyond (every step succeeding), is solved again farther out (PAST_BAND_STEPS location
+#: tolerances past it): Newton can fail in a narrow band around a period doubling where the
+#: branch goes on
+PAST_BAND_LAM = 0.9
+PAST_BAND_STEPS = (3, 6, 12)
+
+
+def _past_newton_band(evaluate, a: Point, b: Point, tol: float, inner: Optional[Point]) -> Optional[Point]:
+    """The first gait found PAST_BAND_STEPS tol beyond the stable end ``a`` (toward ``b``, no
+    gait there), warm-started from ``a`` (secant through ``inner``), or None. Seen on the first
+    design at l_bx = 0.04 m: max|lambda| 0.93, 0.96, 0.97 at -2.063, -2.055, -2.053 deg (a real
+    negative multiplier), Newton failing from either side at -2.051..-2.045 deg (no decrease of
+    |P(x) - x|), and the period-one branch going on beyond, unstable (1.02 at -2.04 deg), to a
+    second stable window at -1.65..-1.54 deg; the end was typed branch_end and the second
+    window was missed."""
+    d = math.copysign(1.0, b.slope - a.slope)
+    for k in PAST_BAND_STEPS:
+        c = evaluate(a.slope + k * tol * d, a, True, "past_band", behind=inner)
+        c.warm_distance = k * tol
+        if c.converged:
+            return c
+    return None
+
+
 def _locate_end(evaluate, a, b, tol, out, estimate, period_two, inner=None) -> End:
     first = a
     a, b, solved = locate(evaluate, a, b, tol, inner=inner)
+    past = None
+    if b.cls == "no_gait" and b.failure == "no_convergence" and a.lead is not None \
+            and abs(a.lead.imag) <= 1e-6 * abs(a.lead) and a.lead.real < -PAST_BAND_LAM:
+        past = _past_newton_band(evaluate, a, b, tol, inner)
+        if past is not None:
+            solved.append(past)
+            out.notes.append(f"no gait found {abs(b.slope - a.slope):.3g} deg past the stable end at {a.slope:.4f} deg "
+                             f"(max|lambda| {a.lam:.4f}, real negative), but {abs(past.slope - a.slope):.3g} deg past it "
+                             f"a {past.cls} gait" + (f" ({past.lam:.4f})" if math.isfinite(past.lam) else ""))
+            if past.cls == "unstable":
+                b = past            # (a stable one past the band: the notes say so, the end stays)
     out.points.extend(solved)
     placed = _constraint_end(a, b, [inner, first] + solved)
     kind = placed[0] if placed is not None else _type_without_monitors(a, b, [inner, first] + solved)
-    end = End(0.5 * (a.slope + b.slope) if placed is None else placed[2], kind, [a.slope, b.slope],
+    mid = 0.5 * (a.slope + b.slope)
+    if b is past and b.cls == "unstable" and math.isfinite(a.lam) and b.lam != a.lam:
+        # across the band where Newton fails: the zero of max|lambda| - 1 on their secant
+        mid = a.slope - (a.lam - 1.0) * (b.slope - a.slope) / (b.lam - a.lam)
+    end = End(mid if placed is None else placed[2], kind, [a.slope, b.slope],
               lam_inside=a.lam, lam_outside=b.lam, x_inside=_x(a), monitors_inside=dict(a.monitors) or None,
               monitor_zero=None if placed is None else placed[1], jacobian_inside=_jac(a))
     if estimate is not None and (kind in STABILITY_TYPES or a.lam > 0.9):
