@@ -157,12 +157,13 @@ def run_phase(samples: list, backend: PhaseBackend, guards: Sequence[Guard], rul
             return _checked(end, guard, rules, classify)
         # another guard of the step had crossed before the located event: locate that one
         # (from the step's end again)
+        first_guard = earlier[0]
+        first_action = first_guard.action if classify is None else classify(first_guard, st["w"], st["end"][0])
+        if first_action is None:    # a graze first: the phase restarts at the located event
+            return _checked(end, guard, rules, classify)
         samples[-1] = st["end"]
-        others = [o for o in others if o is not earlier[0]]
-        guard = earlier[0]
-        action = guard.action if classify is None else classify(guard, st["w"], st["end"][0])
-        if action is None:          # a graze first: the phase restarts at the located event
-            return _checked(end, end.guard, rules, classify)
+        others = [o for o in others if o is not first_guard]
+        guard, action = first_guard, first_action
 
 
 def _crossing_fraction(g: Guard, wa: dict, wb: dict) -> float:
