@@ -766,10 +766,10 @@ def _weak_band(s):
     """The consistent nominal at c = 0.5 N m s/rad: stable from a Neimark-Sacker end at -1.94
     to a period doubling at -1.608 deg, period doubled with max|lambda| <= 1.006 to -1.505,
     stable again (0.9992 at -1.5) to a scuffing end at -1.103 deg."""
-    if s < -1.94:
-        return complex(0.9, 0.9 * (1.0 + 2.0 * (-1.94 - s)))                 # NS: |z| > 1
     if s < -1.608:
-        return complex(-(0.75 + 0.25 * (s + 1.94) / 0.332), 0.0)            # -> -1 at -1.608
+        pair = complex(0.0, 1.0 - 0.5 * (s + 1.94))                          # NS: |z| = 1 at -1.94
+        real = complex(-(0.75 + 0.25 * (max(s, -1.94) + 1.94) / 0.332), 0.0)  # -> -1 at -1.608
+        return pair if abs(pair) >= abs(real) else real
     if s < -1.505:
         u = (s + 1.608) / 0.103
         return complex(-(1.0 + 0.024 * u * (1.0 - u)), 0.0)                  # <= 1.006
@@ -911,3 +911,18 @@ def test_a_period_doubling_behind_a_band_where_newton_fails_is_found_past_it():
     hi = tr.windows[0].hi
     assert hi.type == "period_doubling" and abs(hi.slope - s_pd) <= TOL, (hi.type, hi.slope, hi.bracket)
     assert any("past the stable end" in n for n in tr.notes)
+
+
+def test_a_multiplier_that_jumps_across_the_bracket_is_not_a_smooth_period_doubling():
+    """max|lambda| 0.54 on the stable side and 1.29 0.0095 deg away (a rate of 79 per deg, as
+    on the consistent nominal at I_b = 0.00167; the crossings that checked forward differences
+    confirm rise at 37 per deg at most): the step map is not smooth there, and the end is
+    typed unknown, with a note; a smooth crossing at 4 per deg is not."""
+    s_j = -2.006
+    jump = Law(lambda s: complex(-0.54, 0.0) if s < s_j else complex(-1.29, 0.0), [])
+    tr = trace_value(jump.coarse(SLOPES), jump.evaluate, TOL)
+    hi = tr.windows[0].hi
+    assert hi.type == "unknown" and min(hi.bracket) <= s_j <= max(hi.bracket)
+    assert any("jumps" in n for n in tr.notes)
+    smooth = Law(lambda s: complex(-(1.0 + 0.3 * math.tanh(4.0 * (s - s_j))), 0.0), [])
+    assert trace_value(smooth.coarse(SLOPES), smooth.evaluate, TOL).windows[0].hi.type == "period_doubling"

@@ -870,6 +870,26 @@ PAST_BAND_LAM = 0.9
 PAST_BAND_STEPS = (3, 6, 12)
 
 
+#: a stability end whose max|lambda| rises faster than this across its final bracket [1/deg]
+#: is not a smooth crossing of the unit circle. Measured: the first design's crossings rise
+#: at most 1.3 per deg; on the consistent nominal (tangent Jacobians, 2026-12-21) 123 ends
+#: rise at up to 37 per deg where the checked forward differences confirm the stable side,
+#: and at 50-195 per deg at the five ends where they find the map not smooth (the leading
+#: eigenpair inconsistent at 1e-5 and 1e-6: studies/audit_multipliers.py)
+JUMP_RATE = 40.0
+
+
+def _multiplier_jump(a: Point, b: Point) -> bool:
+    """Whether max|lambda| jumps across the final bracket (a stable, b unstable) instead of
+    crossing 1 smoothly: seen on the consistent nominal with the tangent Jacobian, 0.54 ->
+    1.29 within 0.0095 deg (I_b = 0.00167, -2.006 deg), which forward differences had typed
+    unknown (the tangent differentiates the map on one sequence of events, and cannot see
+    that a nearby event changes it)."""
+    if b.cls != "unstable" or not (math.isfinite(a.lam) and math.isfinite(b.lam)) or b.slope == a.slope:
+        return False
+    return (b.lam - a.lam) / abs(b.slope - a.slope) > JUMP_RATE
+
+
 def _past_newton_band(evaluate, a: Point, b: Point, tol: float, inner: Optional[Point]) -> Optional[Point]:
     """The first gait found PAST_BAND_STEPS tol beyond the stable end ``a`` (toward ``b``, no
     gait there), warm-started from ``a`` (secant through ``inner``), or None. Seen on the first
@@ -904,6 +924,10 @@ def _locate_end(evaluate, a, b, tol, out, estimate, period_two, inner=None) -> E
     out.points.extend(solved)
     placed = _constraint_end(a, b, [inner, first] + solved)
     kind = placed[0] if placed is not None else _type_without_monitors(a, b, [inner, first] + solved)
+    if kind in STABILITY_TYPES and _multiplier_jump(a, b):
+        out.notes.append(f"max|lambda| jumps from {a.lam:.3f} at {a.slope:.4f} deg to {b.lam:.3f} at {b.slope:.4f} deg: "
+                         f"not a smooth {kind.replace('_', ' ')}; typed unknown")
+        kind = "unknown"
     mid = 0.5 * (a.slope + b.slope)
     if b is past and b.cls == "unstable" and math.isfinite(a.lam) and b.lam != a.lam:
         # across the band where Newton fails: the zero of max|lambda| - 1 on their secant
