@@ -540,10 +540,10 @@ def test_a_gap_seen_only_among_the_located_gaits_is_found():
     window's ends are located show the peak of max |lambda| (0.997 at -1.5 between lower ones);
     the window is split at the period-doubled gap -1.61..-1.51 deg."""
     def lead(s):
-        if s < -1.94:
-            return complex(1.2, 0.3)
         bump = 1.006 - 0.006 * ((s + 1.56) / 0.05) ** 2
-        return complex(-max(bump, 0.95 - 0.05 * abs(s + 1.56)), 0.0)
+        real = complex(-max(bump, 0.95 - 0.05 * abs(s + 1.56)), 0.0)
+        pair = (1.0 - 0.5 * (s + 1.94)) * complex(0.96, 0.28)      # |pair| = 1 at -1.94 (NS)
+        return pair if abs(pair) >= abs(real) else real
     law = BoundedLaw(lead, [(-1.10, 0.0, "scuffing"), (-6.0, -2.3, "knee_collapse")], reach=0.6, limit=150)
     first = [point_of(s, _gait(None, False, "Newton step failed (knee_collapse: stance knee)")) for s in SLOPES]
     tr = trace_value([point_of(-1.5, law.gait(-1.5))] + first, law.evaluate, TOL, dip_margin=-1.0)
