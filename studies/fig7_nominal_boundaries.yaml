@@ -23,6 +23,6 @@ sweeps:
   - {parameter: knee.damping,     values: {start: 0.5,      stop: 20,       num: 9, scale: log}}   # c
   - {parameter: knee.psi0_deg,    values: {start: -2.0,     stop: 2.0,      num: 9}}               # psi0
 slopes: {start_deg: -0.5, stop_deg: -5.5, step_deg: 1.0, seed_every_deg: 1.0}
-search: {substeps: 4}
+search: {substeps: 4, stability: tangent}   # multipliers from the tangent Jacobian (docs/studies.md)
 boundaries: {slope_tol_deg: 0.01, period_two: nominal}
 output: ../results/fig7_nominal_boundaries
