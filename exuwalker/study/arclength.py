@@ -180,14 +180,19 @@ def _correct(boundary, u_pred, n, g, scale, tol, inside, warm, max_evals, max_mo
             # predictor overshot a bend); the caller shortens the step
             return None, None, evals, "the corrector's line runs along the curve"
         nxt, done = _next_tau(good, bad, g, inside, tol_tau, max(max_move, 4.0 * tol_tau))
-        if done is not None and inside > 0 and good and not _zero_at(done[0], good, g, tol_tau):
-            b = _edge(good[-1][0], done[0], good, g, bad, tol_tau)
+        z = _secant_zero(good, g) if done is not None and inside > 0 and good else None
+        if z is not None and abs(z - done[0]) > 2.0 * tol_tau:
+            # the edge of the failed solves, not the monitor's zero: the nearest failure toward
+            # the zero is solved again from the edge's gait, once
+            tau_l = good[-1][0]
+            side = [b for b in bad if (b - tau_l) * (z - tau_l) > 0]
+            b = min(side, key=lambda b_: abs(b_ - tau_l)) if side else None
             if b is not None and bad_from.get(b) is not last_warm:
-                bad.remove(b)                     # solved again from the edge's gait
+                bad.remove(b)
                 tau = b
                 continue
-            return None, None, evals, (f"the gaits end before the constraint: no gait {abs(b - good[-1][0]) if b is not None else 0:.2g} "
-                                       f"beyond one whose monitor is {good[-1][1]:.3g}")
+            return None, None, evals, (f"the gaits end before the constraint: the last one's monitor is "
+                                       f"{good[-1][1]:.3g}, its secant zero {abs(z - tau_l):.2g} beyond")
         if done is not None:
             tau_z, B_z, w_z = done
             p, s = (u_pred + tau_z * n) * scale
@@ -199,22 +204,12 @@ def _correct(boundary, u_pred, n, g, scale, tol, inside, warm, max_evals, max_mo
                                f"{len(bad)} without)")
 
 
-def _zero_at(tau, good, g, tol_tau) -> bool:
-    """Whether a constraint monitor's zero by the secant through the last solved gaits (or the
-    expected slope ``g``) lies within 2 tol_tau of ``tau``."""
+def _secant_zero(good, g) -> Optional[float]:
+    """The tau where B reaches zero on the secant through the last two solved gaits (or with
+    the expected slope ``g``), None with neither."""
     tau_l, B_l, _ = good[-1]
     slope = _secant_slope(good) or g
-    if not slope:
-        return True                               # nothing to judge it by
-    return abs(tau_l - B_l / slope - tau) <= 2.0 * tol_tau
-
-
-def _edge(tau_l, tau, good, g, bad, tol_tau) -> Optional[float]:
-    """The tau without a gait nearest ``tau_l`` (the last gait) toward the monitor's zero."""
-    slope = _secant_slope(good) or g
-    z = tau_l - good[-1][1] / slope if slope else tau
-    side = [b for b in bad if (b - tau_l) * (z - tau_l) > 0]
-    return min(side, key=lambda b: abs(b - tau_l)) if side else None
+    return tau_l - B_l / slope if slope else None
 
 
 def _secant_slope(good):
@@ -259,8 +254,8 @@ def _next_tau(good, bad, g, inside, tol_tau, max_move=1.0):
         lo, hi = sorted((a[0], b[0]))
         return min(max(z, lo + 0.1 * (hi - lo)), hi - 0.1 * (hi - lo)), None
     tau_l, B_l, w_l = good[-1]
-    slope = _secant_slope(good) or g
-    z = tau_l - B_l / slope if slope else tau_l
+    z = _secant_zero(good, g)
+    z = tau_l if z is None else z
     z = tau_l + max(-max_move, min(max_move, z - tau_l))
     value = float("nan") if inside > 0 else B_l
     if abs(z - tau_l) < tol_tau:
