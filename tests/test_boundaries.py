@@ -800,20 +800,27 @@ def test_a_failure_beyond_a_weakly_unstable_branch_is_solved_again_from_the_bran
     assert any("solved again" in n for n in tr.notes)
 
 
-def test_a_failure_beyond_a_strongly_unstable_branch_or_near_its_warm_start_is_not_solved_again():
-    """The re-solve costs one solve per branch; it is spent only where the branch can turn
-    stable again soon (max|lambda| within WEAK_UNSTABLE of 1) and the failure was not already
-    solved from near the branch."""
-    from exuwalker.study.boundaries import WEAK_UNSTABLE
-
-    def strong(s):                                  # the band 0.3 above 1: same window, no re-solve
+def test_a_failure_beyond_a_strongly_unstable_branch_is_solved_again_too():
+    """The first design at l_bx = 0.04 m: past its period doubling the branch is strongly
+    unstable (max|lambda| up to 1.41) and turns stable again, -1.65..-1.54 deg; a failure that
+    Newton met there from a distant warm start is not the branch's end either. (Re-solved only
+    below max|lambda| 1.05, as before, the second window is lost.)"""
+    def strong(s):                                  # the band 0.3 above 1: the same two windows
         z = _weak_band(s)
         return z * (1.0 + 50.0 * (abs(z) - 1.0)) if -1.608 < s < -1.505 else z
     law = _DistantStartLaw(strong, [(-1.103, 0.0, "scuffing")], -1.6, -1.4)
     tr = trace_value(_weak_band_coarse(law), law.evaluate, TOL)
-    assert len(tr.windows) == 1 and not [s for src, s in law.sources if src == "resolve"]
-    assert max(p.lam for p in tr.points if p.cls == "unstable" and -1.608 < p.slope < -1.5) > 1.0 + WEAK_UNSTABLE
-    # the failure already solved from near the branch (0.05 deg) is not solved again
+    assert max(p.lam for p in tr.points if p.cls == "unstable" and -1.608 < p.slope < -1.5) > 1.05
+    ends = [((w.lo.slope, w.lo.type), (w.hi.slope, w.hi.type)) for w in tr.windows]
+    assert len(ends) == 2, ends
+    assert ends[1][0][1] == "period_doubling" and abs(ends[1][0][0] + 1.505) <= TOL
+    assert ends[1][1][1] == "scuffing" and abs(ends[1][1][0] + 1.103) <= TOL
+    assert [s for src, s in law.sources if src == "resolve"] == [-1.5]
+
+
+def test_a_failure_solved_from_near_the_branch_is_not_solved_again():
+    """The re-solve costs one solve per branch end; a failure already solved from near the
+    branch (0.05 deg, less than twice the gap) is taken as its end."""
     law = _DistantStartLaw(_weak_band, [(-1.103, 0.0, "scuffing")], -1.6, -1.4)
     pts = _weak_band_coarse(law)
     pts[2].warm_distance = 0.05
@@ -926,3 +933,51 @@ def test_a_multiplier_that_jumps_across_the_bracket_is_not_a_smooth_period_doubl
     assert any("jumps" in n for n in tr.notes)
     smooth = Law(lambda s: complex(-(1.0 + 0.3 * math.tanh(4.0 * (s - s_j))), 0.0), [])
     assert trace_value(smooth.coarse(SLOPES), smooth.evaluate, TOL).windows[0].hi.type == "period_doubling"
+
+
+def _second_window_lead(s):
+    """The first design at l_bx = 0.04 m: stable to a period doubling at -2.045 deg, strongly
+    unstable (max|lambda| up to 1.41) to a reverse period doubling at -1.65, stable again to
+    the scuffing end at -1.515 deg."""
+    if s < -2.045:
+        return complex(-(0.6 + 0.4 * max(s + 2.5, 0.0) / 0.455), 0.0)  # 0.6 to -2.5 -> 1 at -2.045
+    if s < -1.65:
+        u = (s + 2.045) / 0.395
+        return complex(-(1.0 + 0.82 * math.sqrt(u * (1.0 - u))), 0.0)  # up to 1.41, 1.1 within 0.01
+    return complex(-(1.0 - 0.2 * (s + 1.65) / 0.135), 0.0)             # 0.8 at the end
+
+
+def test_a_second_window_past_a_strongly_unstable_band_before_a_branch_end_is_found():
+    """l_bx = 0.04 m on the first design: Newton from a distant warm start fails on the
+    unstable branch (locate solves from the window's end at -2.5 deg, the coarse solve at
+    -1.5); the clearance falls toward zero at -1.515. Re-solved from the branch's last gait,
+    the branch goes on; its end is searched along the falling clearance, and the stable gaits
+    before it are traced as a second window -1.65 (period doubling) .. -1.515 (scuffing): its
+    shallow end typed by the clearance's secant through gaits solved by its other end's
+    location (a window found from one gait has no inner neighbour)."""
+    law = _DistantStartLaw(_second_window_lead, [(-1.515, 0.0, "scuffing")], -2.04, -1.4, reach=0.4,
+                           monitors=lambda s: {"clearance": 0.0125 * (-1.515 - s), "knee_margin": 0.2})
+    tr = trace_value(law.coarse([-5.5, -4.5, -3.5, -2.5, -1.5, -0.5]), law.evaluate, TOL)
+    got = [(w.lo.type, w.lo.slope, w.hi.type, w.hi.slope) for w in tr.windows]
+    assert len(got) == 2, got
+    assert got[0][2] == "period_doubling" and abs(got[0][3] + 2.045) <= TOL
+    assert got[1][0] == "period_doubling" and abs(got[1][1] + 1.65) <= TOL
+    assert got[1][2] == "scuffing" and abs(got[1][3] + 1.515) <= TOL, got
+
+
+def test_a_window_of_one_gait_is_typed_by_the_gaits_its_other_end_solved():
+    """A window known from one stable gait (a sliver found at a branch's end: its gaits without
+    multipliers are not among the points) whose shallow bracket is within the tolerance from
+    the start: its location solves nothing, and the coarse neighbour inside is unstable. The
+    clearance's secant through the gaits that the steep end's location solved puts its zero in
+    the bracket: scuffing, not branch_end (seen at l_bx = 0.04 m: -1.516 'branch_end', the
+    clearance 0.04 mm at -1.5207 and zero at -1.5146)."""
+    law = Law(_second_window_lead, [(-1.5146, 0.0, "invalid_state")],    # (Newton's iterates below ground)
+              monitors=lambda s: {"clearance": 0.0125 * (-1.5146 - s), "knee_margin": 0.2})
+    pts = law.coarse([-2.5, -1.8, -1.5207])
+    pts.append(point_of(-1.5117, _gait(None, False, "Newton step failed (invalid_state: swing foot 0.2 mm "
+                                                   "below the ground at t = 0.0000 s)")))
+    tr = trace_value(pts, law.evaluate, TOL)
+    (w1, w2) = tr.windows
+    assert w2.lo.type == "period_doubling" and abs(w2.lo.slope + 1.65) <= TOL
+    assert w2.hi.type == "scuffing" and abs(w2.hi.slope + 1.5146) <= TOL, (w2.hi.type, w2.hi.slope)

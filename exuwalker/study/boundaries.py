@@ -38,9 +38,8 @@ algorithm (continuation along the slope grid and seeds, :mod:`.worker`):
    in between; that end is located (constraint monitor secant, bisection) and its gait
    solved with multipliers; if it is stable, it and the failure beyond form a new stable
    run, traced by 3.-4. (seen: windows 0.01-0.05 deg wide at a grazing end past a
-   Neimark-Sacker band); where the branch's last gait is weakly unstable, a failure beyond
-   that Newton met from a distant warm start is first solved again from that gait
-   (:func:`_weak_branch_resolve`).
+   Neimark-Sacker band); a failure beyond that Newton met from a distant warm start is
+   first solved again from the branch's last gait (:func:`_branch_resolve`).
 
 Where no gait lies beyond the bracket, regula falsi has nothing to work on there; the
 constraint monitors of the stable gaits do: a monitor that falls toward zero is extrapolated
@@ -620,7 +619,7 @@ def _branch_end_search(pts, evaluate, tol, done: dict, notes: list) -> list:
                     or not any(p.cls == "unstable" for p in pts[min(i_in, j):max(i_in, j) + 1]):
                 continue        # (only gaits of unknown stability beyond: a constraint's end)
             last, fail = pts[j - d], pts[j]
-            found = _weak_branch_resolve(evaluate, pts, j, d, done, notes)
+            found = _branch_resolve(evaluate, pts, j, d, done, notes)
             if found:
                 return found
             key = ("branch_end", last.slope, fail.slope)
@@ -646,26 +645,24 @@ def _branch_end_search(pts, evaluate, tol, done: dict, notes: list) -> list:
     return []
 
 
-#: a branch whose last gait beyond a window's end is unstable by less than this (max |lambda|
-#: - 1) can turn stable again before a failure that Newton met from a distant warm start (as
-#: the dip search's margin, step 2)
-WEAK_UNSTABLE = 0.05
-
-
-def _weak_branch_resolve(evaluate, pts, j: int, d: int, done: dict, notes: list) -> list:
+def _branch_resolve(evaluate, pts, j: int, d: int, done: dict, notes: list) -> list:
     """The failure ``pts[j]`` ending a branch (direction ``d``) whose last gait ``pts[j - d]``
-    is weakly unstable (max |lambda| < 1 + WEAK_UNSTABLE), solved again from that gait where
-    the failure was solved from farther than twice the gap between them (a coarse point from
-    its coarse neighbour or the anchor: Newton from a distant warm start can fail where the
-    branch goes on; seen: the consistent nominal at c = 0.5 N m s/rad, period doubled with
+    is unstable, solved again from that gait where the failure was solved from farther than
+    twice the gap between them (a coarse point from its coarse neighbour or the anchor, or a
+    locate solve from the window's stable end: Newton from a distant warm start can fail where
+    the branch goes on). Seen: the consistent nominal at c = 0.5 N m s/rad, period doubled with
     max|lambda| <= 1.006 from -1.608 to -1.505 deg, then stable to -1.103; the coarse solve at
     -1.5 deg from -2.6 deg met knee collapse, solved from the branch's last gait 0.06-0.09 deg
-    away it is stable, 0.9992). Returns [the new point] if it
-    has a gait, else [] (cached in ``done`` under ("resolve", last's slope, failure's slope))."""
+    away it is stable, 0.9992. And the first design at l_bx = 0.04 m, strongly unstable: past
+    the period doubling at -2.045 deg (max|lambda| 1.16 at -2.0025) a locate solve from -2.5
+    deg failed at -2.0; from -2.0025 the branch goes on, unstable up to 1.41, to a second
+    window -1.65..-1.54 deg before its end. (This re-solve was once spent only on weakly
+    unstable branches, max|lambda| < 1.05, for its cost: on the first design it is one solve
+    per branch end, 15 of them, and it lost that window.) Returns [the new point] if it has a
+    gait, else [] (cached in ``done`` under ("resolve", last's slope, failure's slope))."""
     last, fail = pts[j - d], pts[j]
     gap = abs(fail.slope - last.slope)
-    if last.cls != "unstable" or not last.lam < 1.0 + WEAK_UNSTABLE or last.gait is None \
-            or not fail.warm_distance > 2.0 * gap + 1e-12:
+    if last.cls != "unstable" or last.gait is None or not fail.warm_distance > 2.0 * gap + 1e-12:
         return []
     key = ("resolve", last.slope, fail.slope)
     if key not in done:
@@ -674,7 +671,7 @@ def _weak_branch_resolve(evaluate, pts, j: int, d: int, done: dict, notes: list)
         c = evaluate(fail.slope, last, True, "resolve", behind=behind)
         c.warm_distance = gap
         done[key] = c
-        notes.append(f"the failure at {fail.slope:g} deg beyond a weakly unstable branch (max|lambda| "
+        notes.append(f"the failure at {fail.slope:g} deg beyond an unstable branch (max|lambda| "
                      f"{last.lam:.4f} at {last.slope:g} deg) solved again from there: "
                      + (f"{c.cls} gait" + (f" ({c.lam:.4f})" if math.isfinite(c.lam) else "")
                         if c.converged else f"no gait ({c.failure})"))
@@ -921,9 +918,14 @@ def _locate_end(evaluate, a, b, tol, out, estimate, period_two, inner=None) -> E
                              f"a {past.cls} gait" + (f" ({past.lam:.4f})" if math.isfinite(past.lam) else ""))
             if past.cls == "unstable":
                 b = past            # (a stable one past the band: the notes say so, the end stays)
+    # the gaits behind the end for the monitors' secant: also those solved before at this
+    # value (a window of one stable gait, a sliver found at a branch's end, has no inner
+    # neighbour; its other end's location solved the gaits behind it: seen at l_bx = 0.04 m,
+    # its second window's shallow end typed branch_end 0.006 deg short of the clearance's zero)
+    behind = [inner, first] + solved + [p for p in out.points if p.stable]
     out.points.extend(solved)
-    placed = _constraint_end(a, b, [inner, first] + solved)
-    kind = placed[0] if placed is not None else _type_without_monitors(a, b, [inner, first] + solved)
+    placed = _constraint_end(a, b, behind)
+    kind = placed[0] if placed is not None else _type_without_monitors(a, b, behind)
     if kind in STABILITY_TYPES and _multiplier_jump(a, b):
         out.notes.append(f"max|lambda| jumps from {a.lam:.3f} at {a.slope:.4f} deg to {b.lam:.3f} at {b.slope:.4f} deg: "
                          f"not a smooth {kind.replace('_', ' ')}; typed unknown")
