@@ -42,7 +42,7 @@ def _closings(sw, side, between, shown: list) -> str:
     for c in sw.get("closings") or []:
         a, b = sorted(c["between"])
         if c["side"] == side and min(between) <= a and b <= max(between):
-            out.append(f"closes between {a:.4g} and {b:.4g}")
+            out.append(f"{c.get('kind', 'closes')} between {a:.4g} and {b:.4g}")
             shown.append(c)
     return ", ".join(out)
 
@@ -55,10 +55,11 @@ def _other_closings(doc, shown: list) -> str:
         rest = [c for c in sw.get("closings") or [] if not any(c is x for x in shown)]
         if rest:
             parts.append(f"{sw['symbol']}: " + ", ".join(
-                f"{c['side']} between {min(c['between']):.4g} and {max(c['between']):.4g}"
+                f"{c['side']}{' (merges)' if c.get('kind') == 'merges' else ''} between "
+                f"{min(c['between']):.4g} and {max(c['between']):.4g}"
                 for c in rest))
     return ("Other region closings (inside the sweeps; down/up: the region ends toward lower/higher "
-            "values): " + "; ".join(parts) + ".") if parts else ""
+            "values; merges: it joins another region's window there): " + "; ".join(parts) + ".") if parts else ""
 
 
 def table(doc: dict) -> str:

@@ -981,3 +981,45 @@ def test_a_window_of_one_gait_is_typed_by_the_gaits_its_other_end_solved():
     (w1, w2) = tr.windows
     assert w2.lo.type == "period_doubling" and abs(w2.lo.slope + 1.65) <= TOL
     assert w2.hi.type == "scuffing" and abs(w2.hi.slope + 1.5146) <= TOL, (w2.hi.type, w2.hi.slope)
+
+
+def test_a_region_that_splits_off_a_wider_one_merges_there_and_does_not_close(tmp_path):
+    """The closing pass (runner._closing_passes) on the first design's l_bx = 0.03..0.04 m: at
+    0.04 two windows, the main one and -1.65..-1.51 deg; at 0.03 one window spanning both. The
+    second window's region ends toward 0.03 by merging: a probe that finds the merged window
+    (at 0.035) moves the bracket's outer end, one that finds the narrow window (at 0.0375)
+    its inner end; the closing is "merges between 0.0375 and 0.035". (Before, the merged
+    window was taken as the region's: it was drawn to 0.0325 and said to close at 0.03.)"""
+    from exuwalker.study import runner
+    from exuwalker.study.store import ResultsStore
+    from exuwalker.study.tasks import load_study
+
+    model = Path(__file__).resolve().parents[1] / "models" / "nominal_stop.yaml"
+    f = tmp_path / "s.yaml"
+    f.write_text(f"name: s\nmodel: {model}\nmethod: boundaries\n"
+                 "sweeps:\n  - {parameter: shank.com_offset, values: [0.03, 0.04]}\n"
+                 "slopes: {start_deg: -0.5, stop_deg: -5.5, step_deg: 1.0}\n"
+                 "boundaries: {closing_bisections: 2}\n")
+    study = load_study(f)
+    t03, t04 = study.sweep_task_ids()[0]
+    main, narrow, merged = _win(-4.97, -2.05, hi_t="period_doubling"), _win(-1.65, -1.51), _win(-4.8, -0.8)
+    records = {t03: dict(id=t03, status="ok", rows=[], windows=[merged]),
+               t04: dict(id=t04, status="ok", rows=[], windows=[main, narrow])}
+    probed = []
+
+    class Probes:
+        def run(self, fn, specs, finish):
+            for sp in specs:
+                v = next(iter(sp["task"]["changes"].values()))
+                probed.append(round(v, 5))
+                finish(dict(id=sp["task"]["id"], status="ok", rows=[], extra_rows=[], value=v,
+                            windows=[_win(-4.9, -1.3) if v < 0.0365 else _win(-1.64, -1.52)]))
+
+    store = ResultsStore(tmp_path / "out")
+    store.prepare()
+    closings, _ = runner._closing_passes(Probes(), study, store, records, {}, SimpleNamespace(points=0))
+    (c,) = [c for c in closings if c["side"] == "down"]
+    assert c["k_in"] == 1 and c["kind"] == "merges"
+    assert probed == [0.035, 0.0375]
+    assert sorted(round(v, 9) for v in c["between"]) == [0.035, 0.0375]
+    assert [round(v, 9) for v, _ in c["found"]] == [0.0375]

@@ -1263,7 +1263,8 @@ def boundaries_document(study, records: dict, seeds: dict, closings: Optional[li
                         label=a.label or LABELS.get(name, a.parameter), nominal=info["nominal"], log=info["log"],
                         values=vals, failed=[w is None for w in per_value], windows=[w or [] for w in per_value],
                         **traced, closings=[dict(region=by_key.get((c["j_in"], c["k_in"])), side=c["side"],
-                                                 between=c["between"]) for c in mine],
+                                                 between=c["between"], kind=c.get("kind", "closes"))
+                                            for c in mine],
                         arcs=checks, notes=notes + [f"arclength piece failed: {f}" for f in failed_arcs]))
     return dict(method="boundaries", study=study.spec.name, slope_tol_deg=study.spec.boundaries.slope_tol_deg,
                 slopes_deg=[study.slopes[0], study.slopes[-1]], coarse_step_deg=study.spec.slopes.step_deg,

@@ -248,9 +248,15 @@ def _closing_passes(ex, study, store, records, seeds, summary) -> tuple[list, li
     value whose neighbour was computed and has no matching window, the parameter interval
     between them is halved ``boundaries.closing_bisections`` times by probes at intermediate
     values (geometric means on log axes), each seeded from the last value that has the
-    window (boundaries.window_hints). Returns (closings, probe records): a closing is
-    {sweep, j_in, k_in (the region's end: value index in increasing order, window index),
-    side, between [value with, value without], found [(value, window), ...]}."""
+    window (boundaries.window_hints). A window found there that spans the region's end window
+    and another window of the end value (strictly overlapping both) is the two regions'
+    merged window, not this region's: there the region ends by merging (``kind`` "merges";
+    seen on the first design at l_bx = 0.04 m, whose second window -1.654..-1.514 deg splits
+    off the main window between 0.035 and 0.04 m: the probes at 0.035 and 0.0325 found the
+    main window, and the region was drawn to 0.0325 and said to close there). Returns
+    (closings, probe records): a closing is {sweep, j_in, k_in (the region's end: value index
+    in increasing order, window index), side, between [value with, value without], kind
+    ("closes" or "merges"), found [(value, window), ...]}."""
     from .boundaries import _overlap, match_windows, sweep_windows, window_hints
     slack = study.spec.slopes.step_deg
     active = []
@@ -261,10 +267,15 @@ def _closing_passes(ex, study, store, records, seeds, summary) -> tuple[list, li
             for (j_in, k_in), j_out, side in ((chain[-1], chain[-1][0] + 1, "up"), (chain[0], chain[0][0] - 1, "down")):
                 if not 0 <= j_out < len(order) or per_value[order[j_out]] is None:
                     continue
-                active.append(dict(sweep=i, info=info, param=a.parameter, key=f"{tids[order[j_in]]}-{side}{k_in}",
-                                   j_in=j_in, k_in=k_in, side=side, p_in=vals[order[j_in]], p_out=vals[order[j_out]],
-                                   window=ws_sorted[j_in][k_in], found=[],
-                                   rows=_value_rows(records, seeds, tids[order[j_in]])))
+                end = ws_sorted[j_in][k_in]
+                others = [w for k, w in enumerate(ws_sorted[j_in]) if k != k_in]
+                c = dict(sweep=i, info=info, param=a.parameter, key=f"{tids[order[j_in]]}-{side}{k_in}",
+                         j_in=j_in, k_in=k_in, side=side, p_in=vals[order[j_in]], p_out=vals[order[j_out]],
+                         window=end, others=others, found=[], kind="closes",
+                         rows=_value_rows(records, seeds, tids[order[j_in]]))
+                if any(_merged(w, end, others) for w in ws_sorted[j_out]):
+                    c["kind"] = "merges"
+                active.append(c)
     probes = []
     rounds = study.spec.boundaries.closing_bisections
     for rnd in range(rounds):
@@ -290,15 +301,25 @@ def _closing_passes(ex, study, store, records, seeds, summary) -> tuple[list, li
         for c, res in todo:
             probes.append(res)
             match = [w for w in (res.get("windows") or []) if res["status"] == "ok" and _overlap(w, c["window"], slack)]
-            if match:
+            if any(_merged(w, c["window"], c["others"]) for w in match):
+                c["p_out"], c["kind"] = res["value"], "merges"
+            elif match:
                 c["p_in"], c["window"] = res["value"], match[0]
                 c["rows"] = _rows(res), _solved_rows(res, [])
                 c["found"].append((res["value"], match[0]))
             else:
                 c["p_out"] = res["value"]
     closings = [dict(sweep=c["sweep"], j_in=c["j_in"], k_in=c["k_in"], side=c["side"],
-                     between=[c["p_in"], c["p_out"]], found=c["found"]) for c in active]
+                     between=[c["p_in"], c["p_out"]], kind=c["kind"], found=c["found"]) for c in active]
     return closings, probes
+
+
+def _merged(w: dict, end: dict, others: list) -> bool:
+    """Whether the window ``w`` (found beyond a region's end window ``end``) spans ``end`` and
+    one of ``others`` (the other windows at the end's value), strictly overlapping both: the
+    two regions' merged window."""
+    from .boundaries import _overlap
+    return _overlap(w, end, 0.0) and any(_overlap(w, o, 0.0) for o in others)
 
 
 def _arc_pass(ex, study, store, records, seeds, closings, summary) -> list:
