@@ -656,7 +656,7 @@ def _branch_resolve(evaluate, pts, j: int, d: int, done: dict, notes: list) -> l
     away it is stable, 0.9992. And the first design at l_bx = 0.04 m, strongly unstable: past
     the period doubling at -2.045 deg (max|lambda| 1.16 at -2.0025) a locate solve from -2.5
     deg failed at -2.0; from -2.0025 the branch goes on, unstable up to 1.41, to a second
-    window -1.65..-1.54 deg before its end. (This re-solve was once spent only on weakly
+    window -1.654..-1.514 deg before its end. (This re-solve was once spent only on weakly
     unstable branches, max|lambda| < 1.05, for its cost: on the first design it is one solve
     per branch end, 15 of them, and it lost that window.) Returns [the new point] if it has a
     gait, else [] (cached in ``done`` under ("resolve", last's slope, failure's slope))."""
@@ -984,6 +984,13 @@ def _overlap(w1, w2, slack):
     if w1.get("branch") != w2.get("branch"):
         return False
     return min(w1["hi"]["slope"], w2["hi"]["slope"]) + slack >= max(w1["lo"]["slope"], w2["lo"]["slope"])
+
+
+def spans_two_windows(w: dict, end: dict, others: list) -> bool:
+    """Whether the window ``w`` (found beyond a region's end window ``end``, at a neighbouring
+    or intermediate value) spans ``end`` and one of ``others`` (the other windows at the end's
+    value), strictly overlapping both: the two regions' merged window (the closing pass)."""
+    return _overlap(w, end, 0.0) and any(_overlap(w, o, 0.0) for o in others)
 
 
 def _overlap_length(w1, w2) -> float:

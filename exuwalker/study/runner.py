@@ -257,7 +257,7 @@ def _closing_passes(ex, study, store, records, seeds, summary) -> tuple[list, li
     (closings, probe records): a closing is {sweep, j_in, k_in (the region's end: value index
     in increasing order, window index), side, between [value with, value without], kind
     ("closes" or "merges"), found [(value, window), ...]}."""
-    from .boundaries import _overlap, match_windows, sweep_windows, window_hints
+    from .boundaries import _overlap, match_windows, spans_two_windows, sweep_windows, window_hints
     slack = study.spec.slopes.step_deg
     active = []
     for i, a, tids, vals, info, per_value in sweep_windows(study, records, seeds):
@@ -273,7 +273,7 @@ def _closing_passes(ex, study, store, records, seeds, summary) -> tuple[list, li
                          j_in=j_in, k_in=k_in, side=side, p_in=vals[order[j_in]], p_out=vals[order[j_out]],
                          window=end, others=others, found=[], kind="closes",
                          rows=_value_rows(records, seeds, tids[order[j_in]]))
-                if any(_merged(w, end, others) for w in ws_sorted[j_out]):
+                if any(spans_two_windows(w, end, others) for w in ws_sorted[j_out]):
                     c["kind"] = "merges"
                 active.append(c)
     probes = []
@@ -301,7 +301,7 @@ def _closing_passes(ex, study, store, records, seeds, summary) -> tuple[list, li
         for c, res in todo:
             probes.append(res)
             match = [w for w in (res.get("windows") or []) if res["status"] == "ok" and _overlap(w, c["window"], slack)]
-            if any(_merged(w, c["window"], c["others"]) for w in match):
+            if any(spans_two_windows(w, c["window"], c["others"]) for w in match):
                 c["p_out"], c["kind"] = res["value"], "merges"
             elif match:
                 c["p_in"], c["window"] = res["value"], match[0]
@@ -312,14 +312,6 @@ def _closing_passes(ex, study, store, records, seeds, summary) -> tuple[list, li
     closings = [dict(sweep=c["sweep"], j_in=c["j_in"], k_in=c["k_in"], side=c["side"],
                      between=[c["p_in"], c["p_out"]], kind=c["kind"], found=c["found"]) for c in active]
     return closings, probes
-
-
-def _merged(w: dict, end: dict, others: list) -> bool:
-    """Whether the window ``w`` (found beyond a region's end window ``end``) spans ``end`` and
-    one of ``others`` (the other windows at the end's value), strictly overlapping both: the
-    two regions' merged window."""
-    from .boundaries import _overlap
-    return _overlap(w, end, 0.0) and any(_overlap(w, o, 0.0) for o in others)
 
 
 def _arc_pass(ex, study, store, records, seeds, closings, summary) -> list:
