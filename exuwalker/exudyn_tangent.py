@@ -151,6 +151,7 @@ class StepTangent:
             walker._tangent_terms = _geometric_terms(walker)
         self._geometric = walker._tangent_terms
         self._map_cache = {}
+        self._target_active = None
         self.steps = 0
         self.last_event_time = None
         self.result = None                   # DP (n_dir columns) once the heel strike is reached
@@ -185,6 +186,7 @@ class StepTangent:
         Ta = _directional(acc, np.r_[q, v], np.vstack([Tq, Tv]))
         self.Tz = np.vstack([Tq, Tv, Ta, Ta])
         self._t = t
+        self._target_active = None           # set at the first time step of this integration
 
     def time_step(self, t):
         """The integrator accepted the step ending at t (its state is the converged one):
@@ -195,35 +197,49 @@ class StepTangent:
         if h <= 0.0:
             return
         n = self.n
-        pre, post, cq, cv = self._maps(h)
+        pre, cq, cv, pa, pb, fj = self._maps(h)
         Tz = self.Tz
         Ts = pre @ Tz                            # (q*, v*): the step's predictor part, 2n x n_dir
         Rqv, M, JA = self._residual_derivatives()
         # the KKT matrix, in place: [M + Rq cq + Rv cv, C_q^T-block; C_q cq, AE-AE block]
         A = JA
         Cq = JA[n:, :n].copy()
-        A[:n, :n] = M + Rqv[:, :n] * cq + Rqv[:, n:] * cv
+        A[:n, :n] = M
+        A[:n, :n] += Rqv[:, :n] * cq
+        A[:n, :n] += Rqv[:, n:] * cv
         A[n:, :n] *= cq
+        if self._target_active is None:
+            # the constraint rows active in this integration (the contact set only changes
+            # at a restart): inactive rows keep d lambda = 0, whatever the start's offsets
+            self._target_active = np.where(np.any(Cq != 0.0, axis=1)[:, None], self.target, 0.0)
         rhs = np.empty((A.shape[0], Tz.shape[1]))
         np.matmul(Rqv, Ts, out=rhs[:n])
-        rhs[:n] *= -1.0
+        np.negative(rhs[:n], out=rhs[:n])
         np.matmul(Cq, Ts[:n], out=rhs[n:])
-        rhs[n:] *= -1.0
-        active = np.any(Cq != 0.0, axis=1)
-        rhs[n:][active] += self.target[active]   # inactive rows: d lambda = 0
+        np.subtract(self._target_active, rhs[n:], out=rhs[n:])
         _, _, sol_, info = _dgesv(A, rhs, overwrite_a=1, overwrite_b=1)
         if info != 0:
             raise TangentUnsupported(f"singular step linearization (LAPACK info {info})")
-        out = post @ np.vstack([Tz, sol_[:n]])
+        da = sol_[:n]
+        out = np.empty_like(Tz)                  # z_{n+1} = (q* + cq da, v* + cv da, da, a_bar)
+        np.multiply(da, cq, out=out[:n])
+        out[:n] += Ts[:n]
+        np.multiply(da, cv, out=out[n:2 * n])
+        out[n:2 * n] += Ts[n:]
+        out[2 * n:3 * n] = da
+        np.multiply(Tz[2 * n:3 * n], pa, out=out[3 * n:])
+        out[3 * n:] += Tz[3 * n:] * pb
+        out[3 * n:] += da * fj
         self.Tz = out
         self._t = t
         self.at[t] = (out[:n], out[n:2 * n])
         self.steps += 1
 
     def _maps(self, h):
-        """For a step of length h: the linear maps z_n -> (q*, v*) (the Newmark predictor with
-        a_bar's known part) and (z_n, da) -> z_{n+1}, and the factors cq, cv of da in q, v
-        (cached: a schedule has few distinct steps)."""
+        """For a step of length h: the linear map z_n -> (q*, v*) (the Newmark predictor with
+        a_bar's known part pa a_n + pb a_bar_n), the factors cq, cv of da in q, v and pa, pb,
+        fj of a_bar_{n+1} = pa a_n + pb a_bar_n + fj da (cached: a schedule has few distinct
+        steps)."""
         m = self._map_cache.get(h)
         if m is not None:
             return m
@@ -231,7 +247,7 @@ class StepTangent:
         am, af, be, ga = self.alpha_m, self.alpha_f, self.beta, self.gamma
         fj = (1.0 - af) / (1.0 - am)
         I = np.eye(n)
-        pa, pb = af / (1.0 - am), -am / (1.0 - am)          # a_bar's known part: pa a_n + pb a_bar_n
+        pa, pb = af / (1.0 - am), -am / (1.0 - am)
         pre = np.zeros((2 * n, 4 * n))
         pre[:n, :n] = I
         pre[:n, n:2 * n] = h * I
@@ -240,16 +256,7 @@ class StepTangent:
         pre[n:, n:2 * n] = I
         pre[n:, 2 * n:3 * n] = h * ga * pa * I
         pre[n:, 3 * n:] = (h * (1.0 - ga) + h * ga * pb) * I
-        cq, cv = h * h * be * fj, h * ga * fj
-        post = np.zeros((4 * n, 5 * n))
-        post[:2 * n, :4 * n] = pre
-        post[:n, 4 * n:] = cq * I
-        post[n:2 * n, 4 * n:] = cv * I
-        post[2 * n:3 * n, 4 * n:] = I
-        post[3 * n:, 2 * n:3 * n] = pa * I
-        post[3 * n:, 3 * n:4 * n] = pb * I
-        post[3 * n:, 4 * n:] = fj * I
-        m = (pre, post, cq, cv)
+        m = (pre, h * h * be * fj, h * ga * fj, pa, pb, fj)
         if len(self._map_cache) < 64:
             self._map_cache[h] = m
         return m
@@ -262,17 +269,17 @@ class StepTangent:
         w, sol, mbs, n = self.w, self._sol, self.w.mbs, self.n
         sd = mbs.systemData
         sol.ComputeJacobianODE2RHS(mbs, 1.0, 0.0, 1.0)
-        K = np.array(sol.GetSystemJacobian())[:n, :n]
+        K = sol.GetSystemJacobian()[:n, :n]          # (a fresh array per call)
         sol.ComputeJacobianODE2RHS(mbs, 0.0, 1.0, 1.0)            # D in the ODE2 block, zero elsewhere
         sol.ComputeJacobianAE(mbs, 1.0, 0.0, 1.0, False)           # adds the constraint blocks
-        JA = np.array(sol.GetSystemJacobian())
+        JA = sol.GetSystemJacobian()
         Rqv = np.empty((n, 2 * n))
         Rqv[:, :n] = self._geometric(sd.GetODE2Coordinates().tolist(), sd.GetODE2Coordinates_tt().tolist(),
                                       sd.GetAECoordinates().tolist()) - K
         Rqv[:, n:] = -JA[:n, :n]
         JA[:n, :n] = 0.0
         sol.ComputeMassMatrix(mbs)
-        M = np.array(sol.GetSystemMassMatrix())
+        M = sol.GetSystemMassMatrix()
         return Rqv, M, JA
 
     def residual_q_by_differences(self):
