@@ -234,3 +234,35 @@ def test_a_predictor_solve_stops_after_stage_one_and_leads_to_the_same_gait(nomi
     assert again.converged and np.max(np.abs(again.fixed_point - g.fixed_point)) < 1e-7
     with pytest.raises(ValueError, match="predictor"):
         find_fixed_point(P, guess, stability="forward", predictor=True)
+
+
+def test_a_newton_whose_trial_steps_fail_gives_up_without_a_fresh_jacobian():
+    """A map that fails (a step-map failure rule: here "scuffing") beyond x0 = 0.5 and has its
+    fixed point beyond it (P(x) = x + 1 - x0): every damped trial step of the first Newton
+    direction fails. A fresh Jacobian would not move the fixed point back inside: the solve
+    gives up at once, with the failure as its reason, and no Jacobian is recomputed (on the
+    walker none of 131 such refreshes led to a gait: gait.MAX_JACOBIAN_REFRESHES); one whose
+    trial steps succeed without descent still gets its refresh (the test above)."""
+    from exuwalker import gait
+    from exuwalker.results import StepResult
+
+    def P(x, record=False):
+        x = np.asarray(x, float)
+        if x[0] > 0.5:
+            return StepResult(x_start=x, ok=False, failure="scuffing", reason="swing foot touched the ground")
+        return StepResult(x_start=x, ok=True, x_end=x + np.array([1.0 - x[0], -0.5 * x[1]]),
+                          period=1.0, step_length=0.1, speed=0.1)
+    calls = []
+    orig = gait.jacobian
+
+    def counted(*a, **k):
+        calls.append(1)
+        return orig(*a, **k)
+    gait.jacobian = counted
+    try:
+        g = gait.shoot(P, np.array([0.0, 0.2]), tol=1e-9, stability=False, record=False, error_estimate=False,
+                       jacobian0=np.array([[0.0, 0.0], [0.0, 0.5]]))
+    finally:
+        gait.jacobian = orig
+    assert not g.converged and g.reason.startswith("Newton step failed (scuffing")
+    assert calls == [] and "recomputed" not in g.reason
