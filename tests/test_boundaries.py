@@ -1023,3 +1023,73 @@ def test_a_region_that_splits_off_a_wider_one_merges_there_and_does_not_close(tm
     assert probed == [0.035, 0.0375]
     assert sorted(round(v, 9) for v in c["between"]) == [0.035, 0.0375]
     assert [round(v, 9) for v, _ in c["found"]] == [0.0375]
+
+
+# ------------------------------------------------------------------ the guesses of a location
+def _branch(s):
+    """A smooth fixed-point branch x(s) (cubic in the slope, so a parabola is not exact)."""
+    return np.array([0.1 + 0.02 * s, -0.4 - 0.05 * s + 0.003 * s * s, 1.0 - 0.9 * s + 0.04 * s * s - 0.002 * s ** 3])
+
+
+def test_the_guess_is_exact_on_a_parabola_and_better_than_the_secant_on_a_smooth_branch():
+    from exuwalker.study.worker import predict_fixed_point
+    quad = lambda s: np.array([1.0 + 0.5 * s - 0.02 * s * s, -0.9 * s + 0.03 * s * s])
+    x = predict_fixed_point(-2.9, (-2.5, quad(-2.5)), [(-1.5, quad(-1.5)), (-0.5, quad(-0.5))])
+    assert np.max(np.abs(x - quad(-2.9))) < 1e-12
+    # interpolation toward a gait beyond the target (the unstable end of a bracket)
+    x = predict_fixed_point(-2.9, (-2.5, quad(-2.5)), [(-1.5, quad(-1.5)), (-3.5, quad(-3.5))])
+    assert np.max(np.abs(x - quad(-2.9))) < 1e-12
+    # on a cubic branch: the parabola's error is far below the secant's
+    secant = predict_fixed_point(-2.9, (-2.5, _branch(-2.5)), [(-1.5, _branch(-1.5))])
+    parab = predict_fixed_point(-2.9, (-2.5, _branch(-2.5)), [(-1.5, _branch(-1.5)), (-0.5, _branch(-0.5))])
+    e_sec, e_par = (np.max(np.abs(v - _branch(-2.9))) for v in (secant, parab))
+    assert e_par < 0.2 * e_sec
+    # the secant alone is the old rule: x_w + f (x_w - x_b), f = 0.4
+    assert np.allclose(secant, _branch(-2.5) + 0.4 * (_branch(-2.5) - _branch(-1.5)), rtol=0, atol=1e-14)
+
+
+def test_no_guess_from_gaits_that_do_not_reach_the_target_and_no_parabola_across_branches():
+    from exuwalker.study.worker import predict_fixed_point
+    xw = _branch(-2.5)
+    assert predict_fixed_point(-2.9, (-2.5, xw), []) is None
+    assert predict_fixed_point(-4.6, (-2.5, xw), [(-1.5, _branch(-1.5))]) is None      # > 2 spacings beyond
+    assert predict_fixed_point(-2.9, (-2.5, xw), [(-2.7, _branch(-2.7))]) is None      # between, not beyond
+    # the gait before the secant's partner lies on another branch (a jump of 1 in x): the
+    # parabola would move the guess by more than the secant does, so the secant is used
+    other = _branch(-0.5) + 1.0
+    x = predict_fixed_point(-2.9, (-2.5, xw), [(-1.5, _branch(-1.5)), (-0.5, other)])
+    assert np.allclose(x, predict_fixed_point(-2.9, (-2.5, xw), [(-1.5, _branch(-1.5))]), rtol=0, atol=1e-14)
+
+
+class _BandLaw(_DistantStartLaw):
+    """As :class:`_DistantStartLaw`, and a solve past the Newton band succeeds only from a
+    secant guess through a gait farther inside than ``secant_from`` [deg] (as on the walker:
+    the band's re-solves warm-started from a gait beside the band alone fail)."""
+    secant_from = 0.05
+
+    def evaluate(self, s, warm, full=True, source="locate", behind=None):
+        near = behind is None or abs(getattr(behind, "slope", warm.slope) - warm.slope) < self.secant_from
+        if source == "past_band" and near:
+            self.sources.append((source, s))
+            self.calls += 1
+            return point_of(s, _gait(None, False, "no convergence to 1e-07 after 8 iterations"), full)
+        return super().evaluate(s, warm, full, source, behind)
+
+
+def test_a_period_doubling_found_past_a_newton_band_stays_one_when_the_windows_are_traced_again():
+    """l_bx = 0.04 m on the first design: the period doubling at -2.045 deg behind a band where
+    Newton fails (found past it from the coarse gait's secant), then a second window past the
+    unstable branch, found by the branch-end search, after which the windows are traced again
+    through every gait solved. The located end is reused there: traced again from the gait
+    beside the band, the search past it fails (as it did on the walker, 2026-12-21, typing the
+    end branch_end at -2.051 deg)."""
+    lead = _second_window_lead
+    law = _BandLaw(lead, [(-2.051, -2.041, "noconv"), (-1.515, 0.0, "scuffing")], -2.04, -1.4, reach=0.4,
+                   monitors=lambda s: {"clearance": 0.0125 * (-1.515 - s), "knee_margin": 0.2})
+    tr = trace_value(law.coarse([-5.5, -4.5, -3.5, -2.5, -1.5, -0.5]), law.evaluate, TOL)
+    got = [(w.lo.type, round(w.lo.slope, 4), w.hi.type, round(w.hi.slope, 4)) for w in tr.windows]
+    assert len(got) == 2, got
+    # (the secant across the band to the first unstable gait, on this law's square-root rise)
+    assert got[0][2] == "period_doubling" and -2.06 < got[0][3] < -2.04, got
+    from exuwalker.study.boundaries import PAST_BAND_STEPS
+    assert sum(1 for src, _ in law.sources if src == "past_band") <= len(PAST_BAND_STEPS), law.sources

@@ -247,7 +247,8 @@ Evaluate = Callable[..., Point]      # evaluate(slope_deg, warm: Point, full: bo
 
 
 def locate(evaluate: Evaluate, a: Point, b: Point, tol: float,
-           max_evals: int = 40, inner: Optional[Point] = None) -> tuple[Point, Point, list[Point]]:
+           max_evals: int = 40, inner: Optional[Point] = None,
+           further: Optional[Point] = None) -> tuple[Point, Point, list[Point]]:
     """Shrink the bracket (a stable, b not) to |b - a| <= tol [deg]. Regula falsi (Illinois) on
     max |lambda| - 1 while both ends have multipliers; where b has no gait, the nearest zero of
     a constraint monitor falling toward it (secant through ``inner``, a stable gait farther
@@ -262,7 +263,9 @@ def locate(evaluate: Evaluate, a: Point, b: Point, tol: float,
     from the final stable end (Newton from a distant warm start can fail where a gait exists:
     seen 0.04 deg short of a grazing end, and a whole coarse step short of a steep end); if a
     stable gait is found there, the bracket goes on to the outside end before it, or, if it
-    was the first, :class:`_OutsideStable` is raised. Returns (inside, outside, every point
+    was the first, :class:`_OutsideStable` is raised. Each solve's guess comes from the gaits
+    of the branch around it (``behind``: the two stable gaits before ``a``, ``inner`` and then
+    ``further``, and ``b`` where it is a gait). Returns (inside, outside, every point
     solved)."""
     solved = []
     outs = []                       # the earlier outside ends, the nearest last
@@ -275,13 +278,13 @@ def locate(evaluate: Evaluate, a: Point, b: Point, tol: float,
         if abs(b.slope - a.slope) <= tol:
             if not (b.cls == "no_gait" and b.warm_distance > 2.0 * abs(b.slope - a.slope) + 1e-12):
                 break
-            c = evaluate(b.slope, a, True, "verify", behind=inner)
+            c = evaluate(b.slope, a, True, "verify", behind=(inner, further))
             c.warm_distance = abs(b.slope - a.slope)
             solved.append(c)
             if not c.stable:
                 b, fb = c, c.lam - 1.0
                 break
-            inner, a, fa = a, c, c.lam - 1.0
+            further, inner, a, fa = inner, a, c, c.lam - 1.0
             if not outs:
                 raise _OutsideStable(c, solved)
             b = outs.pop()
@@ -320,11 +323,11 @@ def locate(evaluate: Evaluate, a: Point, b: Point, tol: float,
             lo, hi = sorted((a.slope, b.slope))
             if lo + 0.05 * tol < s_rf < hi - 0.05 * tol:
                 s = s_rf
-        c = evaluate(s, a, True, "locate", behind=inner)
+        c = evaluate(s, a, True, "locate", behind=(inner, further, b))
         c.warm_distance = abs(s - a.slope)
         solved.append(c)
         if c.stable:
-            inner = a
+            further, inner = inner, a
             a, fa = c, c.lam - 1.0
             if side == 1:
                 fb *= 0.5
@@ -770,10 +773,18 @@ def _window(pts, i0, i1, done, evaluate, tol, out, estimate, period_two) -> Wind
         if key not in done:
             i_behind = 2 * i_in - i_out         # the coarse neighbour farther inside, if stable
             inner = pts[i_behind] if 0 <= i_behind < len(pts) and pts[i_behind].stable and i1 > i0 else None
-            done[key] = _locate_end(evaluate, pts[i_in], pts[i_out], tol, out, estimate, period_two, inner)
+            i_further = 2 * i_behind - i_in     # and the one before it (the guesses' parabola)
+            further = pts[i_further] if inner is not None and 0 <= i_further < len(pts) \
+                and pts[i_further].stable and min(i0, i1) <= i_further <= max(i0, i1) else None
+            done[key], located = _locate_end(evaluate, pts[i_in], pts[i_out], tol, out, estimate, period_two,
+                                             inner, further)
             # also under its final bracket, which a later trace through the points solved
-            # here (worker._Traced) has as neighbours
+            # here (worker._Traced, the branch-end search) has as neighbours, and under the
+            # bracket location closed before a gait past a Newton band took its outside end's
+            # place (traced again from there, the band's search starts from other guesses and
+            # can miss the gait: seen at l_bx = 0.04 m, -2.045 deg, typed branch_end)
             done.setdefault(tuple(done[key].bracket), done[key])
+            done.setdefault(located, done[key])
         ends.append(done[key])
     return Window(ends[0], ends[1])
 
@@ -904,9 +915,13 @@ def _past_newton_band(evaluate, a: Point, b: Point, tol: float, inner: Optional[
     return None
 
 
-def _locate_end(evaluate, a, b, tol, out, estimate, period_two, inner=None) -> End:
+def _locate_end(evaluate, a, b, tol, out, estimate, period_two, inner=None, further=None) -> tuple[End, tuple]:
+    """The located and typed end between the stable ``a`` and ``b`` (coarse neighbours) and
+    the bracket (slopes) the location closed, before a gait past a Newton band replaced its
+    outside end."""
     first = a
-    a, b, solved = locate(evaluate, a, b, tol, inner=inner)
+    a, b, solved = locate(evaluate, a, b, tol, inner=inner, further=further)
+    located = (a.slope, b.slope)
     past = None
     if b.cls == "no_gait" and b.failure == "no_convergence" and a.lead is not None \
             and abs(a.lead.imag) <= 1e-6 * abs(a.lead) and a.lead.real < -PAST_BAND_LAM:
@@ -949,7 +964,7 @@ def _locate_end(evaluate, a, b, tol, out, estimate, period_two, inner=None) -> E
             end.error_deg = end.multiplier_error * abs((b.slope - a.slope) / (b.lam - a.lam))
     if kind == "period_doubling" and period_two is not None:
         end.period_two = period_two(b)
-    return end
+    return end, located
 
 
 def _x(p: Point):

@@ -311,7 +311,11 @@ def _scan(spec) -> _Scan:
             b = found.get(j - 2 * direction)
             Jw = a.jacobian
             if b is not None:
-                guess = 2 * a.fixed_point - b.fixed_point          # secant (equal spacing)
+                # secant (equal spacing), or the parabola through the gait before b too
+                c = found.get(j - 3 * direction)
+                guess = predict_fixed_point(slopes[j], (slopes[j - direction], a.fixed_point),
+                                            [(slopes[j - k * direction], g_.fixed_point)
+                                             for k, g_ in ((2, b), (3, c)) if g_ is not None])
                 g = attempt(j, guess, Jw, "continuation", j - direction, retry=not thrifty)
                 if not g.converged and not thrifty:
                     g = attempt(j, _shift(a.fixed_point, slopes[j] - slopes[j - direction]), Jw,
@@ -390,16 +394,70 @@ def _evaluator(spec, map_at, extra_rows):
 
 
 def _predict(slope, warm, behind=None):
-    """The guess at ``slope`` [deg] from the gait of the Point ``warm``: the secant through
-    ``behind`` (a gait farther from the target) and ``warm`` where the target lies at most
-    twice their distance beyond ``warm``, else warm's fixed point turned with the ground."""
-    xw = warm.gait.fixed_point
-    xb = getattr(getattr(behind, "gait", None), "fixed_point", None)
-    if xb is not None and behind.slope != warm.slope:
-        f = (slope - warm.slope) / (warm.slope - behind.slope)
-        if 0.0 < f <= 2.0:
-            return np.asarray(xw, float) + f * (np.asarray(xw, float) - np.asarray(xb, float))
-    return _shift(xw, slope - warm.slope)
+    """The guess at ``slope`` [deg] from the gait of the Point ``warm`` and ``behind`` (None, a
+    Point or a sequence of Points: other gaits of warm's branch at this parameter value), by
+    :func:`predict_fixed_point`; warm's fixed point turned with the ground where no other gait
+    helps."""
+    xw = np.asarray(warm.gait.fixed_point, float)
+    others = behind if isinstance(behind, (list, tuple)) else [behind]
+    nodes = [(p.slope, np.asarray(p.gait.fixed_point, float)) for p in others
+             if getattr(getattr(p, "gait", None), "fixed_point", None) is not None
+             and getattr(p, "converged", True)]
+    x = predict_fixed_point(slope, (warm.slope, xw), nodes)
+    return _shift(xw, slope - warm.slope) if x is None else x
+
+
+#: the largest correction of a guess's parabola against its line, as a share of the line's
+#: own move from the warm gait (measured on the first design's Fig. 7 coarse gaits, 530
+#: triples 1 deg apart, 0.45 deg beyond: median 0.057, max 0.139)
+PARABOLA_SHARE = 0.25
+
+
+def predict_fixed_point(s, warm, others):
+    """The fixed point at slope s [deg] on the polynomial through the gait ``warm`` = (slope,
+    x) and at most two of ``others`` (gaits of the same branch), or None where they do not
+    bracket s or lie behind warm. Interpolation where one of them lies beyond s (with the
+    nearest one behind warm, a parabola); else extrapolation beyond warm by at most twice its
+    distance to the nearest gait behind it: the secant through that gait, or the parabola
+    through the next one too. A parabola that moves the guess off the line through its two
+    nearest points by more than PARABOLA_SHARE of what the line moves it off warm's fixed
+    point (gaits of different branches, a fold between them) is not used: the line is. Measured on the first design's
+    Fig. 7 study: the secant's first guesses in a location left |P(x) - x| ~ 0.1 (2-3 Newton
+    steps)."""
+    s_w, x_w = warm
+    pts = [(sl, x) for sl, x in others if sl != s_w and sl != s]
+    if not pts or s == s_w:
+        return None
+    d = s - s_w
+    ahead = sorted((p for p in pts if (p[0] - s_w) * d > 0 and abs(p[0] - s_w) > abs(d)), key=lambda p: abs(p[0] - s))
+    back = sorted((p for p in pts if (p[0] - s_w) * d < 0), key=lambda p: abs(p[0] - s_w))
+    if ahead:
+        line = [(s_w, x_w), ahead[0]]
+        curve = line + back[:1]
+    elif back and abs(d) <= 2.0 * abs(s_w - back[0][0]):
+        line = [(s_w, x_w), back[0]]
+        curve = line + back[1:2]
+    else:
+        return None
+    x_line = _lagrange(line, s)
+    if len(curve) < 3:
+        return x_line
+    x_curve = _lagrange(curve, s)
+    if np.max(np.abs(x_curve - x_line)) > PARABOLA_SHARE * np.max(np.abs(x_line - x_w)):
+        return x_line
+    return x_curve
+
+
+def _lagrange(nodes, s):
+    """The polynomial through the (slope, x) ``nodes`` at slope s."""
+    out = np.zeros_like(nodes[0][1])
+    for i, (si, xi) in enumerate(nodes):
+        w = 1.0
+        for j, (sj, _) in enumerate(nodes):
+            if j != i:
+                w *= (s - sj) / (si - sj)
+        out = out + w * xi
+    return out
 
 
 def _estimator(map_at, spec):
