@@ -223,13 +223,15 @@ STABILITY_REUSE_STEP = 1e-4
 #: solve recomputed it twice; failing ones up to 6 times, 8 walking steps each, the
 #: low-damping values' gaits at ~2500 time steps per walking step)
 MAX_JACOBIAN_REFRESHES = 1
-#: and never after a line search in which a trial step failed (the step map's failure rules:
-#: the Newton direction runs into a constraint), only after one whose steps all succeeded
-#: without descent (a stale warm-start or Broyden Jacobian). Measured on 34 tasks of the
-#: first design's Fig. 7 study (the l_a, l_bx, k and c sweeps, 2026-12-21): 10 solves reached
-#: a gait after a refresh, none of them with a failed trial step; 131 refreshes after failed
-#: trial steps (scuffing, knee collapse, a foot below the ground, fall) led to no gait and
-#: took 13 % of the tasks' time
+#: and, for period-one gaits, never after a line search in which a trial step failed (the
+#: step map's failure rules: the Newton direction runs into a constraint), only after one
+#: whose steps all succeeded without descent (a stale warm-start or Broyden Jacobian).
+#: Measured on 34 tasks of the first design's Fig. 7 study (the l_a, l_bx, k and c sweeps,
+#: 2026-12-21): 10 period-one solves reached a gait after a refresh, none of them with a
+#: failed trial step; 131 refreshes after failed trial steps (scuffing, knee collapse, a foot
+#: below the ground, fall) led to no gait and took 13 % of the tasks' time. A period-two
+#: solve keeps the refresh: Garcia's period-two gait past its period doubling is found only
+#: after one (tests/test_boundaries_walker.py)
 
 #: where a perturbed step of the multipliers' Jacobian fails (the gait clears a constraint by
 #: less than the perturbation moves it: seen within 0.02 deg of a scuffing end, 53 um of
@@ -305,8 +307,8 @@ def shoot(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
     already computed, e.g. by ``frozen_at``, whose controlled step differs from the frozen
     replay by ~1e-12). The Jacobian is computed by finite
     differences at the start (or taken from ``jacobian0``), updated by Broyden's rank-one
-    formula, and recomputed when it stops giving descent while every trial step succeeds (at
-    most ``MAX_JACOBIAN_REFRESHES`` times; not after a failed trial step). Never raises for a failing step: returns
+    formula, and recomputed when it stops giving descent (at most ``MAX_JACOBIAN_REFRESHES``
+    times; for k = 1 only where every trial step succeeded). Never raises for a failing step: returns
     a GaitResult with ``converged=False`` and the reason. The multipliers come from a central-
     difference Jacobian with the relative step ``stability_eps``: large against the map's
     tiny jumps when an event crosses a point of the fixed time grid (~1e-10 for the nominal
@@ -380,7 +382,7 @@ def shoot(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
         if not accepted:
             if stall_tol is not None and np.linalg.norm(F) < stall_tol:
                 break           # stalled on the map's noise floor, below stall_tol: converged
-            if not fresh and refreshes < MAX_JACOBIAN_REFRESHES and not trial_failed:
+            if not fresh and refreshes < MAX_JACOBIAN_REFRESHES and not (trial_failed and k == 1):
                 # Broyden Jacobian gone stale: recompute it at x and retry
                 J = newton_jacobian(P, x, k, eps, fx=x + F)
                 if J is None:
