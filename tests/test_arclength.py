@@ -165,3 +165,17 @@ def test_no_point_is_taken_at_an_edge_where_newton_failed_from_afar(bend, near):
         assert -TOL < pt.slope - curve(pt.p) < TOL, (pt.p, pt.slope, curve(pt.p))
     if tr.end == "reached":
         assert abs(tr.landing - curve(1.0)) < TOL
+
+
+def test_a_constraint_curves_landing_on_the_located_end_is_that_end():
+    """The stability check of a scuffing curve's points (worker._arc's confirm) is not solved
+    again where the point is the end located at the target value: at that value, within the
+    location tolerance of that end, of the curve's type, with a stable inside gait."""
+    from exuwalker.study.worker import landing_at_located_end
+    end = dict(slope=-1.3285, type="scuffing", lam_inside=0.62)
+    chord = (3.0, 3.1)
+    assert landing_at_located_end(3.1, -1.3301, chord, end, "scuffing", 0.01)
+    assert not landing_at_located_end(3.05, -1.3301, chord, end, "scuffing", 0.01)      # between the values
+    assert not landing_at_located_end(3.1, -1.35, chord, end, "scuffing", 0.01)         # beside the end
+    assert not landing_at_located_end(3.1, -1.3301, chord, end, "period_doubling", 0.01)
+    assert not landing_at_located_end(3.1, -1.3301, chord, dict(end, lam_inside=None), "scuffing", 0.01)

@@ -253,6 +253,7 @@ def _scan(spec) -> _Scan:
     f_done, halvings = 0.0, 0
     psi0_key = next((k for k in changes if canonical_name(k) == "knee.psi0_deg"), None)
     psi0_now = base.get("knee.psi0_deg")
+    done_at = [(0.0, np.asarray(x, float))]     # (f, fixed point) of the substeps so far
     while n and f_done < 1.0 - 1e-12:
         f = min(1.0, f_done + 1.0 / (n * 2 ** halvings))
         ch = {name: _between(v, ax, f) for (name, v), ax in zip(changes.items(), task["axes"])}
@@ -261,9 +262,13 @@ def _scan(spec) -> _Scan:
         if psi0_key is not None:            # knees sit on their caps: move psi with psi0
             guess = np.array(x, float)
             guess[[1, 3]] += math.radians(ch[psi0_key] - psi0_now)
+        elif len(done_at) > 1:              # the secant (parabola) through the substeps before
+            guess = predict_fixed_point(f, done_at[-1], done_at[-3:-1][::-1])
+            guess = x if guess is None else guess
         g = _solve(step_map(p), guess, J, search, stability=False, retry=False, predictor=True)
         if g.converged:
             x, f_done = g.fixed_point, f
+            done_at.append((f, np.asarray(x, float)))
             if g.jacobian is not None:
                 J = g.jacobian      # the next substep starts from this one's (Broyden) Jacobian
             if psi0_key is not None:
@@ -530,6 +535,7 @@ def _from_neighbour(spec, h, slope, map_at, known=None):
     # from the last one's
     J = _matrix(h.get("jacobian"))
     src = h.get("from_changes")
+    done_at = []                    # (f, fixed point) of the substeps so far (guesses' secant)
     if src:
         changes, axes = spec["task"]["changes"], spec["task"]["axes"]
         for f in ((0.0,) if slope != h["x_slope"] else ()) + (1 / 3, 2 / 3):
@@ -537,17 +543,29 @@ def _from_neighbour(spec, h, slope, map_at, known=None):
             for (name, v), ax in zip(changes.items(), axes):
                 a = src.get(name, v)
                 ch[name] = float(a * (v / a) ** f) if ax["log"] and a > 0 and v > 0 else float(a + (v - a) * f)
-            g = _solve(_map_at(spec, ch)(slope), x, J, search, stability=False, estimate=False, retry=False,
-                       predictor=True)
+            g = _solve(_map_at(spec, ch)(slope), _substep_guess(f, x, done_at), J, search, stability=False,
+                       estimate=False, retry=False, predictor=True)
             if not g.converged:
                 break
             x, J = g.fixed_point, g.jacobian
+            done_at.append((f, np.asarray(x, float)))
+    x = _substep_guess(1.0, x, done_at)
     if known is None:
         return _solve(map_at(slope), x, J, search, max_iter=search["max_iter"], estimate=False)
     g = _solve(map_at(slope), x, J, search, max_iter=search["max_iter"], stability=False, estimate=False)
     if not g.converged or _distance(g.fixed_point, known) <= SAME_GAIT:
         return g
     return _solve(map_at(slope), g.fixed_point, g.jacobian, search, max_iter=search["max_iter"], estimate=False)
+
+
+def _substep_guess(f, x, done_at):
+    """The guess at the fraction f of a parameter continuation: the polynomial through the
+    substeps solved so far (``done_at``: (f, fixed point), the last one ``x``), at most two
+    substep widths beyond the last, else x."""
+    if len(done_at) < 2:
+        return x
+    g = predict_fixed_point(f, done_at[-1], done_at[-3:-1][::-1])
+    return x if g is None else g
 
 
 def _matrix(rows) -> Optional[np.ndarray]:
@@ -799,8 +817,12 @@ def _arc(spec) -> dict:
 
     def confirm(ap):
         """'' if the gait of a constraint curve's point is stable, else why not (the
-        constraint no longer bounds stable gaits there)."""
+        constraint no longer bounds stable gaits there). A landing within the location
+        tolerance of the end located at p_b is that end, whose stable side is known: not
+        solved again."""
         x_w, s_w, J_w, pc_w = ap.warm
+        if landing_at_located_end(pc_w, ap.slope, (pc_a, pc_b), eb, kind, tol):
+            return ""
         pt = solve(pc_w, s_w, x_w, J_w, s_w, search.get("stability", "forward"))
         if pt.cls == "unknown":
             # within FD_REACH of the constraint the perturbed steps of the multipliers cross
@@ -832,6 +854,16 @@ def _arc(spec) -> dict:
                landing=tr.landing, located=eb["slope"], evals=tr.evals,
                landing_error=None if tr.landing is None else tr.landing - eb["slope"])
     return dict(rows=[], extra_rows=extra_rows, arc=res, windows=[], notes=[], log=[], anchor_converged=True)
+
+
+def landing_at_located_end(pc, slope, chord, end, kind, tol) -> bool:
+    """Whether an arclength point at axis coordinate ``pc`` and ``slope`` [deg] is the end
+    ``end`` (dict) located at the chord's target value (``chord`` = (pc_a, pc_b)): it lies
+    there, within ``tol`` [deg] of that end, which has the curve's type ``kind`` and a stable
+    inside gait."""
+    pc_a, pc_b = chord
+    return (abs(pc - pc_b) <= 1e-9 * abs(pc_b - pc_a) and abs(slope - end["slope"]) <= tol
+            and end.get("type") == kind and end.get("lam_inside") is not None and end["lam_inside"] < 1.0)
 
 
 def _point_from_row(r):
