@@ -419,16 +419,16 @@ PARABOLA_SHARE = 0.25
 
 
 def predict_fixed_point(s, warm, others):
-    """The fixed point at slope s [deg] on the polynomial through the gait ``warm`` = (slope,
-    x) and at most two of ``others`` (gaits of the same branch), or None where they do not
-    bracket s or lie behind warm. Interpolation where one of them lies beyond s (with the
-    nearest one behind warm, a parabola); else extrapolation beyond warm by at most twice its
-    distance to the nearest gait behind it: the secant through that gait, or the parabola
-    through the next one too. A parabola that moves the guess off the line through its two
-    nearest points by more than PARABOLA_SHARE of what the line moves it off warm's fixed
-    point (gaits of different branches, a fold between them) is not used: the line is. Measured on the first design's
-    Fig. 7 study: the secant's first guesses in a location left |P(x) - x| ~ 0.1 (2-3 Newton
-    steps)."""
+    """The fixed point at s (a slope [deg], or the fraction of a parameter continuation) on
+    the polynomial through the gait ``warm`` = (s_w, x) and at most two of ``others`` (gaits
+    of the same branch), or None where they neither bracket s nor lie behind warm.
+    Interpolation where one of them lies beyond s (with the nearest one behind warm, a
+    parabola); else extrapolation beyond warm by at most twice its distance to the nearest
+    gait behind it: the secant through that gait, or the parabola through the next one too.
+    A parabola that moves the guess off the line through its two nearest points by more than
+    PARABOLA_SHARE of what the line moves it off warm's fixed point (gaits of different
+    branches, a fold between them) is not used: the line is. (On the first design the
+    secant's first guesses in a location left |P(x) - x| ~ 0.1: 2-3 Newton steps.)"""
     s_w, x_w = warm
     pts = [(sl, x) for sl, x in others if sl != s_w and sl != s]
     if not pts or s == s_w:
