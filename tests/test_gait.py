@@ -173,6 +173,23 @@ def test_a_jacobian_spoilt_by_a_jump_of_the_map_is_caught_and_differenced_again(
     assert J is not None and note == "" and abs(abs(multipliers(J)[0]) - 1.2) < 1e-6
 
 
+def _shoot_counting_jacobians(P, x0, jacobian0=None):
+    """gait.shoot of P from x0 (no multipliers) and the finite-difference Jacobians it took."""
+    from exuwalker import gait
+    calls = []
+    orig = gait.jacobian
+
+    def counted(*a, **k):
+        calls.append(1)
+        return orig(*a, **k)
+    gait.jacobian = counted
+    try:
+        g = gait.shoot(P, x0, tol=1e-9, stability=False, record=False, error_estimate=False, jacobian0=jacobian0)
+    finally:
+        gait.jacobian = orig
+    return g, calls
+
+
 def test_a_newton_that_stalls_again_after_a_fresh_jacobian_gives_up():
     """|P(x) - x| = 1 + x0^2 + 0.5 sin(5 x0) has no zero (its minimum is ~0.6): Newton
     from x0 = 3 stalls in a local minimum, recomputes the Jacobian, moves on and stalls again.
@@ -186,17 +203,7 @@ def test_a_newton_that_stalls_again_after_a_fresh_jacobian_gives_up():
         x = np.asarray(x, float)
         return StepResult(x_start=x, ok=True, x_end=x + np.array([1 + x[0] ** 2 + 0.5 * np.sin(5 * x[0]), -0.5 * x[1]]),
                           period=1.0, step_length=0.1, speed=0.1)
-    calls = []
-    orig = gait.jacobian
-
-    def counted(*a, **k):
-        calls.append(1)
-        return orig(*a, **k)
-    gait.jacobian = counted
-    try:
-        g = gait.shoot(P, np.array([3.0, 0.2]), tol=1e-9, stability=False, record=False, error_estimate=False)
-    finally:
-        gait.jacobian = orig
+    g, calls = _shoot_counting_jacobians(P, np.array([3.0, 0.2]))
     assert not g.converged and g.reason.startswith("Newton step failed")
     assert gait.MAX_JACOBIAN_REFRESHES == 1
     assert len(calls) == 1 + gait.MAX_JACOBIAN_REFRESHES            # the first one and one refresh
@@ -252,17 +259,6 @@ def test_a_newton_whose_trial_steps_fail_gives_up_without_a_fresh_jacobian():
             return StepResult(x_start=x, ok=False, failure="scuffing", reason="swing foot touched the ground")
         return StepResult(x_start=x, ok=True, x_end=x + np.array([1.0 - x[0], -0.5 * x[1]]),
                           period=1.0, step_length=0.1, speed=0.1)
-    calls = []
-    orig = gait.jacobian
-
-    def counted(*a, **k):
-        calls.append(1)
-        return orig(*a, **k)
-    gait.jacobian = counted
-    try:
-        g = gait.shoot(P, np.array([0.0, 0.2]), tol=1e-9, stability=False, record=False, error_estimate=False,
-                       jacobian0=np.array([[0.0, 0.0], [0.0, 0.5]]))
-    finally:
-        gait.jacobian = orig
+    g, calls = _shoot_counting_jacobians(P, np.array([0.0, 0.2]), jacobian0=np.array([[0.0, 0.0], [0.0, 0.5]]))
     assert not g.converged and g.reason.startswith("Newton step failed (scuffing")
     assert calls == [] and "recomputed" not in g.reason
