@@ -250,7 +250,6 @@ def test_a_newton_whose_trial_steps_fail_gives_up_without_a_fresh_jacobian():
     gives up at once, with the failure as its reason, and no Jacobian is recomputed (on the
     walker none of 131 such refreshes led to a gait: gait.MAX_JACOBIAN_REFRESHES); one whose
     trial steps succeed without descent still gets its refresh (the test above)."""
-    from exuwalker import gait
     from exuwalker.results import StepResult
 
     def P(x, record=False):
