@@ -262,9 +262,8 @@ def _scan(spec) -> _Scan:
         if psi0_key is not None:            # knees sit on their caps: move psi with psi0
             guess = np.array(x, float)
             guess[[1, 3]] += math.radians(ch[psi0_key] - psi0_now)
-        elif len(done_at) > 1:              # the secant (parabola) through the substeps before
-            guess = predict_fixed_point(f, done_at[-1], done_at[-3:-1][::-1])
-            guess = x if guess is None else guess
+        else:                               # the secant (parabola) through the substeps before
+            guess = _substep_guess(f, x, done_at)
         g = _solve(step_map(p), guess, J, search, stability=False, retry=False, predictor=True)
         if g.converged:
             x, f_done = g.fixed_point, f
@@ -454,7 +453,7 @@ def predict_fixed_point(s, warm, others):
 
 
 def _lagrange(nodes, s):
-    """The polynomial through the (slope, x) ``nodes`` at slope s."""
+    """The polynomial through the (s, x) ``nodes`` at s."""
     out = np.zeros_like(nodes[0][1])
     for i, (si, xi) in enumerate(nodes):
         w = 1.0
