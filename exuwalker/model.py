@@ -287,10 +287,9 @@ class ExudynWalker:
         ti.adaptiveStep = True
         # after a step reduction Exudyn grows the step again every adaptiveStepRecoverySteps
         # steps, but only if that step took at most adaptiveStepRecoveryIterations Newton
-        # iterations (default 7): a state-dependent count that made the replay of a frozen step
-        # schedule (hybrid.error_control.ScheduledControl) drift off it. Growth after a fixed
-        # number of steps keeps the step sequence a function of the schedule alone (our error
-        # control still rejects a grown step that is too long)
+        # iterations (default 7): a state-dependent count. Runs under a step control
+        # (hybrid.error_control) set every next step themselves and switch Exudyn's growth
+        # off (integrate); fixed-step windows keep it, unconditional, after a failed Newton
         ti.adaptiveStepRecoveryIterations = 1_000_000
         ti.minimumStepSize = 1e-12
         ti.stepInformation = 0
@@ -420,6 +419,14 @@ class ExudynWalker:
             return ok
         check, accept = control.check, control.accept
         get_q, get_v, get_a = sd.GetODE2Coordinates, sd.GetODE2Coordinates_t, sd.GetODE2Coordinates_tt
+        # the control proposes every next step (it.currentStepSize, read by Exudyn at the next
+        # step; Exudyn's own growth is off for the run); a step it rejects is repeated with
+        # min(0.75 h, the step it asks for)
+        h_max = ti.initialStepSize
+        control.h_max = h_max
+        if control.initial_step is not None:
+            ti.initialStepSize = min(h_max, control.initial_step)
+        it = self.solver.it
 
         # a control that decides by time alone (needs_state False) is passed no states (3 us
         # of a time step); it may turn to needing them within a run (a frozen schedule's end)
@@ -432,13 +439,18 @@ class ExudynWalker:
                 accept(t, get_q(), get_v(), get_a())
             else:
                 accept(t, None, None, None)
+            h_next = control.next_h
+            if h_next is not None:
+                it.currentStepSize = min(h_max, h_next)
             return True if post_step is None else post_step(t)
 
         self.mbs.SetPostNewtonUserFunction(self.callbacks.wrap(post_newton))
+        recovery, ti.adaptiveStepRecoverySteps = ti.adaptiveStepRecoverySteps, 1_000_000_000
         try:
             ok, self._error = solve_steps(self.mbs, self.solver, self.settings, self.callbacks, accepted)
         finally:
             self.mbs.SetPostNewtonUserFunction(0)
+            ti.adaptiveStepRecoverySteps = recovery
         return ok
 
     def last_error(self) -> str:

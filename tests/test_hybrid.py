@@ -460,3 +460,74 @@ def test_frozen_map_far_from_its_schedule_keeps_the_tolerance():
     assert r.ok and truth.ok
     assert r.info["tail_controlled_steps"] > 0
     assert np.max(np.abs(r.x_end - truth.x_end)) < p.solver.tolerance * r.period
+
+
+def test_schedule_replay_proposes_the_recorded_steps():
+    """A frozen replay takes the recorded steps without repeating any: the control proposes
+    the schedule's next step after every accepted one (before, Exudyn doubled the step after
+    10 steps and the control repeated it with the schedule's: 56 of 1010 step solves of a
+    walking step of the first design). Counted on the walker itself: Newton solves (one
+    Jacobian each, rejected steps included) = accepted steps, and the controlled phases'
+    accepted steps = the recorded schedule's length."""
+    import exuwalker.model as model_module
+    p = load_model(NOMINAL.parent / "nominal_stop.yaml")
+    P = StepMap(p)
+    n = dict(solves=0, reports=0, runs=0)
+    old = model_module.solve_steps
+
+    def counted(mbs, solver, settings, callbacks, post_step=None):
+        n0 = solver.it.newtonJacobiCount
+        n["runs"] += 1
+
+        def reported(t):
+            n["reports"] += 1                       # every accepted step and the run's start
+            return post_step(t)
+        try:
+            return old(mbs, solver, settings, callbacks, reported)
+        finally:
+            n["solves"] += solver.it.newtonJacobiCount - n0
+    with P.frozen_at(p.x0) as r0:
+        schedule = dict(P.last_schedule)
+        model_module.solve_steps = counted
+        try:
+            r = P(p.x0 + 1e-6, record=False)
+        finally:
+            model_module.solve_steps = old
+    assert r0.ok and r.ok and r.info["off_schedule_steps"] == 0 and r.info["tail_controlled_steps"] == 0
+    assert len(schedule) >= 2 and n["runs"] > len(schedule)     # fixed-step windows too
+    assert n["solves"] == n["reports"] - n["runs"]              # no step repeated
+
+
+def test_step_growth_follows_the_error_of_a_run():
+    """LocalErrorControl's proposals on synthetic errors: the step is held for a run of
+    GROWTH_RUN steps, then grown by SAFETY / sqrt(the run's largest error / limit) (at most 2x,
+    at most h_max); a run whose growth would be below 5 % keeps the step, and after STALL_RUNS
+    such runs the step is doubled (the estimate's floor); a shorter accepted step (repeated
+    after a rejection) starts a new run."""
+    from exuwalker.hybrid.error_control import LocalErrorControl, growth_factor
+    assert growth_factor(0.0, 0.9) == 2.0 and growth_factor(0.01, 0.9) == 2.0
+    assert growth_factor(0.5, 0.9) == pytest.approx(0.9 * 2 ** 0.5)
+    c = LocalErrorControl(tol=1.0)
+    c.h_max = 1.0
+    n = c.GROWTH_RUN
+
+    def run(h, ratio, steps, t0):
+        """accept `steps` steps of h whose checked error is ratio * limit; returns the proposals."""
+        out, t = [], t0
+        for _ in range(steps):
+            c._prev = (t, None, None, None)
+            c._ratio = ratio
+            t += h
+            c.n_accepted += 1
+            out.append(c._propose(h))
+        return out, t
+    prop, t = run(0.01, 0.25, n, 0.0)
+    assert prop[:-1] == [0.01] * (n - 1)                         # held for the run
+    assert prop[-1] == pytest.approx(0.01 * 0.9 * 2.0)           # grown by 0.9 / sqrt(0.25)
+    h = prop[-1]
+    prop, t = run(h, 0.9, c.STALL_RUNS * n, t)                   # 0.9 / sqrt(0.9) < 1.05: kept
+    assert prop == [h] * (c.STALL_RUNS * n)
+    prop, t = run(h, 0.9, n, t)
+    assert prop[-1] == pytest.approx(2 * h)                      # then a probe: doubled
+    prop, t = run(0.5, 0.0, n, t)                                # shorter than proposed: new run
+    assert prop[-1] == 1.0                                       # and capped at h_max
