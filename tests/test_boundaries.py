@@ -984,7 +984,7 @@ def test_a_window_of_one_gait_is_typed_by_the_gaits_its_other_end_solved():
 
 
 def test_a_region_that_splits_off_a_wider_one_merges_there_and_does_not_close(tmp_path):
-    """The closing pass (runner._closing_passes) on the first design's l_bx = 0.03..0.04 m: at
+    """The closing pass (runner._closing_and_arc_passes) on the first design's l_bx = 0.03..0.04 m: at
     0.04 two windows, the main one and -1.65..-1.51 deg; at 0.03 one window spanning both. The
     second window's region ends toward 0.03 by merging: a probe that finds the merged window
     (at 0.035) moves the bracket's outer end, one that finds the narrow window (at 0.0375)
@@ -999,7 +999,7 @@ def test_a_region_that_splits_off_a_wider_one_merges_there_and_does_not_close(tm
     f.write_text(f"name: s\nmodel: {model}\nmethod: boundaries\n"
                  "sweeps:\n  - {parameter: shank.com_offset, values: [0.03, 0.04]}\n"
                  "slopes: {start_deg: -0.5, stop_deg: -5.5, step_deg: 1.0}\n"
-                 "boundaries: {closing_bisections: 2}\n")
+                 "boundaries: {closing_bisections: 2, arclength_steps: 0}\n")
     study = load_study(f)
     t03, t04 = study.sweep_task_ids()[0]
     main, narrow, merged = _win(-4.97, -2.05, hi_t="period_doubling"), _win(-1.65, -1.51), _win(-4.8, -0.8)
@@ -1009,20 +1009,78 @@ def test_a_region_that_splits_off_a_wider_one_merges_there_and_does_not_close(tm
 
     class Probes:
         def run(self, fn, specs, finish):
-            for sp in specs:
+            todo = list(specs)
+            while todo:
+                sp = todo.pop(0)
                 v = next(iter(sp["task"]["changes"].values()))
                 probed.append(round(v, 5))
-                finish(dict(id=sp["task"]["id"], status="ok", rows=[], extra_rows=[], value=v,
-                            windows=[_win(-4.9, -1.3) if v < 0.0365 else _win(-1.64, -1.52)]))
+                todo += finish(dict(id=sp["task"]["id"], status="ok", rows=[], extra_rows=[], value=v,
+                                    windows=[_win(-4.9, -1.3) if v < 0.0365 else _win(-1.64, -1.52)])) or []
 
     store = ResultsStore(tmp_path / "out")
     store.prepare()
-    closings, _ = runner._closing_passes(Probes(), study, store, records, {}, SimpleNamespace(points=0))
+    closings, _, _ = runner._closing_and_arc_passes(Probes(), study, store, records, {}, SimpleNamespace(points=0))
     (c,) = [c for c in closings if c["side"] == "down"]
     assert c["k_in"] == 1 and c["kind"] == "merges"
     assert probed == [0.035, 0.0375]
     assert sorted(round(v, 9) for v in c["between"]) == [0.035, 0.0375]
     assert [round(v, 9) for v, _ in c["found"]] == [0.0375]
+
+
+def test_closing_probes_and_curve_pieces_run_as_one_pipeline(tmp_path):
+    """runner._closing_and_arc_passes: a sweep without region ends to close has its curve
+    pieces in the first batch, beside the first probes of the other sweep; a closing's next
+    probe is handed to the executor when its last one finishes (not when a round has), and
+    that sweep's pieces when its last closing is done. The records come back in the order
+    of passes run one after the other."""
+    from exuwalker.study import runner
+    from exuwalker.study.store import ResultsStore
+    from exuwalker.study.tasks import load_study
+
+    model = Path(__file__).resolve().parents[1] / "models" / "nominal_stop.yaml"
+    f = tmp_path / "s.yaml"
+    f.write_text(f"name: s\nmodel: {model}\nmethod: boundaries\n"
+                 "sweeps:\n  - {parameter: shank.com_offset, values: [0.02, 0.03, 0.04]}\n"
+                 "  - {parameter: knee.damping, values: [4.0, 5.0]}\n"
+                 "slopes: {start_deg: -0.5, stop_deg: -5.5, step_deg: 1.0}\n"
+                 "boundaries: {closing_bisections: 2}\n")
+    study = load_study(f)
+    (a02, a03, a04), (c4, c5) = study.sweep_task_ids()
+    win = _win(-3.0, -1.5)
+    records = {a02: dict(id=a02, status="ok", rows=[], windows=[]),
+               a03: dict(id=a03, status="ok", rows=[], windows=[win]),
+               a04: dict(id=a04, status="ok", rows=[], windows=[win]),
+               c4: dict(id=c4, status="ok", rows=[], windows=[win]),
+               c5: dict(id=c5, status="ok", rows=[], windows=[win])}
+    batches = []
+
+    class Pipeline:
+        def run(self, fn, specs, finish):
+            batches.append(sorted(sp["task"]["id"] for sp in specs))
+            todo = list(specs)
+            while todo:
+                sp = todo.pop()                     # the latest first: out of round order
+                tid = sp["task"]["id"]
+                res = dict(id=tid, status="ok", rows=[], extra_rows=[], arc={}) if tid.endswith("~arc") else \
+                    dict(id=tid, status="ok", rows=[], extra_rows=[], windows=[])
+                more = finish(res) or []
+                batches.append(sorted(s_["task"]["id"] for s_ in more))
+                todo += more
+
+    store = ResultsStore(tmp_path / "out")
+    store.prepare()
+    closings, probes, arcs = runner._closing_and_arc_passes(Pipeline(), study, store, records, {},
+                                                             SimpleNamespace(points=0))
+    first = batches[0]
+    assert f"{a03}-down0~close0" in first and "sweep1-r0-lo0~arc" in first
+    assert not any(i.startswith("sweep0") for i in first)                 # sweep 0 waits for its closing
+    assert [f"{a03}-down0~close1"] in batches                             # the next probe, at once
+    i1 = batches.index([f"{a03}-down0~close1"])
+    assert any(i.startswith("sweep0") for i in batches[i1 + 1])           # then sweep 0's pieces
+    assert [r["id"] for r in probes] == [f"{a03}-down0~close0", f"{a03}-down0~close1"]
+    assert [r["id"].split("-")[0] for r in arcs] == ["sweep0", "sweep1"]     # (scuffing sides: not traced)
+    (c,) = closings
+    assert c["side"] == "down" and c["between"][1] < c["between"][0]
 
 
 # ------------------------------------------------------------------ the guesses of a location

@@ -124,6 +124,30 @@ def runs(tmp_path_factory):
     return out
 
 
+@pytest.mark.parametrize("kind", ["serial", "pool", "dask"])
+def test_tasks_that_finish_returns_run_in_the_same_call(kind):
+    """Every executor runs the task specs ``finish`` returns (a pass whose next tasks depend
+    on earlier results: the closing probes, then the curve pieces), each after the task that
+    asked for it; ``dict`` stands in for the worker (a copy of its spec)."""
+    from exuwalker.study.executors import DaskExecutor, PoolExecutor, SerialExecutor
+    if kind == "dask":
+        pytest.importorskip("dask.distributed")
+    ex = {"serial": SerialExecutor, "pool": lambda: PoolExecutor(2),
+          "dask": lambda: DaskExecutor("local", workers=2)}[kind]()
+    done = []
+
+    def finish(res):
+        i = res["task"]["id"]
+        done.append(i)
+        return [dict(task=dict(id=i + 10))] if i < 20 else None
+    try:
+        ex.run(dict, [dict(task=dict(id=i)) for i in range(3)], finish)
+    finally:
+        ex.close()
+    assert sorted(done) == [0, 1, 2, 10, 11, 12, 20, 21, 22]
+    assert all(done.index(i) < done.index(i + 10) for i in (0, 1, 2, 10, 11, 12))
+
+
 def test_identical_results_on_1_and_2_workers_and_dask(runs):
     r1 = rows_of(runs["w1"])
     assert r1 == rows_of(runs["w2"]) == rows_of(runs["dask"])

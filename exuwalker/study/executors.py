@@ -7,6 +7,7 @@ yet passed to ``finish`` are dropped (recomputed on resume). Pool workers die wi
 (``PR_SET_PDEATHSIG`` on Linux, and a watchdog thread polling the driver's pid)."""
 from __future__ import annotations
 
+import collections
 import contextlib
 import logging
 import os
@@ -68,14 +69,19 @@ def _sigint_deferred():
 
 
 class SerialExecutor:
-    """Tasks one after the other in this process."""
+    """Tasks one after the other in this process.
+
+    Every executor's ``run(fn, specs, finish)`` calls ``finish(result)`` as each task ends;
+    what ``finish`` returns (task specs, or None) is run in the same call, as further tasks
+    (a pass whose next tasks depend on the results of earlier ones)."""
 
     def run(self, fn, specs, finish):
+        todo = collections.deque(specs)
         with _sigint_sets_flag():
-            for s in specs:
-                res = fn(s)
+            while todo:
+                res = fn(todo.popleft())
                 worker.check_interrupt()            # an interrupt swallowed inside the task
-                finish(res)
+                todo.extend(finish(res) or ())
 
     def close(self):
         pass
@@ -155,7 +161,7 @@ class PoolExecutor:
                                        initargs=(os.getpid(),))
 
     def run(self, fn, specs, finish):
-        from concurrent.futures import as_completed
+        from concurrent.futures import FIRST_COMPLETED, wait
         if not specs:
             return
         with _sigint_deferred() as hit:
@@ -167,12 +173,16 @@ class PoolExecutor:
         try:
             if hit:
                 raise KeyboardInterrupt
-            for f in as_completed(futs):
-                try:
-                    res = f.result()
-                except Exception as err:               # the worker process died
-                    res = failed_result(futs[f], f"worker failed: {type(err).__name__}: {err}")
-                finish(res)
+            while futs:
+                done, _ = wait(futs, return_when=FIRST_COMPLETED)
+                for f in done:
+                    spec = futs.pop(f)
+                    try:
+                        res = f.result()
+                    except Exception as err:           # the worker process died
+                        res = failed_result(spec, f"worker failed: {type(err).__name__}: {err}")
+                    for s_ in finish(res) or ():
+                        futs[self._ex.submit(fn, s_)] = s_
         except BaseException:
             self.kill()
             raise
@@ -242,17 +252,23 @@ class DaskExecutor:
 
     def run(self, fn, specs, finish):
         from dask.distributed import as_completed
-        futs = [self.client.submit(fn, s, key=f"exuwalker-task-{s['task']['id']}-{os.getpid()}-{id(specs)}",
-                                   pure=False) for s in specs]
-        by_key = {f.key: s for f, s in zip(futs, specs)}
+        by_key = {}
+
+        def submit(s):
+            f = self.client.submit(fn, s, key=f"exuwalker-task-{s['task']['id']}-{os.getpid()}-{id(specs)}",
+                                   pure=False)
+            by_key[f.key] = s
+            return f
+        futs = as_completed([submit(s) for s in specs])
         try:
             with _sigint_sets_flag():
-                for f in as_completed(futs):
+                for f in futs:
                     try:
                         res = f.result()
                     except Exception as err:           # the worker died or the task was lost
                         res = failed_result(by_key[f.key], f"worker failed: {type(err).__name__}: {err}")
-                    finish(res)
+                    for s_ in finish(res) or ():
+                        futs.add(submit(s_))
         except BaseException:
             self.close()                               # drops the futures, stops a local cluster
             raise

@@ -3,6 +3,7 @@ manifest, run the tasks that are not done, store each result atomically as it ar
 write points.csv. Every check that can refuse the run happens before any work."""
 from __future__ import annotations
 
+import collections
 import math
 import sys
 import time
@@ -129,10 +130,8 @@ def _run_in_folder(study, store, ex, workers, scheduler, resume, progress, only,
                 marks = [("tasks", time.perf_counter())]
                 seeds = _seed_passes(ex, study, store, records, summary)
                 marks.append(("seeds", time.perf_counter()))
-                closings, probes = _closing_passes(ex, study, store, records, seeds, summary)
-                marks.append(("closings", time.perf_counter()))
-                arcs = _arc_pass(ex, study, store, records, seeds, closings, summary)
-                marks.append(("arclength", time.perf_counter()))
+                closings, probes, arcs = _closing_and_arc_passes(ex, study, store, records, seeds, summary)
+                marks.append(("closings and arclength", time.perf_counter()))
                 probes = probes + arcs
                 summary.wall_s = time.perf_counter() - t0
                 prev = t0
@@ -243,21 +242,100 @@ def _run_stored(ex, study, store, specs, summary, fields) -> dict:
     return out
 
 
-def _closing_passes(ex, study, store, records, seeds, summary) -> tuple[list, list]:
-    """The closing pass of ``method: boundaries``: where a region of stable windows ends at a
-    value whose neighbour was computed and has no matching window, the parameter interval
-    between them is halved ``boundaries.closing_bisections`` times by probes at intermediate
-    values (geometric means on log axes), each seeded from the last value that has the
-    window (boundaries.window_hints). A window found there that spans the region's end window
-    and another window of the end value (strictly overlapping both) is the two regions'
-    merged window, not this region's: there the region ends by merging (``kind`` "merges";
-    seen on the first design at l_bx = 0.04 m, whose second window -1.654..-1.514 deg splits
-    off the main window between 0.035 and 0.04 m: the probes at 0.035 and 0.0325 found the
-    main window, and the region was drawn to 0.0325 and said to close there). Returns
-    (closings, probe records): a closing is {sweep, j_in, k_in (the region's end: value index
-    in increasing order, window index), side, between [value with, value without], kind
-    ("closes" or "merges"), found [(value, window), ...]}."""
-    from .boundaries import _overlap, match_windows, spans_two_windows, sweep_windows, window_hints
+def _closing_and_arc_passes(ex, study, store, records, seeds, summary) -> tuple[list, list, list]:
+    """The closing passes and the arclength pass of ``method: boundaries``, run as one
+    pipeline on the executor: each region end's probes follow one another as they finish
+    (:func:`_closing_starts`; a probe is seeded from the window its predecessor found), and a
+    sweep's curve pieces (:func:`_arc_specs`) start as soon as the last of its region ends is
+    closed, while the probes of other sweeps still run. Before, every bisection round waited
+    for its slowest probe and the arclength pass for the last round (first design, 2 cores:
+    105 s of closing passes for 154 s of probes, one probe 45 s). The results are those of
+    rounds run one after the other. Returns (closings, probe records, arc records), each in
+    the order the passes one after the other gave."""
+    from .boundaries import sweep_windows
+    slack = study.spec.slopes.step_deg
+    rounds = study.spec.boundaries.closing_bisections
+    active = _closing_starts(study, records, seeds)
+    sweeps = {sw[0]: sw for sw in sweep_windows(study, records, seeds)}
+    pending = collections.Counter(c["sweep"] for c in active)
+    owner, fields, order = {}, {}, {}       # probe id -> closing; spec id -> stamps; id -> sort key
+    probes, arcs, arcs_started = [], [], set()
+
+    def arcs_of(i):
+        if i in arcs_started or pending[i] > 0:
+            return []
+        arcs_started.add(i)
+        specs = []
+        for n, (aid, sp, old) in enumerate(_arc_specs(study, store, sweeps[i], [c for c in active if c["sweep"] == i])):
+            order[aid] = (1, i, n)
+            if old is not None:
+                arcs.append(old)
+            else:
+                fields[aid] = {"arc_spec": sp["arc"]}
+                specs.append(sp)
+        return specs
+
+    def next_probe(c):
+        """The spec of closing c's next probe (a stored one is taken at once), else the
+        sweep's curve pieces once its last closing is done."""
+        while c["rnd"] < rounds:
+            sp, old = _probe(study, store, c, c["rnd"])
+            pid = sp["task"]["id"] if sp is not None else old["id"]
+            order[pid] = (0, c["rnd"], c["index"])
+            if old is None:
+                owner[pid] = c
+                fields[pid] = {"probe_hints": sp["probe_hints"], "sweep": sp["task"]["index"],
+                               "value": next(iter(sp["task"]["changes"].values()))}
+                return [sp]
+            probes.append(old)
+            _probe_done(c, old, slack)
+        pending[c["sweep"]] -= 1
+        return arcs_of(c["sweep"])
+
+    specs = [sp for c in active for sp in next_probe(c)]
+    specs += [sp for i in sweeps for sp in arcs_of(i)]
+    n_probes = sum(1 for sp in specs if sp["task"]["id"] in owner)
+    if specs:
+        print(f"closing and arclength passes: {len(active)} region ends to close in up to {rounds} probes each "
+              f"({n_probes} to run now), {len(specs) - n_probes} curve pieces to trace now", file=sys.stderr, flush=True)
+
+    def finish(res):
+        res["study_digest"] = study.digest
+        res.update(fields[res["id"]])
+        store.write_seed(res)
+        summary.points += len(res.get("extra_rows", []))
+        c = owner.pop(res["id"], None)
+        if c is None:
+            arcs.append(res)
+            return None
+        probes.append(res)
+        _probe_done(c, res, slack)
+        return next_probe(c)
+    if specs:
+        ex.run(worker.run_task, specs, finish)
+    for r in arcs:
+        if r["status"] == "ok":
+            r["arc"].update({k: r["arc_spec"][k] for k in ("sweep", "region", "side", "type", "p")})
+    closings = [dict(sweep=c["sweep"], j_in=c["j_in"], k_in=c["k_in"], side=c["side"],
+                     between=[c["p_in"], c["p_out"]], kind=c["kind"], found=c["found"]) for c in active]
+    return closings, sorted(probes, key=lambda r: order[r["id"]]), sorted(arcs, key=lambda r: order[r["id"]])
+
+
+def _closing_starts(study, records, seeds) -> list:
+    """The region ends of ``method: boundaries`` to close: where a region of stable windows
+    ends at a value whose neighbour was computed and has no matching window, the parameter
+    interval between them is halved ``boundaries.closing_bisections`` times by probes at
+    intermediate values (geometric means on log axes), each seeded from the last value that
+    has the window (boundaries.window_hints). A window found there that spans the region's
+    end window and another window of the end value (strictly overlapping both) is the two
+    regions' merged window, not this region's: there the region ends by merging (``kind``
+    "merges"; seen on the first design at l_bx = 0.04 m, whose second window -1.654..-1.514
+    deg splits off the main window between 0.035 and 0.04 m: the probes at 0.035 and 0.0325
+    found the main window, and the region was drawn to 0.0325 and said to close there). A
+    closing is {sweep, j_in, k_in (the region's end: value index in increasing order, window
+    index), side, between [value with, value without] (``p_in``, ``p_out`` while open), kind
+    ("closes" or "merges"), found [(value, window), ...]}, ``rnd`` its probes so far."""
+    from .boundaries import match_windows, spans_two_windows, sweep_windows
     slack = study.spec.slopes.step_deg
     active = []
     for i, a, tids, vals, info, per_value in sweep_windows(study, records, seeds):
@@ -272,91 +350,82 @@ def _closing_passes(ex, study, store, records, seeds, summary) -> tuple[list, li
                 c = dict(sweep=i, info=info, param=a.parameter, key=f"{tids[order[j_in]]}-{side}{k_in}",
                          j_in=j_in, k_in=k_in, side=side, p_in=vals[order[j_in]], p_out=vals[order[j_out]],
                          window=end, others=others, found=[], kind="closes",
-                         rows=_value_rows(records, seeds, tids[order[j_in]]))
+                         rows=_value_rows(records, seeds, tids[order[j_in]]), rnd=0, index=len(active))
                 if any(spans_two_windows(w, end, others) for w in ws_sorted[j_out]):
                     c["kind"] = "merges"
                 active.append(c)
-    probes = []
-    rounds = study.spec.boundaries.closing_bisections
-    for rnd in range(rounds):
-        specs, todo = [], []
-        for c in active:
-            p_m = (math.sqrt(c["p_in"] * c["p_out"]) if c["info"]["log"] else 0.5 * (c["p_in"] + c["p_out"]))
-            hints = [dict(h_, from_changes={c["param"]: c["p_in"]}) for h_ in window_hints(c["window"], *c["rows"])]
-            pid = f"{c['key']}~close{rnd}"
-            old = store.read_seed(pid, study.digest)
-            if old is not None and old.get("probe_hints") == hints and old.get("value") == p_m:
-                todo.append((c, old))
-                continue
-            task = dict(id=pid, kind="probe", index=c["sweep"], changes={c["param"]: p_m}, axes=[c["info"]], pos=[-1])
-            sp = study.task_spec(task)
-            sp["probe_hints"] = hints
-            specs.append((c, sp))
-        if specs:
-            print(f"closing pass {rnd + 1} of {rounds}: {len(specs)} probes", file=sys.stderr, flush=True)
-        new = _run_stored(ex, study, store, [sp for _, sp in specs], summary,
-                          lambda sp: {"probe_hints": sp["probe_hints"], "sweep": sp["task"]["index"],
-                                      "value": next(iter(sp["task"]["changes"].values()))})
-        todo += [(c, new[sp["task"]["id"]]) for c, sp in specs if sp["task"]["id"] in new]
-        for c, res in todo:
-            probes.append(res)
-            match = [w for w in (res.get("windows") or []) if res["status"] == "ok" and _overlap(w, c["window"], slack)]
-            if any(spans_two_windows(w, c["window"], c["others"]) for w in match):
-                c["p_out"], c["kind"] = res["value"], "merges"
-            elif match:
-                c["p_in"], c["window"] = res["value"], match[0]
-                c["rows"] = _rows(res), _solved_rows(res, [])
-                c["found"].append((res["value"], match[0]))
-            else:
-                c["p_out"] = res["value"]
-    closings = [dict(sweep=c["sweep"], j_in=c["j_in"], k_in=c["k_in"], side=c["side"],
-                     between=[c["p_in"], c["p_out"]], kind=c["kind"], found=c["found"]) for c in active]
-    return closings, probes
+    return active
 
 
-def _arc_pass(ex, study, store, records, seeds, closings, summary) -> list:
-    """The arclength pass of ``method: boundaries`` (``boundaries.arclength``): every piece of
-    a stability or constraint curve between two neighbouring values (boundaries.arc_segments)
-    is traced from the lower value's located end by pseudo-arclength continuation
-    (worker._arc), landing on the upper value, where the landing is compared with the end
-    located there. Stored under tasks/seeds/ and reused on resume when the piece is the same.
-    Returns the arc records ({id, arc: {sweep, region, side, type, p, points, end, landing,
-    located, landing_error, ...}, extra_rows})."""
-    from .boundaries import arc_segments, sweep_windows
+def _probe(study, store, c, rnd):
+    """(spec, None) of closing c's probe number ``rnd``, or (None, its stored result) where a
+    probe with the same value and hints is stored."""
+    from .boundaries import window_hints
+    p_m = (math.sqrt(c["p_in"] * c["p_out"]) if c["info"]["log"] else 0.5 * (c["p_in"] + c["p_out"]))
+    hints = [dict(h_, from_changes={c["param"]: c["p_in"]}) for h_ in window_hints(c["window"], *c["rows"])]
+    pid = f"{c['key']}~close{rnd}"
+    old = store.read_seed(pid, study.digest)
+    if old is not None and old.get("probe_hints") == hints and old.get("value") == p_m:
+        return None, old
+    task = dict(id=pid, kind="probe", index=c["sweep"], changes={c["param"]: p_m}, axes=[c["info"]], pos=[-1])
+    sp = study.task_spec(task)
+    sp["probe_hints"] = hints
+    return sp, None
+
+
+def _probe_done(c, res, slack) -> None:
+    """Closing c after its probe ``res``: the region goes on to the probe's value where the
+    probe has its window, ends there by merging where the probe's window spans two, and is
+    closed before it otherwise."""
+    from .boundaries import _overlap, spans_two_windows
+    c["rnd"] += 1
+    match = [w for w in (res.get("windows") or []) if res["status"] == "ok" and _overlap(w, c["window"], slack)]
+    if any(spans_two_windows(w, c["window"], c["others"]) for w in match):
+        c["p_out"], c["kind"] = res["value"], "merges"
+    elif match:
+        c["p_in"], c["window"] = res["value"], match[0]
+        c["rows"] = _rows(res), _solved_rows(res, [])
+        c["found"].append((res["value"], match[0]))
+    else:
+        c["p_out"] = res["value"]
+
+
+def _arc_specs(study, store, sweep, closings) -> list:
+    """The arclength pieces of one sweep (``boundaries.arclength``; ``sweep`` an item of
+    boundaries.sweep_windows, ``closings`` its closings, done): every piece of a stability or
+    constraint curve between two neighbouring values (boundaries.arc_segments) is traced from
+    the lower value's located end by pseudo-arclength continuation (worker._arc), landing on
+    the upper value, where the landing is compared with the end located there. Stored under
+    tasks/seeds/ and reused on resume when the piece is the same. Returns [(id, spec to run or
+    None, stored arc record or None)] in the order of the pieces (records: {id, arc: {sweep,
+    region, side, type, p, points, end, landing, located, landing_error, ...}, extra_rows})."""
+    from .boundaries import arc_segments
     b = study.spec.boundaries
     if not b.arclength_steps:
         return []
     slack = study.spec.slopes.step_deg
-    specs, done = [], []
-    for i, a, tids, vals, info, per_value in sweep_windows(study, records, seeds):
-        order = sorted(range(len(vals)), key=lambda j: vals[j])
-        ext = {}
-        for c in closings:
-            if c["sweep"] == i:
-                ext.setdefault((c["j_in"], c["k_in"]), []).extend((v, w) for v, w in c["found"])
-        for n, seg in enumerate(arc_segments([vals[j] for j in order], [per_value[j] for j in order], slack, ext,
-                                             types=tuple(b.arclength_types))):
-            arc = dict(sweep=i, parameter=a.parameter, log=bool(info["log"]), n_sub=b.arclength_steps,
-                       **{k: seg[k] for k in ("region", "side", "type", "p")},
-                       ends=[{k: e.get(k) for k in ("slope", "type", "bracket", "lam_inside", "lam_outside",
-                                                    "x_inside", "monitors_inside", "monitor_zero", "jacobian_inside")}
-                             for e in seg["ends"]])
-            aid = f"sweep{i}-r{seg['region']}-{seg['side']}{n}~arc"
-            old = store.read_seed(aid, study.digest)
-            if old is not None and old.get("arc_spec") == arc:
-                done.append(old)
-                continue
-            task = dict(id=aid, kind="arc", index=i, changes={a.parameter: seg["p"][0]}, axes=[info], pos=[-1])
-            sp = study.task_spec(task)
-            sp["arc"] = arc
-            specs.append(sp)
-    if specs:
-        print(f"arclength pass: {len(specs)} curve pieces between values", file=sys.stderr, flush=True)
-    new = _run_stored(ex, study, store, specs, summary, lambda sp: {"arc_spec": sp["arc"]})
-    out = done + list(new.values())
-    for r in out:
-        if r["status"] == "ok":
-            r["arc"].update({k: r["arc_spec"][k] for k in ("sweep", "region", "side", "type", "p")})
+    i, a, tids, vals, info, per_value = sweep
+    order = sorted(range(len(vals)), key=lambda j: vals[j])
+    ext = {}
+    for c in closings:
+        ext.setdefault((c["j_in"], c["k_in"]), []).extend((v, w) for v, w in c["found"])
+    out = []
+    for n, seg in enumerate(arc_segments([vals[j] for j in order], [per_value[j] for j in order], slack, ext,
+                                         types=tuple(b.arclength_types))):
+        arc = dict(sweep=i, parameter=a.parameter, log=bool(info["log"]), n_sub=b.arclength_steps,
+                   **{k: seg[k] for k in ("region", "side", "type", "p")},
+                   ends=[{k: e.get(k) for k in ("slope", "type", "bracket", "lam_inside", "lam_outside",
+                                                "x_inside", "monitors_inside", "monitor_zero", "jacobian_inside")}
+                         for e in seg["ends"]])
+        aid = f"sweep{i}-r{seg['region']}-{seg['side']}{n}~arc"
+        old = store.read_seed(aid, study.digest)
+        if old is not None and old.get("arc_spec") == arc:
+            out.append((aid, None, old))
+            continue
+        task = dict(id=aid, kind="arc", index=i, changes={a.parameter: seg["p"][0]}, axes=[info], pos=[-1])
+        sp = study.task_spec(task)
+        sp["arc"] = arc
+        out.append((aid, sp, None))
     return out
 
 
