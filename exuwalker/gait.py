@@ -209,8 +209,11 @@ def multipliers(J) -> np.ndarray:
 
 #: stage one of a frozen-schedule solve stops at this multiple of ``tol``: the fixed point moves
 #: by the integration error (~1e-5 for the walkers at their default tolerance) when the
-#: schedule chosen at it replaces the guess's, so stage two redoes any closer convergence
-FIRST_STAGE_TOL_FACTOR = 100.0
+#: schedule chosen at it replaces the guess's, so stage two redoes any closer convergence,
+#: from its tangent Jacobian. At 1000 (1e-4 with the studies' tol 1e-7) instead of 100, 10
+#: tasks of the first design's Fig. 7 study took 0.92 of the walking steps for the same
+#: windows and types (2026-12-21)
+FIRST_STAGE_TOL_FACTOR = 1000.0
 
 #: a stability Jacobian computed at stage two's start is reused for the multipliers when
 #: Newton moved x by at most this (relative to max(1, |x|)); beyond, it is computed again
