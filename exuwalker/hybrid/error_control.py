@@ -52,7 +52,10 @@ class LocalErrorControl:
     accepted state (the integrator's report of its start state included), :meth:`check` on every
     tentative step (returns None to accept or the step size to repeat it with). ``n_rejected``
     and ``n_accepted`` count the steps. ``needs_state``: the integrator passes the states
-    (q, v, a); a control without it is called with None for them (it decides by time alone)."""
+    (q, v, a); a control without it is called with None for them (it decides by time alone).
+    The integrator sets ``h_max`` [s] (the run's largest step) and takes ``initial_step`` (None:
+    h_max) and, after every accepted step, ``next_h`` [s] as its next step (None: its own
+    choice); a control proposes them (:class:`ScheduledControl` too)."""
 
     needs_state = True
     #: accepted steps of one size before the step may grow (a change of step excites the
