@@ -439,9 +439,9 @@ class ExudynWalker:
                 accept(t, get_q(), get_v(), get_a())
             else:
                 accept(t, None, None, None)
-            h_next = control.next_h
+            h_next = control.next_h       # at most h_max (the control's proposals)
             if h_next is not None:
-                it.currentStepSize = min(h_max, h_next)
+                it.currentStepSize = h_next
             return True if post_step is None else post_step(t)
 
         self.mbs.SetPostNewtonUserFunction(self.callbacks.wrap(post_newton))

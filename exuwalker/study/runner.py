@@ -232,14 +232,20 @@ def _run_stored(ex, study, store, specs, summary, fields) -> dict:
     out = {}
 
     def finish(res):
-        res["study_digest"] = study.digest
-        res.update(fields(by_id[res["id"]]))
-        store.write_seed(res)
+        _store_seed(study, store, summary, res, fields(by_id[res["id"]]))
         out[res["id"]] = res
-        summary.points += len(res.get("extra_rows", []))
     if specs:
         ex.run(worker.run_task, specs, finish)
     return out
+
+
+def _store_seed(study, store, summary, res, fields: dict) -> None:
+    """Stamp a seed, probe or arc result with the study digest and ``fields`` (what decides
+    its reuse on resume), store it under tasks/seeds/ and count its extra gait points."""
+    res["study_digest"] = study.digest
+    res.update(fields)
+    store.write_seed(res)
+    summary.points += len(res.get("extra_rows", []))
 
 
 def _closing_and_arc_passes(ex, study, store, records, seeds, summary) -> tuple[list, list, list]:
@@ -300,10 +306,7 @@ def _closing_and_arc_passes(ex, study, store, records, seeds, summary) -> tuple[
               f"({n_probes} to run now), {len(specs) - n_probes} curve pieces to trace now", file=sys.stderr, flush=True)
 
     def finish(res):
-        res["study_digest"] = study.digest
-        res.update(fields[res["id"]])
-        store.write_seed(res)
-        summary.points += len(res.get("extra_rows", []))
+        _store_seed(study, store, summary, res, fields[res["id"]])
         c = owner.pop(res["id"], None)
         if c is None:
             arcs.append(res)
