@@ -35,8 +35,10 @@ from __future__ import annotations
 
 import math
 
+from typing import NamedTuple
+
 import numpy as np
-from scipy.linalg.lapack import dgesv as _dgesv
+from numba import njit
 
 __all__ = ["ga_coefficients", "StepTangent", "TangentUnsupported"]
 
@@ -78,55 +80,172 @@ def _directional(f, z0, dirs, eps=FD_EPS):
     return out
 
 
-def _geometric_terms(walker):
-    """A function (q, a, lambda) -> the derivative, in the body coordinates, of the terms of
-    the residual R1 that Exudyn's ODE2 Jacobian does not hold: M(q) a of rigid bodies whose
-    centre of mass is off the node (d/dphi of m A'(phi) c a_phi and of m (A'(phi) c) . a_r),
-    the moment of their weight m (A'(phi) c) . g (Exudyn's ODE2 Jacobian leaves out loads)
-    and the joint reactions C_q^T lambda of the revolute joints (d/dphi of (A'(phi) p) .
-    lambda at each marker). Only the body-angle columns are non-zero. Checked against
-    differences of Exudyn's residual (:meth:`StepTangent.residual_q_by_differences`)."""
-    mbs, n = walker.mbs, walker.n_ode2
-    g = [float(walker.g_vec[0]), float(walker.g_vec[1])]
+class _Geometry(NamedTuple):
+    """The closed-form terms' data (:func:`_geometry`), as arrays for the compiled kernels:
+    rigid bodies with an off-node centre of mass (their x, y, phi indices, mass [kg], local
+    centre of mass [m]), gravity [m/s^2], and the revolute joints' ends off a body's node
+    (the joint's two multiplier rows, the body's phi index, the local position [m] and the
+    sign of the end in the joint's constraint)."""
+    body_idx: np.ndarray        # (nb, 3) int
+    body_m: np.ndarray          # (nb,)
+    body_c: np.ndarray          # (nb, 2)
+    g: np.ndarray               # (2,)
+    end_rows: np.ndarray        # (ne, 2) int
+    end_phi: np.ndarray         # (ne,) int
+    end_p: np.ndarray           # (ne, 2)
+    end_sign: np.ndarray        # (ne,)
+
+
+def _geometry(walker) -> _Geometry:
+    """The data of the terms of the residual R1 that Exudyn's ODE2 Jacobian does not hold
+    (:func:`_geometric_terms`), read from the walker's Exudyn items."""
+    mbs = walker.mbs
     bodies = []                      # (x, y, phi indices, m, c)
     for k, b in enumerate(walker.bodies):
         o = mbs.GetObject(b)
         c = np.array(o["centerOfMass"], float)[:2]
         if np.any(c != 0.0):
-            bodies.append((tuple(int(i) for i in walker.idx[k]), float(o["mass"]), [float(c[0]), float(c[1])]))
+            bodies.append((tuple(int(i) for i in walker.idx[k]), float(o["mass"]), c))
     body_index = {int(b): k for k, b in enumerate(walker.bodies)}
-    joints = []                      # (AE rows, [(phi index, p, sign)])
+    ends = []                        # (multiplier rows, phi index, p, sign)
     sd = mbs.systemData
     for j in walker.joints:
         o = mbs.GetObject(j)
         if o["objectType"] != "JointRevolute2D":
             continue
-        ends = []
+        rows = [int(r) for r in sd.GetObjectLTGAE(j)]
         for sign, mk in zip((-1.0, 1.0), o["markerNumbers"]):
             mo = mbs.GetMarker(mk)
             if mo["markerType"] != "BodyPosition" or int(mo["bodyNumber"]) not in body_index:
                 raise TangentUnsupported(f"revolute joint {j} on a marker the tangent does not know")
-            p = [float(c_) for c_ in mo["localPosition"][:2]]
-            if p[0] != 0.0 or p[1] != 0.0:
-                ends.append((int(walker.idx[body_index[int(mo["bodyNumber"])]][2]), p, sign))
-        rows = [int(r) for r in sd.GetObjectLTGAE(j)]
-        joints.append(((rows[0], rows[1]), ends))
+            p = np.array(mo["localPosition"][:2], float)
+            if np.any(p != 0.0):
+                ends.append(((rows[0], rows[1]), int(walker.idx[body_index[int(mo["bodyNumber"])]][2]), p, sign))
+    return _Geometry(
+        body_idx=np.array([b[0] for b in bodies], np.int64).reshape(-1, 3),
+        body_m=np.array([b[1] for b in bodies], float),
+        body_c=np.array([b[2] for b in bodies], float).reshape(-1, 2),
+        g=np.array(walker.g_vec[:2], float),
+        end_rows=np.array([e[0] for e in ends], np.int64).reshape(-1, 2),
+        end_phi=np.array([e[1] for e in ends], np.int64),
+        end_p=np.array([e[2] for e in ends], float).reshape(-1, 2),
+        end_sign=np.array([e[3] for e in ends], float))
+
+
+@njit(cache=True)
+def _add_geometric_terms(G, q, a, lam, body_idx, body_m, body_c, g, end_rows, end_phi, end_p, end_sign):
+    """Add to G (n x n) the derivative, in the body coordinates, of the terms of the
+    residual R1 that Exudyn's ODE2 Jacobian does not hold: M(q) a of rigid bodies whose
+    centre of mass is off the node (d/dphi of m A'(phi) c a_phi and of m (A'(phi) c) . a_r),
+    the moment of their weight m (A'(phi) c) . g (Exudyn's ODE2 Jacobian leaves out loads)
+    and the joint reactions C_q^T lambda of the revolute joints (d/dphi of (A'(phi) p) .
+    lambda at each marker). Only the body-angle columns change."""
+    for k in range(body_idx.shape[0]):
+        ix, iy, ip = body_idx[k, 0], body_idx[k, 1], body_idx[k, 2]
+        m, cx, cy = body_m[k], body_c[k, 0], body_c[k, 1]
+        cs, sn = math.cos(q[ip]), math.sin(q[ip])
+        acx, acy = cs * cx - sn * cy, sn * cx + cs * cy
+        G[ix, ip] -= m * acx * a[ip]
+        G[iy, ip] -= m * acy * a[ip]
+        G[ip, ip] += m * (acx * (g[0] - a[ix]) + acy * (g[1] - a[iy]))   # and the weight's moment
+    for k in range(end_phi.shape[0]):
+        ip, px, py = end_phi[k], end_p[k, 0], end_p[k, 1]
+        cs, sn = math.cos(q[ip]), math.sin(q[ip])
+        G[ip, ip] -= end_sign[k] * ((cs * px - sn * py) * lam[end_rows[k, 0]] + (sn * px + cs * py) * lam[end_rows[k, 1]])
+
+
+def _geometric_terms(walker):
+    """A function (q, a, lambda) -> the closed-form terms of :func:`_add_geometric_terms`
+    (n x n). Checked against differences of Exudyn's residual
+    (:meth:`StepTangent.residual_q_by_differences`)."""
+    geo, n = _geometry(walker), walker.n_ode2
 
     def terms(q, a, lam):
         G = np.zeros((n, n))
-        for (ix, iy, ip), m, c in bodies:
-            cs, sn = math.cos(q[ip]), math.sin(q[ip])
-            acx, acy = cs * c[0] - sn * c[1], sn * c[0] + cs * c[1]
-            G[ix, ip] -= m * acx * a[ip]
-            G[iy, ip] -= m * acy * a[ip]
-            G[ip, ip] += m * (acx * (g[0] - a[ix]) + acy * (g[1] - a[iy]))   # and the weight's moment
-        for (r0, r1), ends in joints:
-            l0, l1 = lam[r0], lam[r1]
-            for ip, (px, py), sign in ends:
-                cs, sn = math.cos(q[ip]), math.sin(q[ip])
-                G[ip, ip] -= sign * ((cs * px - sn * py) * l0 + (sn * px + cs * py) * l1)
+        _add_geometric_terms(G, np.asarray(q, float), np.asarray(a, float), np.asarray(lam, float), *geo)
         return G
+    terms.geometry = geo
     return terms
+
+
+@njit(cache=True)
+def _solve_in_place(A, B):
+    """Solve A X = B by Gaussian elimination with partial pivoting, overwriting A and B (X in
+    B); False if A is singular. (For the 27 x 27 KKT matrix with 8 right-hand sides this is
+    faster than LAPACK's dgesv through a Python or numba call: 5 against 6-11 us; the
+    eliminations skip the matrix's zeros.)"""
+    n, m = A.shape[0], B.shape[1]
+    for k in range(n):
+        p, best = k, abs(A[k, k])
+        for i in range(k + 1, n):
+            if abs(A[i, k]) > best:
+                p, best = i, abs(A[i, k])
+        if best == 0.0:
+            return False
+        if p != k:
+            for j in range(k, n):
+                A[k, j], A[p, j] = A[p, j], A[k, j]
+            for j in range(m):
+                B[k, j], B[p, j] = B[p, j], B[k, j]
+        for i in range(k + 1, n):
+            f = A[i, k] / A[k, k]
+            if f != 0.0:
+                for j in range(k + 1, n):
+                    A[i, j] -= f * A[k, j]
+                for j in range(m):
+                    B[i, j] -= f * B[k, j]
+    for k in range(n - 1, -1, -1):
+        for j in range(m):
+            s = B[k, j]
+            for i in range(k + 1, n):
+                s -= A[k, i] * B[i, j]
+            B[k, j] = s / A[k, k]
+    return True
+
+
+@njit(cache=True)
+def _propagate(Tz, K, JA, M, q, a, lam, c, target, body_idx, body_m, body_c, g, end_rows, end_phi,
+               end_p, end_sign):
+    """One generalized-alpha step's tangent (:meth:`StepTangent.time_step`): from the tangent
+    Tz (4n x n_dir) of z_n = (q, v, a, a_bar), the residual's derivatives at the converged
+    state (K = Exudyn's ODE2 Jacobian in q; JA = its ODE2 Jacobian in v (D) in the ODE2 block
+    and the constraint blocks; M), the state (q, a, lambda) for the closed-form terms and the
+    step's coefficients c = (p_qa, p_qb, p_va, p_vb, h, cq, cv, pa, pb, fj) (the predictor
+    q* = q + h v + p_qa a + p_qb a_bar, v* = v + p_va a + p_vb a_bar; q = q* + cq da,
+    v = v* + cv da, a_bar' = pa a + pb a_bar + fj da), the tangent of z_{n+1}. ``target``:
+    the tangent of the active constraints' offsets (zero rows for inactive ones). Solves the
+    KKT system [M + Rq cq + Rv cv, C_q^T; C_q, 0] [da; dlambda] = [-(Rq Tq* + Rv Tv*);
+    (target - C_q Tq*) / cq] with Rq = G - K, Rv = -D (the linearized C(q) = 0 of the step,
+    C_q (Tq* + cq da) = target, divided by cq so that both block rows have the scale of M). Returns (the tangent, False if the KKT
+    matrix is singular)."""
+    n, nd = M.shape[0], Tz.shape[1]
+    p_qa, p_qb, p_va, p_vb, h, cq, cv, pa, pb, fj = c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9]
+    Tq, Tv, Ta, Tb = Tz[:n], Tz[n:2 * n], Tz[2 * n:3 * n], Tz[3 * n:]
+    Tqs = Tq + h * Tv + p_qa * Ta + p_qb * Tb
+    Tvs = Tv + p_va * Ta + p_vb * Tb
+    Rq = -K
+    _add_geometric_terms(Rq, q, a, lam, body_idx, body_m, body_c, g, end_rows, end_phi, end_p, end_sign)
+    A = JA.copy()
+    A[:n, :n] = M + cq * Rq - cv * JA[:n, :n]
+    rhs = np.zeros((JA.shape[0], nd))         # [D Tv* - Rq Tq*; target - C_q Tq*]
+    rhs[n:] = target
+    for i in range(JA.shape[0]):
+        for j in range(n):
+            d = JA[i, j] if i < n else 0.0
+            r = Rq[i, j] if i < n else JA[i, j]
+            if d != 0.0 or r != 0.0:              # (most entries are zeros)
+                for k in range(nd):
+                    rhs[i, k] += d * Tvs[j, k] - r * Tqs[j, k]
+    rhs[n:] /= cq                             # the constraint rows divided by cq (equilibrated)
+    out = np.empty_like(Tz)
+    if not _solve_in_place(A, rhs):
+        return out, False
+    da = rhs[:n]
+    out[:n] = Tqs + cq * da
+    out[n:2 * n] = Tvs + cv * da
+    out[2 * n:3 * n] = da
+    out[3 * n:] = pa * Ta + pb * Tb + fj * da
+    return out, True
 
 
 class StepTangent:
@@ -150,6 +269,7 @@ class StepTangent:
         if getattr(walker, "_tangent_terms", None) is None:      # built once per walker
             walker._tangent_terms = _geometric_terms(walker)
         self._geometric = walker._tangent_terms
+        self._geometry = self._geometric.geometry
         self._map_cache = {}
         self._target_active = None
         self.steps = 0
@@ -190,97 +310,63 @@ class StepTangent:
 
     def time_step(self, t):
         """The integrator accepted the step ending at t (its state is the converged one):
-        propagate the tangent through it and record the tangent of (q, v) at t."""
+        propagate the tangent through it (:func:`_propagate`, with the residual's derivatives
+        at the converged state, :meth:`_residual_derivatives`) and record the tangent of
+        (q, v) at t."""
         if self.Tz is None or self._t is None:
             raise TangentUnsupported("a time step before any restart")
         h = t - self._t
         if h <= 0.0:
             return
         n = self.n
-        pre, cq, cv, pa, pb, fj = self._maps(h)
-        Tz = self.Tz
-        Ts = pre @ Tz                            # (q*, v*): the step's predictor part, 2n x n_dir
-        Rqv, M, JA = self._residual_derivatives()
-        # the KKT matrix, in place: [M + Rq cq + Rv cv, C_q^T-block; C_q cq, AE-AE block]
-        A = JA
-        Cq = JA[n:, :n].copy()
-        A[:n, :n] = M
-        A[:n, :n] += Rqv[:, :n] * cq
-        A[:n, :n] += Rqv[:, n:] * cv
-        A[n:, :n] *= cq
+        K, JA, M, q, a, lam = self._residual_derivatives()
         if self._target_active is None:
             # the constraint rows active in this integration (the contact set only changes
             # at a restart): inactive rows keep d lambda = 0, whatever the start's offsets
-            self._target_active = np.where(np.any(Cq != 0.0, axis=1)[:, None], self.target, 0.0)
-        rhs = np.empty((A.shape[0], Tz.shape[1]))
-        np.matmul(Rqv, Ts, out=rhs[:n])
-        np.negative(rhs[:n], out=rhs[:n])
-        np.matmul(Cq, Ts[:n], out=rhs[n:])
-        np.subtract(self._target_active, rhs[n:], out=rhs[n:])
-        _, _, sol_, info = _dgesv(A, rhs, overwrite_a=1, overwrite_b=1)
-        if info != 0:
-            raise TangentUnsupported(f"singular step linearization (LAPACK info {info})")
-        da = sol_[:n]
-        out = np.empty_like(Tz)                  # z_{n+1} = (q* + cq da, v* + cv da, da, a_bar)
-        np.multiply(da, cq, out=out[:n])
-        out[:n] += Ts[:n]
-        np.multiply(da, cv, out=out[n:2 * n])
-        out[n:2 * n] += Ts[n:]
-        out[2 * n:3 * n] = da
-        np.multiply(Tz[2 * n:3 * n], pa, out=out[3 * n:])
-        out[3 * n:] += Tz[3 * n:] * pb
-        out[3 * n:] += da * fj
+            active = np.any(JA[n:, :n] != 0.0, axis=1)
+            self._target_active = np.where(active[:, None], self.target, 0.0)
+        out, ok = _propagate(self.Tz, K, JA, M, q, a, lam, self._coefficients(h), self._target_active,
+                             *self._geometry)
+        if not ok:
+            raise TangentUnsupported("singular step linearization")
         self.Tz = out
         self._t = t
         self.at[t] = (out[:n], out[n:2 * n])
         self.steps += 1
 
-    def _maps(self, h):
-        """For a step of length h: the linear map z_n -> (q*, v*) (the Newmark predictor with
-        a_bar's known part pa a_n + pb a_bar_n), the factors cq, cv of da in q, v and pa, pb,
-        fj of a_bar_{n+1} = pa a_n + pb a_bar_n + fj da (cached: a schedule has few distinct
-        steps)."""
-        m = self._map_cache.get(h)
-        if m is not None:
-            return m
-        n = self.n
+    def _coefficients(self, h):
+        """For a step of length h, the coefficients of :func:`_propagate` (the Newmark
+        predictor with a_bar's known part pa a_n + pb a_bar_n, the factors cq, cv of da in
+        q, v, and pa, pb, fj of a_bar_{n+1} = pa a_n + pb a_bar_n + fj da; cached: a schedule
+        has few distinct steps)."""
+        c = self._map_cache.get(h)
+        if c is not None:
+            return c
         am, af, be, ga = self.alpha_m, self.alpha_f, self.beta, self.gamma
         fj = (1.0 - af) / (1.0 - am)
-        I = np.eye(n)
         pa, pb = af / (1.0 - am), -am / (1.0 - am)
-        pre = np.zeros((2 * n, 4 * n))
-        pre[:n, :n] = I
-        pre[:n, n:2 * n] = h * I
-        pre[:n, 2 * n:3 * n] = h * h * be * pa * I
-        pre[:n, 3 * n:] = (h * h * (0.5 - be) + h * h * be * pb) * I
-        pre[n:, n:2 * n] = I
-        pre[n:, 2 * n:3 * n] = h * ga * pa * I
-        pre[n:, 3 * n:] = (h * (1.0 - ga) + h * ga * pb) * I
-        m = (pre, h * h * be * fj, h * ga * fj, pa, pb, fj)
+        c = np.array([h * h * be * pa, h * h * (0.5 - be) + h * h * be * pb,
+                      h * ga * pa, h * (1.0 - ga) + h * ga * pb,
+                      h, h * h * be * fj, h * ga * fj, pa, pb, fj])
         if len(self._map_cache) < 64:
-            self._map_cache[h] = m
-        return m
+            self._map_cache[h] = c
+        return c
 
     def _residual_derivatives(self):
-        """([dR1/dq | dR1/dv], M, the constraint blocks [C_q^T-block; C_q | AE-AE]) of the
-        step residual (unscaled) at the current state: dR1/dq = -K (Exudyn's ODE2 Jacobian)
-        plus the derivatives of M(q) a, of the weight's moment and of C_q^T lambda in the body
-        angles (:func:`_geometric_terms`), dR1/dv = -D."""
-        w, sol, mbs, n = self.w, self._sol, self.w.mbs, self.n
+        """(K, JA, M, q, a, lambda) at the current state for :func:`_propagate`: Exudyn's
+        ODE2 Jacobian in q (K; dR1/dq = -K plus the closed-form terms), its ODE2 Jacobian in v
+        (D = -dR1/dv) in the ODE2 block of JA with the constraint blocks [C_q^T-block; C_q |
+        AE-AE], the mass matrix and the converged coordinates, accelerations and multipliers."""
+        sol, mbs, n = self._sol, self.w.mbs, self.n
         sd = mbs.systemData
         sol.ComputeJacobianODE2RHS(mbs, 1.0, 0.0, 1.0)
         K = sol.GetSystemJacobian()[:n, :n]          # (a fresh array per call)
         sol.ComputeJacobianODE2RHS(mbs, 0.0, 1.0, 1.0)            # D in the ODE2 block, zero elsewhere
         sol.ComputeJacobianAE(mbs, 1.0, 0.0, 1.0, False)           # adds the constraint blocks
         JA = sol.GetSystemJacobian()
-        Rqv = np.empty((n, 2 * n))
-        Rqv[:, :n] = self._geometric(sd.GetODE2Coordinates().tolist(), sd.GetODE2Coordinates_tt().tolist(),
-                                      sd.GetAECoordinates().tolist()) - K
-        Rqv[:, n:] = -JA[:n, :n]
-        JA[:n, :n] = 0.0
         sol.ComputeMassMatrix(mbs)
-        M = sol.GetSystemMassMatrix()
-        return Rqv, M, JA
+        return (np.ascontiguousarray(K), JA, sol.GetSystemMassMatrix(), sd.GetODE2Coordinates(),
+                sd.GetODE2Coordinates_tt(), sd.GetAECoordinates())
 
     def residual_q_by_differences(self):
         """dR1/dq at the current state by central differences of Exudyn's residual in every
