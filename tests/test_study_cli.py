@@ -441,8 +441,11 @@ def slow_study(tmp_path, n_slopes=8, values=(0.011816,)):
 
 
 def start(argv, **kw):
+    """The CLI as a foreground command of a terminal: SIGINT at its default (a shell without job
+    control starts background commands, e.g. ``pytest ... &``, with SIGINT ignored, and Python
+    keeps an ignored SIGINT ignored: the Ctrl-C tests then saw studies run to their end)."""
     return subprocess.Popen(EXE + [str(a) for a in argv], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            cwd=ROOT, **kw)
+                            cwd=ROOT, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL), **kw)
 
 
 def wait_for(cond, timeout=60.0, what="condition"):
