@@ -390,7 +390,8 @@ class ExudynWalker:
         may be shorter); ``post_step(t)`` is called after every step and stops the integration
         by returning False. With ``control`` (:class:`~exuwalker.hybrid.error_control.LocalErrorControl`)
         h is the largest step: every step is checked by the control after Exudyn's Newton
-        solve and repeated with the step it asks for (Exudyn's post-Newton step rejection).
+        solve and repeated with the step it asks for (Exudyn's post-Newton step rejection),
+        while the control ``needs_check`` (a schedule's replay proposes its steps unchecked).
         Returns False if Exudyn's solver failed (message: :meth:`last_error`); exceptions of
         our own callbacks propagate."""
         tangent = self.tangent
@@ -434,6 +435,16 @@ class ExudynWalker:
             h_new = check(t, get_q(), get_a()) if control.needs_state else check(t, None, None)
             return [0.0, -1.0] if h_new is None else [2.0, h_new]
 
+        # Exudyn calls post_newton only while the control checks tentative steps (a replay
+        # of a frozen schedule does not: it proposes the steps Exudyn takes; from its tail on
+        # it does, set at the accepted step where it starts)
+        checking = [False]
+        checked_post_newton = self.callbacks.wrap(post_newton)
+
+        def check_from_now():
+            self.mbs.SetPostNewtonUserFunction(checked_post_newton)
+            checking[0] = True
+
         def accepted(t):
             if control.needs_state:
                 accept(t, get_q(), get_v(), get_a())
@@ -442,9 +453,12 @@ class ExudynWalker:
             h_next = control.next_h       # at most h_max (the control's proposals)
             if h_next is not None:
                 it.currentStepSize = h_next
+            if not checking[0] and control.needs_check:
+                check_from_now()
             return True if post_step is None else post_step(t)
 
-        self.mbs.SetPostNewtonUserFunction(self.callbacks.wrap(post_newton))
+        if control.needs_check:
+            check_from_now()
         recovery, ti.adaptiveStepRecoverySteps = ti.adaptiveStepRecoverySteps, 1_000_000_000
         try:
             ok, self._error = solve_steps(self.mbs, self.solver, self.settings, self.callbacks, accepted)

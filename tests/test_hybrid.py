@@ -531,3 +531,47 @@ def test_step_growth_follows_the_error_of_a_run():
     assert prop[-1] == pytest.approx(2 * h)                      # then a probe: doubled
     prop, t = run(0.5, 0.0, n, t)                                # shorter than proposed: new run
     assert prop[-1] == 1.0                                       # and capped at h_max
+
+
+def test_schedule_replay_runs_unchecked_and_checks_its_tail():
+    """While a frozen schedule is replayed, Exudyn takes the proposed steps and calls no
+    post-Newton check (~5 us of a time step): the replay is bit-identical to one checked at
+    every step. Past the schedule's end (a start far from the frozen one, as in
+    test_frozen_map_far_from_its_schedule_keeps_the_tolerance) the tail's error control checks
+    every tentative step."""
+    import exuwalker.formulations.bodies as bodies_module
+    from exuwalker.hybrid import error_control
+    p = load_model(NOMINAL.parent / "nominal_stop.yaml", slope_deg=-2.5, **{"knee.damping": 1.78})
+    x = np.array([0.15686852741343948, 2.6726756560724125e-05, -0.38951704050518254, 0.0007793063941567085,
+                  -1.451942909029916, 0.0, -0.03871688115977336, -2.7081909300121456])
+    x_far = x.copy()
+    x_far[1] += 1e-3                         # the knee-strike phase runs past its schedule
+    P = StepMap(p)
+    calls = dict(replay=0, tail=0)
+    old_check = error_control.ScheduledControl.check
+
+    def counted(self, t, q, a):
+        calls["tail" if self._tail is not None else "replay"] += 1
+        return old_check(self, t, q, a)
+
+    class Checked(error_control.ScheduledControl):
+        needs_check = True                   # checked at every step, as before
+
+    with P.frozen_at(x):
+        error_control.ScheduledControl.check = counted
+        try:
+            near = P(x + 1e-7, record=False)
+            calls_near = dict(calls)
+            far = P(x_far, record=False)
+        finally:
+            error_control.ScheduledControl.check = old_check
+        bodies_module.ScheduledControl = Checked
+        try:
+            near_checked = P(x + 1e-7, record=False)
+        finally:
+            bodies_module.ScheduledControl = error_control.ScheduledControl
+    assert near.ok and far.ok and near_checked.ok and near.info["tail_controlled_steps"] == 0
+    assert calls_near == dict(replay=0, tail=0)
+    assert far.info["tail_controlled_steps"] > 0 and calls["tail"] >= far.info["tail_controlled_steps"]
+    assert calls["replay"] == 0
+    assert np.array_equal(near.x_end, near_checked.x_end)

@@ -55,9 +55,12 @@ class LocalErrorControl:
     (q, v, a); a control without it is called with None for them (it decides by time alone).
     The integrator sets ``h_max`` [s] (the run's largest step) and takes ``initial_step`` (None:
     h_max) and, after every accepted step, ``next_h`` [s] as its next step (None: its own
-    choice); a control proposes them (:class:`ScheduledControl` too)."""
+    choice); a control proposes them (:class:`ScheduledControl` too). ``needs_check``: the
+    integrator calls :meth:`check` on its tentative steps (it may stop and start calling it
+    within a run, at an accepted step)."""
 
     needs_state = True
+    needs_check = True
     #: accepted steps of one size before the step may grow (a change of step excites the
     #: estimate: a run lets it settle)
     GROWTH_RUN = 10
@@ -162,7 +165,12 @@ class ScheduledControl:
     map, measured). ``n_off_schedule`` counts accepted steps that differ from the schedule's
     (relative ``REL_TOL``); the step map reports them.
     It decides by time alone (``needs_state`` False: the integrator does not read the states
-    for it, 3 us of a 35 us time step).
+    for it, 3 us of a 35 us time step), and while it replays it needs no check of the
+    tentative steps (``needs_check`` False: the integrator takes the proposed steps, cut
+    only at a run's end or halved by a failed Newton solve, never longer; the check is ~5 us
+    of a time step, in the Python call from Exudyn's solver). :meth:`check` still repeats a
+    longer step with the schedule's, for an integrator that checks anyway; a longer step
+    accepted unchecked would count in ``n_off_schedule``.
 
     **Past the schedule's end** (the phase runs longer than the one recorded: an event moved
     later, or a start state far from the one frozen, whose phases differ) the schedule's last
@@ -195,6 +203,11 @@ class ScheduledControl:
 
     def _h_s(self):
         return self.steps[min(self.i, len(self.steps) - 1)]
+
+    @property
+    def needs_check(self) -> bool:
+        """Past the schedule's end, under error control, every tentative step is checked."""
+        return self._tail is not None
 
     def check(self, t, q, a):
         if self._tail is not None:
