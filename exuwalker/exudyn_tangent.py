@@ -47,6 +47,16 @@ __all__ = ["ga_coefficients", "StepTangent", "TangentUnsupported"]
 FD_EPS = 1e-6
 
 
+def _compiled(fn):
+    """``fn`` compiled by numba, with the compiled code cached on disk (beside this module,
+    else in the user's cache folder); where neither is writable (a read-only install and home)
+    it is compiled again in every process that uses it (~11 s)."""
+    try:
+        return njit(cache=True)(fn)
+    except RuntimeError:                 # numba: "cannot cache function ...: no locator available"
+        return njit(fn)
+
+
 class TangentUnsupported(Exception):
     """The step took a path whose tangent is not implemented (e.g. a trial-step event
     location or an arc-chain switch); the caller falls back to finite differences."""
@@ -132,7 +142,7 @@ def _geometry(walker) -> _Geometry:
         end_sign=np.array([e[3] for e in ends], float))
 
 
-@njit(cache=True)
+@_compiled
 def _add_geometric_terms(G, q, a, lam, body_idx, body_m, body_c, g, end_rows, end_phi, end_p, end_sign):
     """Add to G (n x n) the derivative, in the body coordinates, of the terms of the
     residual R1 that Exudyn's ODE2 Jacobian does not hold: M(q) a of rigid bodies whose
@@ -168,7 +178,7 @@ def _geometric_terms(walker):
     return terms
 
 
-@njit(cache=True)
+@_compiled
 def _solve_in_place(A, B):
     """Solve A X = B by Gaussian elimination with partial pivoting, overwriting A and B (X in
     B); False if A is singular. (For the 27 x 27 KKT matrix with 8 right-hand sides this is
@@ -203,7 +213,7 @@ def _solve_in_place(A, B):
     return True
 
 
-@njit(cache=True)
+@_compiled
 def _propagate(Tz, K, JA, M, q, a, lam, c, target, body_idx, body_m, body_c, g, end_rows, end_phi,
                end_p, end_sign):
     """One generalized-alpha step's tangent (:meth:`StepTangent.time_step`): from the tangent

@@ -496,9 +496,10 @@ class ExudynWalker:
         return self.mbs.systemData.GetTime()
 
     def current(self):
-        """(q, v, lam) at the current time."""
-        sd = self._sd
-        return sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t(), sd.GetAECoordinates()
+        """(q, v, lam) at the current time (one copy of Exudyn's state: 2.1 us against 2.6 us
+        for three calls; runs after every time step)."""
+        q, v, _, lam, _ = self._sd.GetSystemState()
+        return q, v, lam
 
     # ------------------------------------------------------------------ physics at a state
     def energy(self, q, v):

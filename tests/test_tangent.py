@@ -129,3 +129,13 @@ class _no_freeze:
 
     def __exit__(self, *a):
         return False
+
+
+def test_kernels_compile_where_no_cache_folder_is_writable():
+    """The compiled kernels fall back to numba without its disk cache where it has no folder to
+    write to (here: a function whose file numba cannot place, as in a read-only install with a
+    read-only home), instead of failing at import."""
+    from exuwalker.exudyn_tangent import _compiled
+    scope = {}
+    exec("def twice(x):\n    return 2.0 * x\n", scope)      # defined in '<string>': no cache locator
+    assert _compiled(scope["twice"])(1.5) == 3.0

@@ -83,6 +83,7 @@ class StepMap:
         self.off_schedule_steps = 0          # replayed steps of the last call off the schedule
         self.tail_controlled_steps = 0       # ... past the schedule's end, under error control
         self._interp_ends = None             # (a, b, end accelerations) of the step last interpolated
+        self._has_margins = bool(self.model.feet.arc_legs())    # witness values of the feet's own guards
         self.last_schedule = {}              # the schedule the last error-controlled call took
 
     # ------------------------------------------------------------ pieces of the hybrid system
@@ -108,7 +109,8 @@ class StepMap:
         w = dict(psi1=m.knee_angle(0, q) - psi0, psi2=m.knee_angle(1, q) - psi0, gap=gap2,
                  ahead=fx2 - fx1, hip_y=q[1], hip_vx=float(v[0]),
                  F1=m.foot_force(0, lam), F2=m.foot_force(1, lam), double=double)
-        w.update(m.feet.margins(m, q, double))      # arc chains: contact passing to the next arc
+        if self._has_margins:
+            w.update(m.feet.margins(m, q, double))  # arc chains: contact passing to the next arc
         return w
 
     def guards(self, double):

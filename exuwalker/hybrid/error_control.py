@@ -195,6 +195,7 @@ class ScheduledControl:
         self.n_off_schedule = 0
         self.n_tail_controlled = 0
         self.needs_state = False
+        self.needs_check = False        # True from the tail on (error control checks every step)
         self._tol, self._h_min = tol, h_min
         self._tail = None               # the LocalErrorControl past the schedule's end
         self.h_max = float("inf")       # the run's largest step (set by the integrator)
@@ -204,10 +205,6 @@ class ScheduledControl:
     def _h_s(self):
         return self.steps[min(self.i, len(self.steps) - 1)]
 
-    @property
-    def needs_check(self) -> bool:
-        """Past the schedule's end, under error control, every tentative step is checked."""
-        return self._tail is not None
 
     def check(self, t, q, a):
         if self._tail is not None:
@@ -226,6 +223,7 @@ class ScheduledControl:
         if self._tail is None and self.needs_state:     # the first state read: error control
             self._tail = LocalErrorControl(self._tol, self._h_min)     # from here on
             self._tail.h_max = self.h_max
+            self.needs_check = True
         elif self._tail is not None and t > self._t:
             self.n_tail_controlled += 1
         if self._tail is not None:

@@ -88,7 +88,7 @@ class Guard:
             return False
         if self.armed is not None and not (was_armed if was_armed is not None else self.armed(w_prev)):
             return False
-        return self.past(w)
+        return self.beyond(self.value(w))     # self.past(w), one call less (after every time step)
 
     def past(self, w: dict) -> bool:
         """Whether witness w lies beyond the switching surface (in the guard's direction)."""
