@@ -555,7 +555,13 @@ def test_schedule_replay_runs_unchecked_and_checks_its_tail():
         return old_check(self, t, q, a)
 
     class Checked(error_control.ScheduledControl):
-        needs_check = True                   # checked at every step, as before
+        def __init__(self, *a, **k):
+            super().__init__(*a, **k)
+            self.needs_check = True          # checked at every step, as before
+
+        def check(self, t, q, a):
+            calls["checked"] = calls.get("checked", 0) + 1
+            return super().check(t, q, a)
 
     with P.frozen_at(x):
         error_control.ScheduledControl.check = counted
@@ -574,4 +580,5 @@ def test_schedule_replay_runs_unchecked_and_checks_its_tail():
     assert calls_near == dict(replay=0, tail=0)
     assert far.info["tail_controlled_steps"] > 0 and calls["tail"] >= far.info["tail_controlled_steps"]
     assert calls["replay"] == 0
+    assert calls.get("checked", 0) > 100     # the checked replay was checked
     assert np.array_equal(near.x_end, near_checked.x_end)
