@@ -17,7 +17,7 @@ so its tangent is one linear (KKT) solve with the residual's derivatives at the 
 state: dR1/dq (Exudyn's ODE2 Jacobian: the stiffness of the forces, the kneecaps of eq. (2)
 among them; plus, in closed form, the derivatives Exudyn's Jacobians leave out: of M(q) a
 for bodies whose centre of mass is off the node, of their weight's moment and of the joint
-reactions C_q^T lambda, all in the body angles, :func:`_geometric_terms`), dR1/dv (Exudyn's
+reactions C_q^T lambda, all in the body angles, :func:`_add_geometric_terms`), dR1/dv (Exudyn's
 ODE2 Jacobian), M, and the constraint Jacobian; the feet's no-slip references, set from the
 start state, move the constraints' offsets with it. A restart (every call of the integrator: a phase's start, a window's start)
 recomputes consistent accelerations from (q, v): its tangent is the directional difference of
@@ -108,7 +108,7 @@ class _Geometry(NamedTuple):
 
 def _geometry(walker) -> _Geometry:
     """The data of the terms of the residual R1 that Exudyn's ODE2 Jacobian does not hold
-    (:func:`_geometric_terms`), read from the walker's Exudyn items."""
+    (:func:`_add_geometric_terms`), read from the walker's Exudyn items."""
     mbs = walker.mbs
     bodies = []                      # (x, y, phi indices, m, c)
     for k, b in enumerate(walker.bodies):
@@ -164,20 +164,6 @@ def _add_geometric_terms(G, q, a, lam, body_idx, body_m, body_c, g, end_rows, en
         G[ip, ip] -= end_sign[k] * ((cs * px - sn * py) * lam[end_rows[k, 0]] + (sn * px + cs * py) * lam[end_rows[k, 1]])
 
 
-def _geometric_terms(walker):
-    """A function (q, a, lambda) -> the closed-form terms of :func:`_add_geometric_terms`
-    (n x n). Checked against differences of Exudyn's residual
-    (:meth:`StepTangent.residual_q_by_differences`)."""
-    geo, n = _geometry(walker), walker.n_ode2
-
-    def terms(q, a, lam):
-        G = np.zeros((n, n))
-        _add_geometric_terms(G, np.asarray(q, float), np.asarray(a, float), np.asarray(lam, float), *geo)
-        return G
-    terms.geometry = geo
-    return terms
-
-
 @_compiled
 def _solve_in_place(A, B):
     """Solve A X = B by Gaussian elimination with partial pivoting, overwriting A and B (X in
@@ -226,8 +212,8 @@ def _propagate(Tz, K, JA, M, q, a, lam, c, target, body_idx, body_m, body_c, g, 
     the tangent of the active constraints' offsets (zero rows for inactive ones). Solves the
     KKT system [M + Rq cq + Rv cv, C_q^T; C_q, 0] [da; dlambda] = [-(Rq Tq* + Rv Tv*);
     (target - C_q Tq*) / cq] with Rq = G - K, Rv = -D (the linearized C(q) = 0 of the step,
-    C_q (Tq* + cq da) = target, divided by cq so that both block rows have the scale of M). Returns (the tangent, False if the KKT
-    matrix is singular)."""
+    C_q (Tq* + cq da) = target, divided by cq so that both block rows have the scale of M).
+    Returns (the tangent, False if the KKT matrix is singular)."""
     n, nd = M.shape[0], Tz.shape[1]
     p_qa, p_qb, p_va, p_vb, h, cq, cv, pa, pb, fj = c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9]
     Tq, Tv, Ta, Tb = Tz[:n], Tz[n:2 * n], Tz[2 * n:3 * n], Tz[3 * n:]
@@ -237,15 +223,19 @@ def _propagate(Tz, K, JA, M, q, a, lam, c, target, body_idx, body_m, body_c, g, 
     _add_geometric_terms(Rq, q, a, lam, body_idx, body_m, body_c, g, end_rows, end_phi, end_p, end_sign)
     A = JA.copy()
     A[:n, :n] = M + cq * Rq - cv * JA[:n, :n]
-    rhs = np.zeros((JA.shape[0], nd))         # [D Tv* - Rq Tq*; target - C_q Tq*]
-    rhs[n:] = target
-    for i in range(JA.shape[0]):
+    rhs = np.zeros((JA.shape[0], nd))
+    for i in range(n):                        # D Tv* - Rq Tq* (most entries of D, Rq are zeros)
         for j in range(n):
-            d = JA[i, j] if i < n else 0.0
-            r = Rq[i, j] if i < n else JA[i, j]
-            if d != 0.0 or r != 0.0:              # (most entries are zeros)
+            d, r = JA[i, j], Rq[i, j]
+            if d != 0.0 or r != 0.0:
                 for k in range(nd):
                     rhs[i, k] += d * Tvs[j, k] - r * Tqs[j, k]
+    rhs[n:] = target
+    for i in range(n, JA.shape[0]):           # target - C_q Tq*
+        for j in range(n):
+            if JA[i, j] != 0.0:
+                for k in range(nd):
+                    rhs[i, k] -= JA[i, j] * Tqs[j, k]
     rhs[n:] /= cq                             # the constraint rows divided by cq (equilibrated)
     out = np.empty_like(Tz)
     if not _solve_in_place(A, rhs):
@@ -277,9 +267,8 @@ class StepTangent:
         sol = walker.solver
         self._sol = sol
         if getattr(walker, "_tangent_terms", None) is None:      # built once per walker
-            walker._tangent_terms = _geometric_terms(walker)
-        self._geometric = walker._tangent_terms
-        self._geometry = self._geometric.geometry
+            walker._tangent_terms = _geometry(walker)
+        self._geometry = walker._tangent_terms
         self._map_cache = {}
         self._target_active = None
         self.steps = 0
@@ -294,6 +283,15 @@ class StepTangent:
         self.at = {t: (Tq, Tv)}
         self.w.set_current(np.asarray(q, float), np.asarray(v, float))
         self.target = np.asarray(self.w.constraint_jacobian(), float) @ Tq
+
+    def _geometric(self, q, a, lam):
+        """The closed-form terms of :func:`_add_geometric_terms` (n x n) at (q, a, lambda),
+        for their check against differences of Exudyn's residual
+        (:meth:`residual_q_by_differences`)."""
+        G = np.zeros((self.n, self.n))
+        _add_geometric_terms(G, np.asarray(q, float), np.asarray(a, float), np.asarray(lam, float),
+                             *self._geometry)
+        return G
 
     def tangent_at(self, t):
         """(Tq, Tv) of the sample at time t [s] (phase-local step numbering: the samples of
@@ -380,7 +378,7 @@ class StepTangent:
 
     def residual_q_by_differences(self):
         """dR1/dq at the current state by central differences of Exudyn's residual in every
-        coordinate (the check of :func:`_geometric_terms`; restores the state)."""
+        coordinate (the check of :func:`_add_geometric_terms`; restores the state)."""
         w, sol, mbs, n = self.w, self._sol, self.w.mbs, self.n
         sd = mbs.systemData
         q = np.array(sd.GetODE2Coordinates())

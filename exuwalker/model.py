@@ -179,7 +179,7 @@ class ExudynWalker:
         self.n_foot_calls = 0
         self.callbacks = CallbackGuard()
         self.tangent = None           # a StepTangent (exudyn_tangent) while a step's tangent is taken
-        self._tangent_terms = None    # its closed-form residual terms, built on first use
+        self._tangent_terms = None    # the data of its closed-form residual terms, built on first use
         self._error = ""
         self._sc = exu.SystemContainer()
         self.mbs = self._sc.AddSystem()

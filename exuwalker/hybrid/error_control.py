@@ -205,7 +205,6 @@ class ScheduledControl:
     def _h_s(self):
         return self.steps[min(self.i, len(self.steps) - 1)]
 
-
     def check(self, t, q, a):
         if self._tail is not None:
             r = self._tail.check(t, q, a)
