@@ -20,9 +20,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from exuwalker.params import load_model          # noqa: E402
-from exuwalker.formulations.bodies import StepMap  # noqa: E402
-from exuwalker.gait import find_fixed_point      # noqa: E402
+from exuwalker.walker.params import load_model          # noqa: E402
+from exuwalker.exudyn.bodies import StepMap  # noqa: E402
+from exuwalker.analysis.shooting import find_fixed_point      # noqa: E402
 from exuwalker.io import write_json              # noqa: E402
 
 # (step_size, restart_step_size, restart_window) [s]

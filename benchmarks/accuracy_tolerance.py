@@ -12,9 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from exuwalker.formulations.bodies import StepMap
-from exuwalker.gait import find_fixed_point
-from exuwalker.params import load_model
+from exuwalker.exudyn.bodies import StepMap
+from exuwalker.analysis.shooting import find_fixed_point
+from exuwalker.walker.params import load_model
 
 ROOT = Path(__file__).resolve().parents[1]
 TOLERANCES = [3e-5, 1e-5, 3e-6]

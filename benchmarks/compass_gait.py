@@ -62,8 +62,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from exuwalker.io import write_json              # noqa: E402
-from exuwalker.params import load_model          # noqa: E402
-from exuwalker.formulations import make_step_map  # noqa: E402
+from exuwalker.walker.params import load_model          # noqa: E402
+from exuwalker.exudyn import make_step_map  # noqa: E402
 
 SLOPE = 0.0525          # Drake's default slope [rad] (> 0 descends in Drake's convention)
 X0_DRAKE = [0.0, 0.0, 0.4, -2.0]     # Drake's example initial state (simulate.cc)
@@ -284,7 +284,7 @@ def main():
     for h in (2e-3, 5e-3, 1e-2):
         configs.append((f"h{h:g}", h, {}))
         configs.append((f"h{h:g}_no_restart_window", h, {"restart_window": 0.0}))
-    # the minimal-coordinate fast path (exuwalker.formulations.tree): explicit adaptive DOPRI5
+    # the minimal-coordinate fast path (exuwalker.exudyn.tree): explicit adaptive DOPRI5
     for tol in (1e-10, 1e-8, 1e-6):
         configs.append((f"tree_tol{tol:g}", None, {"formulation": "tree", "tree_tolerance": tol}))
     Ps = {}

@@ -23,8 +23,8 @@ from exudyn.advancedUtilities import CreateSymbolicUserFunction
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
-from exuwalker.params import load_model          # noqa: E402
-from exuwalker.formulations.bodies import StepMap  # noqa: E402
+from exuwalker.walker.params import load_model          # noqa: E402
+from exuwalker.exudyn.bodies import StepMap  # noqa: E402
 
 esym = exu.symbolic
 

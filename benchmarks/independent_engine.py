@@ -33,9 +33,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from exuwalker.engines.mujoco_walker import (MujocoWalker, compare_runs, rigid_walk,  # noqa: E402
-                                             DEFAULT_DAMPING_RATIO)
-from exuwalker.params import load_model  # noqa: E402
+from exuwalker.engines.mujoco_walker import MujocoWalker, compare_runs, rigid_walk, DEFAULT_DAMPING_RATIO
+from exuwalker.walker.params import load_model  # noqa: E402
 
 MODEL = ROOT / "models" / "nominal_stop.yaml"
 RESULTS = ROOT / "benchmarks" / "results" / "independent_engine.json"
@@ -49,7 +48,7 @@ def free_cap_model(path):
 
 def rigid_fixed_point(p):
     """Period-one fixed point of the reference formulation from the model's initial_state."""
-    from exuwalker.gait import find_fixed_point
+    from exuwalker.analysis.shooting import find_fixed_point
     from exuwalker.reference import ReferenceWalker
     R = ReferenceWalker(p)
     g = find_fixed_point(lambda x, record=False: R.step(x, record=record), np.array(p.x0), tol=3e-9)

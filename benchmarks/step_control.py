@@ -27,11 +27,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-import exuwalker.model as model_module                  # noqa: E402
-from exuwalker.formulations import bodies               # noqa: E402
+import exuwalker.exudyn.system as model_module                  # noqa: E402
+from exuwalker.exudyn import bodies               # noqa: E402
 from exuwalker.hybrid.error_control import RecordingControl   # noqa: E402
 from exuwalker.io import write_json                     # noqa: E402
-from exuwalker.params import load_model                 # noqa: E402
+from exuwalker.walker.params import load_model                 # noqa: E402
 
 
 class DoublingControl(RecordingControl):

@@ -32,9 +32,10 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "studies"))
 
-from exuwalker.params import load_model          # noqa: E402
-from exuwalker.formulations.bodies import StepMap  # noqa: E402
-from exuwalker.gait import SlopeFrameMap, continue_branch, find_fixed_point   # noqa: E402
+from exuwalker.walker.params import load_model          # noqa: E402
+from exuwalker.exudyn.bodies import StepMap  # noqa: E402
+from exuwalker.analysis.continuation import SlopeFrameMap, continue_branch
+from exuwalker.analysis.shooting import find_fixed_point   # noqa: E402
 from exuwalker.io import write_json              # noqa: E402
 
 

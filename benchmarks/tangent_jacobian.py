@@ -1,4 +1,4 @@
-"""The tangent Jacobian (exuwalker.exudyn_tangent) against finite differences, on gaits of a
+"""The tangent Jacobian (exuwalker.exudyn.tangent) against finite differences, on gaits of a
 results folder: for a sample of its converged gaits, the leading multiplier from the tangent
 DP, from forward differences (8 steps, the studies' stability Jacobian) and from central
 differences (16 steps, the reference), all on the same frozen map, and the time of each,
@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from exuwalker import gait
+from exuwalker.analysis import shooting as gait
 from exuwalker.io import write_json
 from exuwalker.study import load_study
 from exuwalker.study import worker

@@ -29,7 +29,7 @@ from pathlib import Path
 try:                                     # Ctrl-C while the command starts: no traceback either
     import numpy as np
 
-    from .params import ModelError, load_model, STATE_NAMES, shipped_model, shipped_models_dir
+    from .walker.params import ModelError, load_model, STATE_NAMES, shipped_model, shipped_models_dir
 except KeyboardInterrupt:
     sys.stderr.write("exuwalker: interrupted\n")
     sys.exit(130)
@@ -259,7 +259,7 @@ class TrajectoryWriter:
 
 
 def cmd_simulate(args):
-    from .formulations import make_step_map
+    from .exudyn import make_step_map
     from .hybrid.stepmap import Walk
     from .io import write_json
     p = _load(args)
@@ -308,8 +308,8 @@ def cmd_simulate(args):
 
 # ----------------------------------------------------------------------------- gait
 def _gait(p):
-    from .formulations import make_step_map
-    from .gait import find_fixed_point
+    from .exudyn import make_step_map
+    from .analysis.shooting import find_fixed_point
     x0 = _need_x0(p)
     P = make_step_map(p)
     return P, find_fixed_point(P, x0)
@@ -317,7 +317,7 @@ def _gait(p):
 
 def formulation_line(p) -> str:
     """Which step map runs for model p, e.g. 'bodies (five rigid bodies, error control 3e-05)'."""
-    from .formulations import formulation_of
+    from .exudyn import formulation_of
     f = formulation_of(p)
     if f == "tree":
         return f"tree (minimal coordinates, explicit DOPRI5 at tolerance {p.solver.tree_tolerance:g})"
@@ -379,7 +379,7 @@ def render_outputs(p, x_star, frames=None, phase=None, gif=None, steps=10):
     """Fig. 3 frames and animation of one step of the gait at x_star; Fig. 4 phase planes over
     `steps` steps from off-orbit initial conditions. Returns the written paths."""
     from . import render
-    from .formulations import make_step_map
+    from .exudyn import make_step_map
     from .hybrid.stepmap import walk
     P = make_step_map(p)
     out = []
@@ -627,7 +627,7 @@ def main(argv=None):
     except SystemExit as e:                  # argparse: --help, or a one-line error (exit 2)
         return e.code
     # a Ctrl-C is a KeyboardInterrupt everywhere; inside Exudyn's solver, which can swallow it,
-    # exuwalker.model.solve_steps records the signal and raises it after Exudyn returns
+    # exuwalker.exudyn.system.solve_steps records the signal and raises it after Exudyn returns
     try:
         return args.func(args)
     except ModelError as err:

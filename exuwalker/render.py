@@ -1,12 +1,12 @@
 """Figures and animations of walker results (paper Figs. 3, 4, 6, 7), matplotlib Agg only.
 
 Nothing here runs a simulation: every function takes recorded results (a
-:class:`~exuwalker.results.Trajectory`, arrays, or a list of map panels), writes one file and
+:class:`~exuwalker.hybrid.results.Trajectory`, arrays, or a list of map panels), writes one file and
 returns its path. Output directories are created as needed and files are written atomically
 (saved to a temporary file with the same extension in the same directory, then
 ``os.replace``), so a reader never sees a half-written figure.
 
-Geometry (see :mod:`exuwalker.kinematics`): ``Trajectory.q`` rows are [h_x, h_y, theta1,
+Geometry (see :mod:`exuwalker.walker.kinematics`): ``Trajectory.q`` rows are [h_x, h_y, theta1,
 psi1, theta2, psi2], the hip in the ground frame (x along the slope, y along its normal) and
 world angles. Ground-frame angles are world angles minus ``params.slope``; a thigh at
 ground-frame angle phi runs from the hip to the knee along L_a (sin phi, -cos phi), the shank
@@ -31,9 +31,9 @@ import numpy as np  # noqa: E402
 from matplotlib import animation as _mpl_animation  # noqa: E402
 from matplotlib.colors import BoundaryNorm, ListedColormap  # noqa: E402
 
-from .kinematics import rot  # noqa: E402
+from .walker.kinematics import rot  # noqa: E402
 
-from .feet import make_foot  # noqa: E402
+from .walker.feet import make_foot  # noqa: E402
 
 __all__ = ["leg_points", "walker_points", "stance_leg", "gait_frames", "phase_planes", "animation",
            "validation_overlay", "design_maps", "map_2d", "STANCE_COLOR", "SWING_COLOR",
@@ -693,7 +693,7 @@ def render_study(out, png=None, ncols: int = 4, dpi: int = 110) -> list[Path]:
     plus summary.json (stable windows per value); the data come from
     :func:`exuwalker.study.maps.study_maps` (which refuses a folder in use or inconsistent)."""
     from .io import check_writable_folder, write_json
-    from .params import ModelError
+    from .walker.params import ModelError
     from .study.maps import study_maps
     out = Path(out)
     m = study_maps(out)
@@ -705,7 +705,7 @@ def render_study(out, png=None, ncols: int = 4, dpi: int = 110) -> list[Path]:
     if m["boundaries"] is not None:
         for folder in {out, Path(png).parent if png else out}:
             check_writable_folder(folder, error=ModelError, what="the figures")
-        from .study.boundaries import boundaries_summary
+        from .analysis.boundaries import boundaries_summary
         files = [boundary_maps(m["boundaries"], png or out / "design_maps.png", ncols=ncols,
                                title=f"{m['spec'].name}: slopes with a stable passive gait (traced boundaries, "
                                      f"located to {m['boundaries']['slope_tol_deg']:g} deg)", dpi=dpi)]

@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .formulations import make_step_map
+from .exudyn import make_step_map
 from .hybrid.stepmap import walk
-from .results import hermite_resample
+from .hybrid.results import hermite_resample
 
 __all__ = ["validate_model", "validate_against_engine", "print_report",
            "print_engine_report"]
@@ -41,7 +41,7 @@ def validate_model(p, n_steps: int = 10, out_dir=None, perturb: float = 0.05, x0
     from .reference import ReferenceWalker
     if x0 is None:
         if p.x0 is None:
-            from .params import ModelError
+            from .walker.params import ModelError
             raise ModelError(f"{p.source}: initial_state is required for validation")
         x0 = np.array(p.x0, float)
         x0[4] *= 1.0 + perturb
@@ -143,7 +143,7 @@ def validate_against_engine(p, engine: str = "mujoco", n_steps: int = 10, out_di
     from .engines.mujoco_walker import compare_with_engine
     if x0 is None:
         if p.x0 is None:
-            from .params import ModelError
+            from .walker.params import ModelError
             raise ModelError(f"{p.source}: initial_state is required for validation")
         x0 = np.array(p.x0, float)
         x0[4] *= 1.0 + perturb

@@ -30,7 +30,7 @@ import numpy as np
 
 
 def audit(study_file: Path, folder: Path, types: set, sweeps=None) -> dict:
-    from exuwalker.gait import checked_jacobian, multipliers
+    from exuwalker.analysis.shooting import checked_jacobian, multipliers
     from exuwalker.study import load_study, worker
     study = load_study(study_file)
     doc = json.loads((folder / "boundaries.json").read_text())
@@ -94,7 +94,7 @@ def trend_crossing(map_at, tol, x_in, s_in, end) -> dict:
     trend_crossing [deg] (None if fewer than two such gaits, or none on a side),
     trend_offset_deg |end - crossing|, trend_samples [[slope, max|lambda|], ...] and
     trend_rejected [slope, ...]."""
-    from exuwalker.gait import checked_jacobian, find_fixed_point, multipliers
+    from exuwalker.analysis.shooting import checked_jacobian, find_fixed_point, multipliers
     from exuwalker.study import worker
     s_end, samples, rejected = float(end["slope"]), [], []
     for d in TREND_OFFSETS:

@@ -2,7 +2,7 @@
 off-orbit initial conditions) of the nominal gait (paper Sec. II-D).
 
 The periodic gait is found by Newton shooting from the model's ``initial_state``
-(:func:`exuwalker.gait.find_fixed_point`); Fig. 3 shows one step of it, Fig. 4 the walker started
+(:func:`exuwalker.analysis.shooting.find_fixed_point`); Fig. 3 shows one step of it, Fig. 4 the walker started
 5 % off the orbit (stance-leg rate theta1_dot x 1.05, as ``exuwalker render``) and its
 convergence back to the cycle, with HS and KS of leg 1 and HS of leg 2 marked. Writes
 ``fig3_gait_frames.png``, ``fig4_phase_planes.png`` and ``gait.json`` into ``--out``
@@ -21,10 +21,10 @@ from pathlib import Path
 import numpy as np
 
 from exuwalker import render
-from exuwalker.gait import find_fixed_point
+from exuwalker.analysis.shooting import find_fixed_point
 from exuwalker.io import write_json
-from exuwalker.params import load_model
-from exuwalker.formulations.bodies import StepMap
+from exuwalker.walker.params import load_model
+from exuwalker.exudyn.bodies import StepMap
 from exuwalker.hybrid.stepmap import walk
 
 ROOT = Path(__file__).resolve().parent.parent

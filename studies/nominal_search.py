@@ -4,7 +4,7 @@ parameter space that gave ``models/nominal.yaml`` (docs/nominal.md).
 Start: the first design's parameters (models/nominal_stop.yaml) with free caps, at -2.6 deg. Its
 free-cap gait is stable but needs friction 1.04 (the kneecap catches the hyperextending new
 stance knee within 1 ms of heel strike). The search follows that gait by continuation
-(:func:`exuwalker.gait.continue_branch`, warm-started Newton shooting), one parameter at a time:
+(:func:`exuwalker.analysis.continuation.continue_branch`, warm-started Newton shooting), one parameter at a time:
 
 1. ``shank.com_offset`` (l_bx) 0 -> 0.035 m in steps of 2.5 mm (friction need and |lambda| fall,
    but the knee strike moves toward heel strike);
@@ -53,11 +53,12 @@ from pathlib import Path
 
 import numpy as np
 
-from exuwalker.gait import continue_branch, find_fixed_point
+from exuwalker.analysis.continuation import continue_branch
+from exuwalker.analysis.shooting import find_fixed_point
 from exuwalker.io import write_json
-from exuwalker.params import STATE_NAMES, load_model
+from exuwalker.walker.params import STATE_NAMES, load_model
 from exuwalker.reference import ReferenceWalker
-from exuwalker.results import _plain
+from exuwalker.hybrid.results import _plain
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -153,7 +154,7 @@ def exudyn_gait(p, x, h=None):
     """Fixed point and metrics of the Exudyn model from the guess x: on the model's default
     error-controlled step map (h None), or with fixed steps of h [s] (error control off; a
     ``solver.step_size`` alone would only cap the error-controlled steps)."""
-    from exuwalker.formulations import make_step_map
+    from exuwalker.exudyn import make_step_map
     ph = p if h is None else p.replace(**{"solver.step_size": h, "solver.tolerance": None})
     return find_fixed_point(make_step_map(ph), x)
 

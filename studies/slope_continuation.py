@@ -2,8 +2,8 @@
 stable period-one gait).
 
 From the stable gait of MODEL (default models/nominal_stop.yaml) at its slope, the branch is followed
-with :func:`exuwalker.gait.continue_branch` toward steeper and toward shallower slopes in steps
-of ``--step`` degrees, in slope-normal coordinates (:class:`exuwalker.gait.SlopeFrameMap`: the
+with :func:`exuwalker.analysis.continuation.continue_branch` toward steeper and toward shallower slopes in steps
+of ``--step`` degrees, in slope-normal coordinates (:class:`exuwalker.analysis.continuation.SlopeFrameMap`: the
 leg angles of eq. (6) measured from the slope normal, so that each fixed point is a good guess
 at the next slope). In each direction the branch is followed until it ends (no gait found,
 reason printed) or loses stability; a failing point is retried with the step halved down to
@@ -25,11 +25,12 @@ from pathlib import Path
 
 import numpy as np
 
-from exuwalker.gait import SlopeFrameMap, continue_branch, find_fixed_point
+from exuwalker.analysis.continuation import SlopeFrameMap, continue_branch
+from exuwalker.analysis.shooting import find_fixed_point
 from exuwalker.io import write_json
-from exuwalker.params import load_model
-from exuwalker.results import _plain
-from exuwalker.formulations.bodies import StepMap
+from exuwalker.walker.params import load_model
+from exuwalker.hybrid.results import _plain
+from exuwalker.exudyn.bodies import StepMap
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -177,7 +178,7 @@ def main(argv=None):
                                             + (f" [{bp.bifurcation}]" if bp.bifurcation else "")
                                             if g.converged else f"no gait ({g.reason})"), flush=True)
 
-    from exuwalker.gait import BranchPoint
+    from exuwalker.analysis.continuation import BranchPoint
     pts = [BranchPoint(start, g0)]
     ends = {}
     for direction, name in ((-1, "steeper"), (+1, "shallower")):

@@ -4,9 +4,9 @@ turns a multiplier within its error of 1 into 'uncertain'."""
 import numpy as np
 import pytest
 
-from exuwalker.formulations.bodies import StepMap
-from exuwalker.gait import GaitResult
-from exuwalker.params import load_model
+from exuwalker.exudyn.bodies import StepMap
+from exuwalker.analysis.shooting import GaitResult
+from exuwalker.walker.params import load_model
 
 from conftest import NOMINAL, ROOT
 

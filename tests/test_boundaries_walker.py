@@ -98,9 +98,9 @@ def test_the_period_doubling_curve_is_traced_between_the_values(traced):
     curve lies on the boundary: solved there at fixed beta (outside the study code), the gait
     0.02 deg steeper is unstable and the one 0.02 deg shallower stable. (Measured: landings
     within 0.0033 deg, two solves per piece.)"""
-    from exuwalker.formulations import make_step_map
-    from exuwalker.gait import find_fixed_point
-    from exuwalker.params import load_model
+    from exuwalker.exudyn import make_step_map
+    from exuwalker.analysis.shooting import find_fixed_point
+    from exuwalker.walker.params import load_model
     folder, doc = traced
     beta = doc["sweeps"][0]
     arcs = [a for a in beta["arcs"] if a["type"] == "period_doubling"]
@@ -249,8 +249,8 @@ def test_the_nominals_shallow_end_is_its_swing_foot_grazing_the_ground(tmp_path)
     own fixed points at three slopes inside the end; the secant zero of its clearance through
     the last two must lie within 0.01 deg (the slope tolerance) of the located end."""
     from conftest import ROOT
-    from exuwalker.gait import find_fixed_point
-    from exuwalker.params import load_model
+    from exuwalker.analysis.shooting import find_fixed_point
+    from exuwalker.walker.params import load_model
     from exuwalker.reference import ReferenceWalker
 
     doc = dict(name="grazing", model=str(ROOT / "models" / "nominal.yaml"), method="boundaries",
@@ -295,7 +295,7 @@ def test_a_coexistence_seed_that_finds_the_values_own_gait_skips_its_multipliers
     computed a second time; one that converges elsewhere (here: "known" is moved by 0.01, as
     a second branch would be) gets its own multipliers, which agree with the gait's own."""
     from exuwalker.study import worker
-    from exuwalker.gait import find_fixed_point
+    from exuwalker.analysis.shooting import find_fixed_point
     st = _study(tmp_path, "boundaries", 0.1, [dict(parameter="shank.mass", values=[1e-5])])
     spec = st.task_spec(st.tasks[0])
     slope = -0.8
@@ -316,7 +316,7 @@ def test_a_seed_starts_newton_from_its_hints_jacobian(tmp_path, monkeypatch):
     it) starts the seed's Newton from it: no finite-difference Jacobian is computed (8
     walking steps each on the knee walker), and the seed converges to the same gait as one
     started afresh."""
-    from exuwalker import gait
+    from exuwalker.analysis import shooting as gait
     from exuwalker.study import worker
     st = _study(tmp_path, "boundaries", 0.1, [dict(parameter="shank.mass", values=[1e-5])])
     spec = st.task_spec(st.tasks[0])

@@ -20,9 +20,9 @@ import math
 import numpy as np
 import pytest
 
-from exuwalker.gait import find_fixed_point
-from exuwalker.params import model_from_dict
-from exuwalker.formulations.bodies import StepMap
+from exuwalker.analysis.shooting import find_fixed_point
+from exuwalker.walker.params import model_from_dict
+from exuwalker.exudyn.bodies import StepMap
 
 GAMMA = 0.009
 LONG = dict(theta=0.2003109, theta_dot=-0.1998325, period=3.8825, mult=0.5891)

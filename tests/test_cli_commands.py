@@ -14,9 +14,9 @@ import yaml
 
 from exuwalker import cli
 from exuwalker.cli import main
-from exuwalker.formulations import make_step_map
+from exuwalker.exudyn import make_step_map
 from exuwalker.hybrid.stepmap import walk
-from exuwalker.params import load_model
+from exuwalker.walker.params import load_model
 
 ROOT = Path(__file__).resolve().parent.parent
 NOMINAL = ROOT / "models" / "nominal_stop.yaml"

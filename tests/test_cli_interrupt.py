@@ -33,8 +33,8 @@ def _cpu_seconds(pid: int) -> float:
 def import_cpu():
     """CPU time [s] a process takes to import everything a command needs."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    subprocess.run([sys.executable, "-c", "import exuwalker.cli, exuwalker.gait, exuwalker.validate, "
-                    "exuwalker.render, exuwalker.formulations, exuwalker.reference, exudyn"], check=True)
+    subprocess.run([sys.executable, "-c", "import exuwalker.cli, exuwalker.analysis.shooting, exuwalker.validate, "
+                    "exuwalker.render, exuwalker.exudyn, exuwalker.reference, exudyn"], check=True)
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from exuwalker.cli import main
-from exuwalker.formulations import formulation_of, make_step_map
-from exuwalker.formulations.bodies import StepMap
-from exuwalker.formulations.tree import TreeStepMap
-from exuwalker.params import load_model
+from exuwalker.exudyn import formulation_of, make_step_map
+from exuwalker.exudyn.bodies import StepMap
+from exuwalker.exudyn.tree import TreeStepMap
+from exuwalker.walker.params import load_model
 
 from conftest import NOMINAL, ROOT
 

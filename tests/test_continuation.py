@@ -16,9 +16,10 @@ import math
 import numpy as np
 import pytest
 
-from exuwalker.gait import SlopeFrameMap, continue_branch, find_fixed_point, find_period_two
-from exuwalker.params import load_model
-from exuwalker.formulations.bodies import StepMap
+from exuwalker.analysis.continuation import SlopeFrameMap, continue_branch
+from exuwalker.analysis.shooting import find_fixed_point, find_period_two
+from exuwalker.walker.params import load_model
+from exuwalker.exudyn.bodies import StepMap
 from conftest import NOMINAL
 from test_classical import garcia_params, section_state
 

@@ -4,10 +4,10 @@ stability that could not be computed, impacts with no consistent impulse (both f
 import numpy as np
 import pytest
 
-from exuwalker.gait import find_fixed_point
-from exuwalker.params import load_model
+from exuwalker.analysis.shooting import find_fixed_point
+from exuwalker.walker.params import load_model
 from exuwalker.reference import ReferenceWalker
-from exuwalker.results import StepResult
+from exuwalker.hybrid.results import StepResult
 
 from conftest import NOMINAL
 
@@ -79,7 +79,7 @@ def test_reference_impact_without_a_consistent_impulse_is_a_failure(monkeypatch)
 
 
 def test_exudyn_impact_without_a_consistent_impulse_is_a_failure(monkeypatch):
-    from exuwalker.formulations import bodies
+    from exuwalker.exudyn import bodies
     p = load_model(NOMINAL)
     P = bodies.StepMap(p)
     monkeypatch.setattr(bodies, "plastic_impact", _raise_impact)

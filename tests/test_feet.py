@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from exuwalker.feet import ArcChainFoot, ArcFoot, PointsFoot, FootError
+from exuwalker.walker.feet import ArcChainFoot, ArcFoot, PointsFoot, FootError
 
 from conftest import wavy_sole_points
 

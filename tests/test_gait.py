@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from exuwalker.params import load_model
-from exuwalker.formulations.bodies import StepMap
+from exuwalker.walker.params import load_model
+from exuwalker.exudyn.bodies import StepMap
 from exuwalker.hybrid.stepmap import walk
-from exuwalker.gait import find_fixed_point
+from exuwalker.analysis.shooting import find_fixed_point
 from exuwalker.cli import main
 from conftest import NOMINAL
 
@@ -118,7 +118,7 @@ def test_newton_that_stalls_on_the_maps_noise_floor():
     designs): Newton cannot get |P(x) - x| (8 components, ~3e-7) below tol = 1e-7. Without
     stall_tol it reports no gait; with stall_tol = 1e-6 it accepts the point, says so, and
     the point lies within the noise of x*."""
-    from exuwalker.results import StepResult
+    from exuwalker.hybrid.results import StepResult
 
     def P(x, record=False):
         x = np.asarray(x, float)
@@ -139,7 +139,7 @@ def test_newton_that_stalls_on_the_maps_noise_floor():
 def _jumping_map(A, jump_at, jump=1e-4):
     """P(x) = A x + a jump of ``jump`` in every component where x[0] passes ``jump_at`` (a
     frozen step schedule's jump, seen ~1e-4 within a 1e-5 perturbation)."""
-    from exuwalker.results import StepResult
+    from exuwalker.hybrid.results import StepResult
 
     def P(x, record=False):
         x = np.asarray(x, float)
@@ -153,7 +153,7 @@ def test_a_jacobian_spoilt_by_a_jump_of_the_map_is_caught_and_differenced_again(
     forward difference of column 0 at 1e-5 (|lambda| comes out far from 1.2); the check of
     the leading eigenpair along its eigenvector catches it and the difference at 1e-6 (which
     does not reach the jump) gives 1.2; with the jump within 1e-7 stability is unknown."""
-    from exuwalker.gait import checked_jacobian, eigenpair_residual, jacobian, multipliers
+    from exuwalker.analysis.shooting import checked_jacobian, eigenpair_residual, jacobian, multipliers
     rng = np.random.default_rng(3)
     Q = np.linalg.qr(rng.normal(size=(8, 8)))[0]
     A = Q @ np.diag([1.2, 0.5, 0.4, 0.3, 0.2, 0.1, 0.05, 0.0]) @ Q.T
@@ -175,7 +175,7 @@ def test_a_jacobian_spoilt_by_a_jump_of_the_map_is_caught_and_differenced_again(
 
 def _shoot_counting_jacobians(P, x0, jacobian0=None):
     """gait.shoot of P from x0 (no multipliers) and the finite-difference Jacobians it took."""
-    from exuwalker import gait
+    from exuwalker.analysis import shooting as gait
     calls = []
     orig = gait.jacobian
 
@@ -196,8 +196,8 @@ def test_a_newton_that_stalls_again_after_a_fresh_jacobian_gives_up():
     A Jacobian that stopped giving descent is recomputed at most MAX_JACOBIAN_REFRESHES
     times (the old rule recomputed it 4 times here, 8 walking steps each on the walker),
     and the reason says so."""
-    from exuwalker import gait
-    from exuwalker.results import StepResult
+    from exuwalker.analysis import shooting as gait
+    from exuwalker.hybrid.results import StepResult
 
     def P(x, record=False):
         x = np.asarray(x, float)
@@ -250,7 +250,7 @@ def test_a_newton_whose_trial_steps_fail_gives_up_without_a_fresh_jacobian():
     gives up at once, with the failure as its reason, and no Jacobian is recomputed (on the
     walker none of 131 such refreshes led to a gait: gait.MAX_JACOBIAN_REFRESHES); one whose
     trial steps succeed without descent still gets its refresh (the test above)."""
-    from exuwalker.results import StepResult
+    from exuwalker.hybrid.results import StepResult
 
     def P(x, record=False):
         x = np.asarray(x, float)

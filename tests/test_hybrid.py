@@ -6,13 +6,13 @@ import math
 import numpy as np
 import pytest
 
-from exuwalker.formulations.bodies import StepMap
-from exuwalker.hybrid.guards import (DOWN, UP, FailureRules, cap_guard, classify_touchdown, toe_off_guard,
-                                     touchdown_guard)
+from exuwalker.exudyn.bodies import StepMap
+from exuwalker.walker.guards import DOWN, UP
+from exuwalker.walker.guards import FailureRules, cap_guard, classify_touchdown, toe_off_guard, touchdown_guard
 from exuwalker.hybrid.impact import ImpactError, OneSided, plastic_impact
 from exuwalker.hybrid.phase import PhaseBackend, Window, hermite3, locate_crossing, run_phase
-from exuwalker.formulations.bodies import main_window_end
-from exuwalker.params import load_model
+from exuwalker.exudyn.bodies import main_window_end
+from exuwalker.walker.params import load_model
 
 from conftest import NOMINAL
 
@@ -325,7 +325,7 @@ def test_energy_rate_of_exudyn_rhs_is_zero_without_damping():
 def test_error_in_a_foot_user_function_propagates(monkeypatch):
     """A programming error inside a Python foot constraint user function (general curve),
     called by Exudyn's Newton loop, must surface as that error, not as a solver failure."""
-    from exuwalker import exudyn_feet
+    from exuwalker.exudyn import feet_items as exudyn_feet
     original = exudyn_feet.CurveFeet._user_functions
 
     def patched(self, w, leg):
@@ -388,7 +388,7 @@ def test_constraint_monitors_match_the_recorded_trajectory():
     resampling of every sample): swing-foot clearance in single stance, from where the foot
     comes down again (DIP below its highest gap so far) to the knee strike, and the stance
     knee's margin to the collapse limit."""
-    from exuwalker.hybrid.guards import DIP
+    from exuwalker.walker.guards import DIP
     p = load_model(NOMINAL)
     r = StepMap(p)(np.array(p.x0), record=True)
     assert r.ok
@@ -469,7 +469,7 @@ def test_schedule_replay_proposes_the_recorded_steps():
     walking step of the first design). Counted on the walker itself: Newton solves (one
     Jacobian each, rejected steps included) = accepted steps, and the controlled phases'
     accepted steps = the recorded schedule's length."""
-    import exuwalker.model as model_module
+    import exuwalker.exudyn.system as model_module
     p = load_model(NOMINAL.parent / "nominal_stop.yaml")
     P = StepMap(p)
     n = dict(solves=0, reports=0, runs=0)
@@ -539,7 +539,7 @@ def test_schedule_replay_runs_unchecked_and_checks_its_tail():
     every step. Past the schedule's end (a start far from the frozen one, as in
     test_frozen_map_far_from_its_schedule_keeps_the_tolerance) the tail's error control checks
     every tentative step."""
-    import exuwalker.formulations.bodies as bodies_module
+    import exuwalker.exudyn.bodies as bodies_module
     from exuwalker.hybrid import error_control
     p = load_model(NOMINAL.parent / "nominal_stop.yaml", slope_deg=-2.5, **{"knee.damping": 1.78})
     x = np.array([0.15686852741343948, 2.6726756560724125e-05, -0.38951704050518254, 0.0007793063941567085,

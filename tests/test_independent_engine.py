@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from exuwalker.engines.mujoco_walker import MujocoWalker, compare_with_engine
-from exuwalker.params import model_from_dict
+from exuwalker.walker.params import model_from_dict
 from exuwalker.reference import ReferenceWalker
 
 #: the nominal walker of 2026-12 with eq. (2) caps passing no impulse (cap_in_impact: free), and

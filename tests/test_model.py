@@ -1,7 +1,7 @@
-"""The Exudyn model (exuwalker.model / exuwalker.formulations.bodies) against exact mechanical facts.
+"""The Exudyn model (exuwalker.exudyn.system / exuwalker.exudyn.bodies) against exact mechanical facts.
 
 Each test recomputes a quantity independently of the code under test (from the recorded
-trajectory with the pure geometry of exuwalker.feet, or from first principles) and compares.
+trajectory with the pure geometry of exuwalker.walker.feet, or from first principles) and compares.
 Tolerances are argued in the comments from the integrator (index-3 generalized-alpha,
 Newton to 1e-10) and the model; they were not tuned to the measured values, which are quoted
 for reference (Exudyn 1.13.6, 2 cores).
@@ -11,9 +11,9 @@ import math
 import numpy as np
 import pytest
 
-from exuwalker.feet import ArcChainFoot, rolling_foot
-from exuwalker.params import load_model, model_from_dict
-from exuwalker.formulations.bodies import StepMap
+from exuwalker.walker.feet import ArcChainFoot, rolling_foot
+from exuwalker.walker.params import load_model, model_from_dict
+from exuwalker.exudyn.bodies import StepMap
 
 from conftest import NOMINAL, wavy_sole_points
 
@@ -388,7 +388,7 @@ def test_fixed_point_converges_with_step_size(nominal):
     h = 1e-3 fixed point is off by ~6e-4 rad/s in theta2_dot and ~1.2e-3 rad/s in psi2_dot
     (4e-4 of |psi2_dot| = 2.84 rad/s). Bounds: every component of x*(1e-3) - x*(2.5e-4) and of
     x*(5e-4) - x*(2.5e-4) below 2e-3 (rad, rad/s), period within 1e-4 s."""
-    from exuwalker.gait import find_fixed_point
+    from exuwalker.analysis.shooting import find_fixed_point
     xs, T = [], []
     x = nominal.x0.copy()
     for h in (1e-3, 5e-4, 2.5e-4):

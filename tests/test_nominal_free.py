@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from conftest import ROOT
-from exuwalker.gait import gait_metrics, jacobian, multipliers
-from exuwalker.params import load_model
+from exuwalker.analysis.shooting import gait_metrics, jacobian, multipliers
+from exuwalker.walker.params import load_model
 from exuwalker.reference import ReferenceWalker
 
 MODEL = ROOT / "models" / "nominal.yaml"
@@ -103,7 +103,7 @@ def test_default_exudyn_step_returns_to_the_shipped_state(model):
     within its own error estimate x 3, and that estimate is below 1e-4: the shipped model
     needs no solver settings. Measured: 4.8e-5, estimate 4.8e-5 (2026-12-15; the fixed point of
     the default map is 1.3e-5 from the shipped one, its estimate 2.5e-5)."""
-    from exuwalker.formulations.bodies import StepMap
+    from exuwalker.exudyn.bodies import StepMap
     P = StepMap(model)
     r = P(model.x0, record=False)
     assert r.ok, r.reason

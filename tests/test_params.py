@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import yaml
 
-from exuwalker.params import ModelError, load_model, model_from_dict
+from exuwalker.walker.params import ModelError, load_model, model_from_dict
 from exuwalker.cli import main
 from conftest import NOMINAL
 
@@ -85,7 +85,7 @@ def test_cli_invalid_yaml_and_missing_file(tmp_path, capsys):
 
 
 # ----------------------------------------------------------------------------- the safe YAML loader
-from exuwalker.params import MAX_YAML_BYTES, load_yaml_text, read_yaml
+from exuwalker.walker.params import MAX_YAML_BYTES, load_yaml_text, read_yaml
 
 
 def test_yaml_12_floats_are_numbers_and_quoted_numbers_stay_strings():

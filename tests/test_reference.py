@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from exuwalker.params import load_model, model_from_dict
+from exuwalker.walker.params import load_model, model_from_dict
 from exuwalker.reference import ReferenceWalker
-from exuwalker.results import FAILURES
+from exuwalker.hybrid.results import FAILURES
 
 NOMINAL = Path(__file__).resolve().parents[1] / "models" / "nominal_stop.yaml"
 ARC = {"type": "arc", "radius": 0.11, "center": [0.032, -0.165]}

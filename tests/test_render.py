@@ -8,9 +8,9 @@ import pytest
 from PIL import Image
 
 from exuwalker import render
-from exuwalker.feet import make_foot
-from exuwalker.params import load_model
-from exuwalker.results import Trajectory
+from exuwalker.walker.feet import make_foot
+from exuwalker.walker.params import load_model
+from exuwalker.hybrid.results import Trajectory
 
 MODEL = Path(__file__).resolve().parents[1] / "models" / "nominal_stop.yaml"
 
@@ -19,7 +19,7 @@ MODEL = Path(__file__).resolve().parents[1] / "models" / "nominal_stop.yaml"
 def walk():
     """Two recorded steps of the nominal walker, legs kept physical (leg 1 = columns 2, 3),
     the first step on its own, and the physical-leg events (time, label)."""
-    from exuwalker.formulations.bodies import StepMap
+    from exuwalker.exudyn.bodies import StepMap
     p = load_model(MODEL)
     P = StepMap(p)
     x, parts, events, t0, x0 = p.x0, [], [], 0.0, 0.0

@@ -14,10 +14,10 @@ import math
 import numpy as np
 import pytest
 
-from exuwalker import gait
-from exuwalker.formulations import make_step_map
-from exuwalker.hybrid.guards import PASSING
-from exuwalker.params import load_model
+from exuwalker.analysis import shooting as gait
+from exuwalker.exudyn import make_step_map
+from exuwalker.walker.guards import PASSING
+from exuwalker.walker.params import load_model
 
 from conftest import NOMINAL
 

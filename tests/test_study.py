@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 from exuwalker.cli import main
-from exuwalker.params import ModelError
+from exuwalker.walker.params import ModelError
 from exuwalker.study import load_results, load_study, run_study, task_rows
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -411,7 +411,7 @@ def test_step_map_cache_key_includes_the_model_folder(tmp_path):
     """Two models with the same relative foot file name in different folders get their own
     step maps (WalkerParams compare equal: only the folder differs)."""
     import numpy as np
-    from exuwalker.params import load_model
+    from exuwalker.walker.params import load_model
     from exuwalker.study import worker
     from conftest import wavy_sole_points
     pts = np.array(wavy_sole_points())
@@ -561,7 +561,7 @@ def test_two_concurrent_runs_on_one_folder(tmp_path):
 def test_a_study_can_select_the_fixed_step_map(tmp_path):
     """model_overrides: {solver.tolerance: null} (the expert override of docs/model.md) is
     accepted and reaches the base model; other non-scalar values are still refused."""
-    from exuwalker.params import ModelError
+    from exuwalker.walker.params import ModelError
     from exuwalker.study import load_study
     st = load_study(write(tmp_path, small(model_overrides={"solver.tolerance": None})))
     assert st.base.solver.tolerance is None

@@ -1,12 +1,12 @@
-"""The tangent Jacobian of the Exudyn step map (exuwalker.exudyn_tangent) against finite
+"""The tangent Jacobian of the Exudyn step map (exuwalker.exudyn.tangent) against finite
 differences of the same frozen map: the residual derivatives Exudyn leaves out, one step's
 DP, and that taking the tangent leaves the step map unchanged."""
 import numpy as np
 import pytest
 
-from exuwalker import gait
-from exuwalker.exudyn_tangent import StepTangent
-from exuwalker.params import load_model
+from exuwalker.analysis import shooting as gait
+from exuwalker.exudyn.tangent import StepTangent
+from exuwalker.walker.params import load_model
 from exuwalker.study.worker import step_map
 
 from conftest import NOMINAL
@@ -135,7 +135,7 @@ def test_kernels_compile_where_no_cache_folder_is_writable():
     """The compiled kernels fall back to numba without its disk cache where it has no folder to
     write to (here: a function whose file numba cannot place, as in a read-only install with a
     read-only home), instead of failing at import."""
-    from exuwalker.exudyn_tangent import _compiled
+    from exuwalker.exudyn.tangent import _compiled
     scope = {}
     exec("def twice(x):\n    return 2.0 * x\n", scope)      # defined in '<string>': no cache locator
     assert _compiled(scope["twice"])(1.5) == 3.0

@@ -1,17 +1,17 @@
-"""The point-foot fast path (exuwalker.formulations.tree, solver.formulation: tree) against the
+"""The point-foot fast path (exuwalker.exudyn.tree, solver.formulation: tree) against the
 five-body Exudyn model, exact conservation, and Drake's compass-gait limit cycle."""
 
 import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from exuwalker.feet import rolling_foot
-from exuwalker.kinematics import swing_foot_gap
-from exuwalker.params import load_model, model_from_dict
-from exuwalker.formulations import make_step_map
-from exuwalker.formulations.bodies import StepMap
-from exuwalker.formulations.tree import TreeStepMap
-from exuwalker.gait import find_fixed_point
+from exuwalker.walker.feet import rolling_foot
+from exuwalker.walker.kinematics import swing_foot_gap
+from exuwalker.walker.params import load_model, model_from_dict
+from exuwalker.exudyn import make_step_map
+from exuwalker.exudyn.bodies import StepMap
+from exuwalker.exudyn.tree import TreeStepMap
+from exuwalker.analysis.shooting import find_fixed_point
 
 from conftest import NOMINAL, ROOT
 

@@ -4,8 +4,8 @@ import json
 import numpy as np
 import pytest
 
-from exuwalker.params import load_model, model_from_dict
-from exuwalker.results import hermite_resample
+from exuwalker.walker.params import load_model, model_from_dict
+from exuwalker.hybrid.results import hermite_resample
 from exuwalker.validate import validate_model
 from exuwalker.cli import main
 from conftest import NOMINAL
@@ -74,7 +74,7 @@ def test_double_stance_and_toe_off_agree_with_reference():
     steps, damped out to 1e-5 J by toe off (measured)."""
     from test_reference import _double_stance_start, _model
     from exuwalker.reference import ReferenceWalker
-    from exuwalker.formulations.bodies import StepMap
+    from exuwalker.exudyn.bodies import StepMap
     p = _model(load_model(NOMINAL), **{"knee.damping": 0.0})
     w = ReferenceWalker(p)
     x = _double_stance_start(w, 0.15, -0.5)

@@ -2,8 +2,8 @@
 paper's MSC Adams model (Sec. III).
 
 It shares nothing with the Exudyn model or the reference formulation except the parameter
-record (:func:`exuwalker.params.load_model`) and the pure sole geometry of
-:mod:`exuwalker.feet`. Everything else -- bodies, joints, contact, kneecaps, integration and
+record (:func:`exuwalker.walker.params.load_model`) and the pure sole geometry of
+:mod:`exuwalker.walker.feet`. Everything else -- bodies, joints, contact, kneecaps, integration and
 event detection -- is MuJoCo or written here. ``import mujoco`` happens only in this module,
 when a walker is built (the optional extra ``validation``).
 
@@ -17,7 +17,7 @@ Model (docs/validation.md, "Independent engine (MuJoCo)")
   with the COM l_a below the hip; shank m_b, I_b with the COM at (l_bx, -l_b) in the shank
   frame. The hip inertia I decouples (free hip axis): the hip body has no rotation.
 * Feet: the sole is a circular arc (centre c, radius r in the shank frame, from
-  :func:`exuwalker.feet.rolling_foot`); a planar circle rolling on a line is a sphere of radius
+  :func:`exuwalker.walker.feet.rolling_foot`); a planar circle rolling on a line is a sphere of radius
   r at c touching the plane (one contact point, straight below the centre). The contact must
   stay on the sole's angular range [heel, toe]; every sample with contact outside it is
   counted and reported (``outside_sole``).
@@ -45,7 +45,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..feet import ArcFoot, PointFoot, rolling_foot
+from ..walker.feet import ArcFoot, PointFoot, rolling_foot
 
 __all__ = ["MujocoWalker", "EngineRun", "DEFAULT_FRICTION", "DEFAULT_DAMPING_RATIO", "mujoco_available",
            "auto_timestep", "rigid_walk", "compare_runs", "compare_with_engine", "foot_circle"]
@@ -515,7 +515,7 @@ def compare_runs(run: EngineRun, rigid) -> dict:
     """max |engine - rigid| of eq. (1)'s coordinates over the common time span (rigid resampled
     at the engine's sample times, cubic Hermite), per-step heel-strike and knee-strike time
     differences, and pre-impact section-state differences (physical legs tracked)."""
-    from ..results import hermite_resample
+    from ..hybrid.results import hermite_resample
     A = rigid.trajectory
     t_end = min(run.t[-1], A.t[-1])
     sel = run.t <= t_end

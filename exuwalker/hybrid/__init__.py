@@ -7,10 +7,14 @@ Events are located, an *action* (switch a mode, release a foot, the heel-strike 
 is applied, and the integration restarts. The *step map* P takes the section state x of
 eq. (6) just after a heel strike to the state just after the next one.
 
-- :mod:`.guards`: :class:`Guard` and the failure rules (fall, knee collapse, lift-off, slip).
-- :mod:`.phase`: one phase integrator (integrate, watch the guards, locate, hand back).
+- :mod:`.guards`: :class:`Guard`, a witness function with a direction.
+- :mod:`.phase`: one phase integrator (integrate, watch the guards and a :class:`PhaseRules`,
+  locate, hand back).
 - :mod:`.impact`: the plastic impact with one-sided rows (KKT system, consistent subset).
-- :mod:`.stepmap`: :class:`StepFailure`, the step-map protocol, :func:`relabel`, :func:`walk`.
+- :mod:`.error_control`: the local error control and the frozen step schedule.
+- :mod:`.results`: :class:`Event`, :class:`Trajectory`, :class:`StepResult`.
+- :mod:`.stepmap`: :class:`StepFailure`, the step-map protocol, :func:`walk`.
 
-Nothing here imports Exudyn or a formulation.
+Nothing here knows a thigh or a kneecap (the walker's guards and failure rules are in
+:mod:`exuwalker.walker.guards`), nor imports Exudyn or a formulation.
 """

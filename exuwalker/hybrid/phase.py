@@ -13,14 +13,26 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, Optional, Sequence
+from typing import Callable, Optional, Protocol, Sequence
 
 import numpy as np
 
-from .guards import FailureRules, Guard
+from .guards import Guard
 from .stepmap import StepFailure
 
-__all__ = ["PhaseBackend", "PhaseEnd", "Window", "run_phase", "locate_crossing", "hermite3"]
+__all__ = ["PhaseBackend", "PhaseEnd", "PhaseRules", "Window", "run_phase", "locate_crossing", "hermite3"]
+
+
+class PhaseRules(Protocol):
+    """The failure rules a phase is watched by (the walker's are
+    :class:`exuwalker.walker.guards.FailureRules`): ``start_phase(w)`` at the phase's first
+    witness; ``check(w, forces)`` after every time step and at a located event: ``(code, reason)``
+    of the first rule the witness breaks, or None (``forces``: the force witnesses are
+    settled and count)."""
+
+    def start_phase(self, w: Optional[dict] = None) -> None: ...
+
+    def check(self, w: dict, forces: bool = True): ...
 
 
 @dataclass
@@ -66,7 +78,7 @@ class PhaseEnd:
     t: float
 
 
-def run_phase(samples: list, backend: PhaseBackend, guards: Sequence[Guard], rules: FailureRules,
+def run_phase(samples: list, backend: PhaseBackend, guards: Sequence[Guard], rules: PhaseRules,
               windows: Sequence[Window], event_tolerance: float, dt_min: float,
               classify: Optional[Callable] = None, bracket_from_previous: bool = True,
               max_steps: Optional[int] = None, end_ok: bool = False,

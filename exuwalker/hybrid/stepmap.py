@@ -1,9 +1,9 @@
-"""The step map: its failure type, its protocol, leg relabelling and multi-step walks.
+"""The step map: its failure type, its protocol and multi-step walks.
 
 A step map P takes the section state x of eq. (6) just after a heel strike of leg 1 (leg 1 in
-stance) and returns a :class:`~exuwalker.results.StepResult` just after the next heel strike,
+stance) and returns a :class:`~exuwalker.hybrid.results.StepResult` just after the next heel strike,
 legs relabelled (leg 1 again in stance), or a failed result with its reason. Every formulation
-implements :class:`StepMapProtocol`; :func:`exuwalker.formulations.make_step_map` creates the
+implements :class:`StepMapProtocol`; :func:`exuwalker.exudyn.make_step_map` creates the
 one a model asks for.
 """
 from __future__ import annotations
@@ -12,14 +12,14 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from ..results import StepResult, Trajectory
+from .results import StepResult, Trajectory
 
-__all__ = ["StepFailure", "StepMapProtocol", "relabel", "Walk", "walk", "finish_step"]
+__all__ = ["StepFailure", "StepMapProtocol", "Walk", "walk", "finish_step"]
 
 
 class StepFailure(Exception):
     """A physical or solver outcome that ends a step: ``code`` (a key of
-    :data:`~exuwalker.results.FAILURES`), ``reason`` (the real message) and time ``t`` [s] from
+    :data:`~exuwalker.hybrid.results.FAILURES`), ``reason`` (the real message) and time ``t`` [s] from
     the step start. Raised inside a step map and returned as a failed StepResult; programming
     errors are never turned into this."""
 
@@ -38,12 +38,6 @@ class StepMapProtocol(Protocol):
     p: object
 
     def __call__(self, x, record: bool = True) -> StepResult: ...
-
-
-def relabel(x):
-    """Exchange legs 1 and 2 in a state of eq. (6)."""
-    x = np.asarray(x, float)
-    return x[[2, 3, 0, 1, 6, 7, 4, 5]]
 
 
 def finish_step(res, events, record, trajectory, monitors=None):

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from ..feet import ArcFoot, PointFoot, PointsFoot, make_foot
+from ..walker.feet import ArcFoot, PointFoot, PointsFoot, make_foot
 
 __all__ = ["ReferenceDynamics", "GROUND_GAP", "GROUND_VN", "PENETRATION", "CAP_ENGAGED_TOL"]
 

@@ -48,7 +48,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ..hybrid.stepmap import StepFailure
-from ..results import FAILURES, Event, StepResult, Trajectory
+from ..hybrid.results import FAILURES, Event, StepResult, Trajectory
 from .dynamics import GROUND_GAP, GROUND_VN, PENETRATION, ReferenceDynamics
 from .impact import reference_impact
 

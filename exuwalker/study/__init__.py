@@ -11,10 +11,9 @@ The layer, along its seams (docs/studies.md, docs/architecture.md "Study layer")
 * :mod:`.runner`    :func:`run_study` ties them together
 * :mod:`.maps`      map data of a results folder (no drawing; :mod:`exuwalker.render` draws)
 
-``render_study`` is the renderer's (:func:`exuwalker.render.render_study`), re-exported here
-lazily so that the study layer does not import the rendering code.
+The study layer draws nothing: :func:`exuwalker.render.render_study` draws a results folder.
 """
-from ..params import ModelError
+from ..walker.params import ModelError
 from .maps import load_results, study_maps, task_rows, windows
 from .runner import StudySummary, run_study
 from .schema import StudyFile
@@ -22,13 +21,7 @@ from .tasks import Study, load_study
 from .worker import run_task
 
 __all__ = ["StudyFile", "Study", "StudySummary", "load_study", "run_task", "run_study", "load_results",
-           "study_maps", "render_study", "task_rows", "windows", "StudyError"]
+           "study_maps", "task_rows", "windows", "StudyError"]
 
 StudyError = ModelError
 
-
-def __getattr__(name):
-    if name == "render_study":
-        from ..render import render_study
-        return render_study
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -16,7 +16,7 @@ import sys
 import threading
 import time
 
-from ..params import ModelError
+from ..walker.params import ModelError
 from . import worker
 
 __all__ = ["make_executor", "SerialExecutor", "PoolExecutor", "DaskExecutor", "CONNECT_TIMEOUT_S"]
@@ -153,7 +153,7 @@ class PoolExecutor:
         from concurrent.futures import ProcessPoolExecutor
         if "forkserver" in mp.get_all_start_methods():
             ctx = mp.get_context("forkserver")
-            ctx.set_forkserver_preload(["exuwalker.study.worker", "exuwalker.formulations.bodies"])
+            ctx.set_forkserver_preload(["exuwalker.study.worker", "exuwalker.exudyn.bodies"])
             _start_forkserver_sigint_blocked()
         else:
             ctx = mp.get_context("spawn")

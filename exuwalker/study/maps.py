@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io import parse_yaml
-from ..params import ModelError, model_from_dict
+from ..walker.params import ModelError, model_from_dict
 from .schema import axis_values
 from .store import ResultsStore
 from .tasks import axis_info, canonical_name, study_from_text

@@ -9,7 +9,7 @@ from typing import Annotated, Any, Literal, Optional, Union
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError, model_validator
 
-from ..params import ModelError, format_validation_error
+from ..walker.params import ModelError, format_validation_error
 
 __all__ = ["StudyFile", "Boundaries", "Range", "Axis", "Grid2D", "Slopes", "Search", "Record", "parse_study",
            "axis_values", "slope_count", "slope_grid", "MAX_VALUES", "MAX_SLOPES"]

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Optional
 
 from ..io import load_yaml, parse_yaml
-from ..params import ModelError, WalkerParams, load_model, shipped_model
+from ..walker.params import ModelError, WalkerParams, load_model, shipped_model
 from .schema import Axis, Range, StudyFile, axis_values, parse_study, slope_grid
 
 __all__ = ["Study", "load_study", "canonical_name", "MAX_TASKS"]
@@ -20,7 +20,7 @@ MAX_TASKS = 100_000
 
 def canonical_name(name: str) -> str:
     """The dotted model-file name of a parameter given by its dotted name or paper symbol."""
-    from ..params import _PAPER_NAMES
+    from ..walker.params import _PAPER_NAMES
     return _PAPER_NAMES.get(name, name)
 
 

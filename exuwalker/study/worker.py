@@ -32,9 +32,9 @@ from typing import Optional
 import numpy as np
 import yaml
 
-from ..gait import find_fixed_point
-from ..kinematics import swing_foot_gap
-from ..params import model_from_dict
+from ..analysis.shooting import find_fixed_point
+from ..walker.kinematics import swing_foot_gap
+from ..walker.params import model_from_dict
 from .tasks import canonical_name
 
 __all__ = ["run_task", "step_map", "INTERRUPTED", "check_interrupt"]
@@ -75,7 +75,7 @@ def _map_key(params):
 
 def step_map(params):
     """The worker's StepMap for ``params`` (built once, reused; LRU of 64)."""
-    from ..formulations import make_step_map
+    from ..exudyn import make_step_map
     key = _map_key(params)
     P = _MAPS.get(key)
     if P is None:
@@ -366,7 +366,7 @@ def _evaluator(spec, map_at, extra_rows):
     """evaluate(slope, warm, full, source) -> Point for boundaries.trace_value: the gait at
     ``slope`` [deg] warm-started from the Point ``warm`` (its fixed point turned with the
     ground, its Jacobian), with multipliers if ``full``; every solve becomes a row."""
-    from .boundaries import failure_code, point_of
+    from ..analysis.boundaries import failure_code, point_of
     task, search, record = spec["task"], spec["search"], spec["record"]
 
     def evaluate(slope, warm, full=True, source="locate", behind=None):
@@ -466,7 +466,7 @@ def _lagrange(nodes, s):
 
 def _estimator(map_at, spec):
     """estimate(point) -> error_estimate dict of a stable gait found by the evaluator."""
-    from ..gait import estimate_errors
+    from ..analysis.shooting import estimate_errors
 
     def estimate(pt):
         check_interrupt()
@@ -482,7 +482,7 @@ def _estimator(map_at, spec):
 
 def _period_two(map_at, spec):
     """period_two(point) -> stability of the period-two gait found past a period doubling."""
-    from ..gait import find_period_two
+    from ..analysis.shooting import find_period_two
 
     def period_two(pt):
         check_interrupt()
@@ -506,7 +506,7 @@ def _wants_period_two(spec) -> bool:
 
 
 def _boundaries(spec, scan) -> dict:
-    from .boundaries import point_of
+    from ..analysis.boundaries import point_of
     coarse = []
     for j, (g, _, from_slope) in scan.tried.items():
         pt = point_of(spec["slopes"][j], g, True, scan.rows[j])
@@ -595,7 +595,7 @@ def _seed_pass(spec) -> dict:
       gait: farther than 1e-3 (rad, rad/s) is a second, coexisting gait (two ways to walk),
       whose window (if it is stable) is traced by marching along the slope and marked
       ``branch: coexisting``."""
-    from .boundaries import point_of, window_contains
+    from ..analysis.boundaries import point_of, window_contains
     task, record = spec["task"], spec["record"]
     map_at = _map_at(spec)
     extra_rows: list = []
@@ -656,7 +656,7 @@ def _seed_pass(spec) -> dict:
 def _trace_value(pts, evaluate, spec, map_at, dip_margin, done=None):
     """boundaries.trace_value with this task's settings (tolerance, error estimates, period
     two)."""
-    from .boundaries import trace_value
+    from ..analysis.boundaries import trace_value
     opts = spec["boundaries"]
     return trace_value(pts, evaluate, opts["slope_tol_deg"], dip_margin=dip_margin,
                        estimate=_estimator(map_at, spec) if opts["error_estimate"] else None,
@@ -729,7 +729,7 @@ def _probe(spec) -> dict:
     """A probe of the closing pass: at an intermediate parameter value (``task.changes``),
     solve from the window of the value next to it (``probe_hints``: boundaries.window_hints);
     from a stable gait, trace its window (:func:`_march_window`)."""
-    from .boundaries import point_of, window_contains
+    from ..analysis.boundaries import point_of, window_contains
     task, record = spec["task"], spec["record"]
     map_at = _map_at(spec)
     extra_rows: list = []
@@ -755,8 +755,8 @@ def _arc(spec) -> dict:
     continuation (:func:`.arclength.trace_arc`) in the plane (axis coordinate of p: log10 on
     log axes, slope [deg]); every gait solved becomes a row. Returns rows and ``arc``: points
     [[p, slope], ...], how it ended, the landing slope at p_b against the end located there."""
-    from .arclength import ArcPoint, trace_arc
-    from .boundaries import ARC_MONITOR, point_of
+    from ..analysis.arclength import ArcPoint, trace_arc
+    from ..analysis.boundaries import ARC_MONITOR, point_of
     arc, task, search, record = spec["arc"], spec["task"], spec["search"], spec["record"]
     param, kind, log = arc["parameter"], arc["type"], arc["log"]
     ea, eb = arc["ends"]
@@ -867,7 +867,7 @@ def landing_at_located_end(pc, slope, chord, end, kind, tol) -> bool:
 
 def _point_from_row(r):
     """A first-pass point restored from its row (classification only: no warm start)."""
-    from .boundaries import Point, failure_code
+    from ..analysis.boundaries import Point, failure_code
     if not r.get("converged"):
         return Point(r["slope_deg"], "no_gait", failure=failure_code(r.get("reason", "")), reason=r.get("reason", ""))
     mult = r.get("multipliers")

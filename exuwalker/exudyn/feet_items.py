@@ -1,4 +1,4 @@
-"""The rolling feet of :class:`~exuwalker.model.ExudynWalker` as Exudyn items: one class per
+"""The rolling feet of :class:`~exuwalker.exudyn.system.ExudynWalker` as Exudyn items: one class per
 representation of the sole, behind one interface (:class:`FootItems`).
 
 - :class:`ArcFeet`: circular-arc and point feet (radius 0) from C++ items only. The shank node
@@ -9,7 +9,7 @@ representation of the sole, behind one interface (:class:`FootItems`).
   rolling on the hub as above; the hub moves when the contact passes to the next arc (the
   ``arc`` guards of the step).
 - :class:`CurveFeet`: any convex sole through an ObjectConnectorCoordinateVector with Python
-  constraint and Jacobian user functions (see :mod:`exuwalker.feet`).
+  constraint and Jacobian user functions (see :mod:`exuwalker.walker.feet`).
 
 Each is switched on in stance and off in swing (the paper's switching matrix W, eq. 4). The
 multipliers of a foot are its (tangential, normal) rows; ``t_sign`` is d(no-slip row)/dx.
@@ -246,7 +246,7 @@ class CurveFeet(FootItems):
 
     def _user_functions(self, w, leg):
         """Constraint g(q) (or J q_t at velocity level) and Jacobian J(q) of foot ``leg`` for
-        shank node coordinates q = [x, y, phi] (ground frame): see :mod:`exuwalker.feet`."""
+        shank node coordinates q = [x, y, phi] (ground frame): see :mod:`exuwalker.walker.feet`."""
         contact, (cx, cy) = w.foot.contact, w.node_shank_frame
         X0 = w.X0
         cos, sin = math.cos, math.sin
@@ -285,7 +285,7 @@ class CurveFeet(FootItems):
 def make_foot_items(foot, arc, constraint) -> FootItems:
     """The representation for a rolled sole ``foot`` (``arc`` = foot.as_arc() of the sole as
     given) under ``solver.foot_constraint``."""
-    from .feet import ArcChainFoot
+    from ..walker.feet import ArcChainFoot
     if isinstance(foot, ArcChainFoot):
         return ArcChainFeet(foot)
     if arc is not None and constraint != "general":

@@ -8,8 +8,8 @@ import numpy as np
 import exudyn as exu
 from exudyn import itemInterface as ei
 
-from .kinematics import rot
-from .model import CallbackGuard, solve_steps
+from ..walker.kinematics import rot
+from .system import CallbackGuard, solve_steps
 
 __all__ = ["ExudynTreeWalker"]
 

@@ -17,7 +17,7 @@ def formulation_of(params) -> str:
     f = getattr(params.solver, "formulation", "bodies")
     if f != "auto":
         return f
-    from ..feet import make_foot
+    from ..walker.feet import make_foot
     arc = make_foot(params).as_arc()
     return "tree" if (params.knee_locked and arc is not None and arc[1] == 0.0) else "bodies"
 

@@ -8,7 +8,7 @@ non-trivial |lambda| < 1 (the trivial ones, ~0, come from the impact constraints
 post-impact state). Period-k gaits use P^k.
 
 A step map is any callable ``P(x, record=False) -> StepResult``; this module never knows what
-a thigh is. Continuation (:func:`continue_branch`) needs a factory ``value -> step map``.
+a thigh is. Continuation is :mod:`exuwalker.analysis.continuation`.
 """
 from __future__ import annotations
 
@@ -20,11 +20,11 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
-from .hybrid.guards import clearance_watched
-from .results import StepResult, _plain
+from ..walker.guards import clearance_watched
+from ..hybrid.results import StepResult, _plain
 
-__all__ = ["GaitResult", "find_fixed_point", "multipliers", "gait_metrics", "continue_branch",
-           "BranchPoint", "estimate_errors"]
+__all__ = ["GaitResult", "find_fixed_point", "multipliers", "gait_metrics", "estimate_errors",
+           "find_period_two"]
 
 
 @dataclass
@@ -133,7 +133,7 @@ def jacobian(P, x, k=1, eps=1e-7, central=False, fx=None, failures=None):
 
 def tangent_jacobian(P, x, k=1, eps=1e-7, fx=None, failures=None):
     """DP^k at x from the step map's tangent (``P.tangent_jacobian``: one walking step with
-    its linearization, :mod:`exuwalker.exudyn_tangent`) where the map has one and k = 1 (call
+    its linearization, :mod:`exuwalker.exudyn.tangent`) where the map has one and k = 1 (call
     it on a frozen schedule), else the forward-difference :func:`jacobian`; also where the
     step takes a path the tangent does not cover."""
     tj = getattr(P, "tangent_jacobian", None)
@@ -538,7 +538,7 @@ def gait_metrics(P, r: StepResult) -> dict:
     sin|alpha|), cot_energy (energy lost / (weight x distance)), knee_strike_time [s],
     double_stance_time [s], min_clearance [m] (the smallest swing-foot gap in single stance from
     lift-off to the knee strike: the ``clearance`` monitor,
-    :data:`~exuwalker.hybrid.guards.MONITORS`, also without a recorded trajectory),
+    :data:`~exuwalker.walker.guards.MONITORS`, also without a recorded trajectory),
     knee_collapse_margin_deg (the smallest stance-knee angle above the collapse limit),
     friction_needed (peak |F_t|/F_n of the stance foot), impact_energy_loss [J]."""
     p = getattr(P, "p", None)
@@ -573,7 +573,7 @@ def gait_metrics(P, r: StepResult) -> dict:
 
 
 def _trajectory_clearance(tr, p, t_knee_strike) -> float:
-    """The clearance monitor (:func:`~exuwalker.hybrid.guards.clearance_watched`) on recorded
+    """The clearance monitor (:func:`~exuwalker.walker.guards.clearance_watched`) on recorded
     samples [m] (NaN if no sample is watched)."""
     rel = tr.contact_x[:, 1] - tr.contact_x[:, 0]
     flexed = np.maximum.accumulate(tr.q[:, 5] < p.psi0) & (not p.knee_locked)
@@ -586,136 +586,6 @@ def _trajectory_clearance(tr, p, t_knee_strike) -> float:
                         for g, gm, a, f, k in zip(gap, gap_max, rel, flexed, struck)])
     watched &= single
     return float(np.min(gap[watched])) if np.any(watched) else float("nan")
-
-
-@dataclass
-class BranchPoint:
-    """One point of a continuation: parameter ``value``, the gait found there, and flags."""
-    value: float
-    gait: GaitResult
-    bifurcation: str = ""       # "", "period_doubling", "fold", "neimark_sacker", "end"
-
-
-def continue_branch(make_map: Callable[[float], Callable], x0, values: Sequence[float],
-                    tol: float = 1e-9, on_point=None, **solve_options) -> list[BranchPoint]:
-    """Follow a gait branch over parameter ``values`` (e.g. slopes), warm-starting each Newton
-    solve from a linear extrapolation of the last two fixed points (the first two from x0
-    and the first fixed point) and reusing the last Jacobian. Flags loss of stability: a real
-    multiplier crossing -1 (period doubling), +1 (fold) or a complex pair leaving the unit
-    circle (Neimark-Sacker); a point whose multipliers could not be computed is flagged
-    "stability_unknown"; ends at the first value where no gait is found (flag "end").
-    ``solve_options`` go to :func:`find_fixed_point` (e.g. ``k=2``, ``stability_eps``).
-    For slope continuation wrap the step maps in :class:`SlopeFrameMap`, so that the state
-    (angles from the slope normal) keeps the feet on the new ground.
-    ``on_point(BranchPoint)`` is called as points arrive."""
-    out: list[BranchPoint] = []
-    solved: list[np.ndarray] = []
-    J = None
-    for v in values:
-        P = make_map(v)
-        if not solved:
-            guess = np.asarray(x0, float)
-        elif len(solved) == 1:
-            guess = solved[-1]
-        else:
-            guess = solved[-1] + (solved[-1] - solved[-2]) * _ratio(out, v)
-        g = find_fixed_point(P, guess, tol=tol, jacobian0=J, **solve_options)
-        if not g.converged and len(solved) >= 2:
-            g = find_fixed_point(P, solved[-1], tol=tol, **solve_options)
-        if not g.converged:
-            bp = BranchPoint(v, g, "end")
-            out.append(bp)
-            if on_point:
-                on_point(bp)
-            break
-        flag = ""
-        if g.multipliers is None:
-            flag = "stability_unknown"
-        else:
-            last = next((b_ for b_ in reversed(out) if b_.gait.multipliers is not None), None)
-            if last is not None:
-                flag = _classify(last.gait.multipliers, g.multipliers)
-        bp = BranchPoint(v, g, flag)
-        out.append(bp)
-        if on_point:
-            on_point(bp)
-        solved.append(g.fixed_point)
-        if g.jacobian is not None:
-            J = g.jacobian
-    return out
-
-
-def _ratio(out, v):
-    if len(out) < 2:
-        return 1.0
-    d1 = out[-1].value - out[-2].value
-    return (v - out[-1].value) / d1 if d1 else 1.0
-
-
-def _classify(lam_a, lam_b) -> str:
-    """Kind of stability change between two multiplier sets (sorted by modulus)."""
-    a, b = np.max(np.abs(lam_a)), np.max(np.abs(lam_b))
-    if (a < 1) == (b < 1):
-        return ""
-    z = lam_b[0] if b >= 1 else lam_a[0]
-    if abs(z.imag) > 1e-6:
-        return "neimark_sacker"
-    return "period_doubling" if z.real < 0 else "fold"
-
-
-# ----------------------------------------------------------------------------- added helpers
-class SlopeFrameMap:
-    """The step map ``P`` seen in slope-normal coordinates: the absolute leg angles of eq. (6)
-    (``theta1``, ``theta2``, indices ``angle_index``) measured from the slope normal instead
-    of the vertical, z = x - slope * e, with ``slope`` = ``P.p.slope`` [rad] (negative
-    downhill). Rotating the walker and the ground together leaves the gait unchanged, so a
-    fixed point z* of this map is the same gait at every slope to first order; that makes it
-    the natural predictor for continuation in slope. Without it, the fixed point at one slope
-    is not even an admissible state at a steeper one: the trailing foot sits ~L sin(2 theta)
-    d(slope) below the new ground (0.8 mm for Garcia's walker from 0.009 to 0.011 rad, above
-    the step map's 0.1 mm tolerance), so ``continue_branch`` on the bare map stops at once.
-
-    Conjugation by a translation: the multipliers equal those of ``P``, the metrics are the
-    same. ``to_world(z)`` / ``to_slope(x)`` convert fixed points. ``p`` is ``P.p``."""
-
-    def __init__(self, P, slope: Optional[float] = None, angle_index=(0, 2)):
-        self.P = P
-        self.p = getattr(P, "p", None)
-        self.slope = float(slope if slope is not None else self.p.slope)
-        self._e = np.zeros(8)
-        self._e[list(angle_index)] = 1.0
-
-    def to_world(self, z):
-        z = np.asarray(z, float)
-        return z + self.slope * self._e[:len(z)]
-
-    def to_slope(self, x):
-        x = np.asarray(x, float)
-        return x - self.slope * self._e[:len(x)]
-
-    def _in_slope_frame(self, r, z):
-        return dataclasses.replace(r, x_start=np.asarray(z, float).copy(),
-                                   x_end=None if r.x_end is None else self.to_slope(r.x_end))
-
-    def __call__(self, z, record: bool = False) -> StepResult:
-        return self._in_slope_frame(self.P(self.to_world(z), record=record), z)
-
-    @property
-    def frozen_at(self):
-        """The wrapped map's ``frozen_at`` in slope coordinates (None if it has none)."""
-        return _freeze_through(self.P, self.to_world, self._in_slope_frame)
-
-    @property
-    def finer(self):
-        """The wrapped map's ``finer`` in slope coordinates (None if it has none)."""
-        inner = getattr(self.P, "finer", None)
-        if inner is None:
-            return None
-
-        def finer():
-            Pf, factor = inner()
-            return SlopeFrameMap(Pf, self.slope), factor
-        return finer
 
 
 def find_period_two(P, x_star, multipliers_=None, jacobian_=None, delta: float = 1e-2,

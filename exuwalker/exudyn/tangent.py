@@ -249,7 +249,7 @@ def _propagate(Tz, K, JA, M, q, a, lam, c, target, body_idx, body_m, body_c, g, 
 
 
 class StepTangent:
-    """The tangent of one walking step of :class:`~exuwalker.formulations.bodies.StepMap`
+    """The tangent of one walking step of :class:`~exuwalker.exudyn.bodies.StepMap`
     along ``n_dir`` directions of x. The step map calls :meth:`start`, the walker's
     integration calls :meth:`restart` and :meth:`time_step`, the step map :meth:`event` at
     each located event and sets ``result`` (DP) at the heel strike. Tangents of (q, v) are

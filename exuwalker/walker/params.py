@@ -47,8 +47,8 @@ from typing import Annotated, Any, Literal, Optional, Union
 import numpy as np
 import yaml
 
-from . import io as _io
-from .io import MAX_YAML_BYTES
+from .. import io as _io
+from ..io import MAX_YAML_BYTES
 from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, Strict, ValidationError, field_validator
 
 __all__ = ["ModelError", "WalkerParams", "load_model", "model_from_dict", "format_validation_error",
@@ -207,7 +207,7 @@ class Solver(_Strict):
     valid for the model: tree for point feet with locked knees, else bodies), bodies (five rigid
     bodies, generalized-alpha) or tree (point feet only: single stance in minimal coordinates
     on Exudyn's explicit adaptive DOPRI5 with relative and absolute tolerance tree_tolerance;
-    see exuwalker.formulations.tree)."""
+    see exuwalker.exudyn.tree)."""
     step_size: Real = Field(default=1e-3, gt=0, le=0.1)
     tolerance: Optional[Real] = Field(default=3e-5, gt=0, le=1.0)
     rho_inf: Real = Field(default=0.85, gt=0, le=1)
@@ -465,7 +465,7 @@ def model_from_dict(d: dict, source: Optional[str] = None, base_dir: Optional[Pa
         raise ModelError(str(err)) from None
     if spec.solver.formulation == "tree":
         # the minimal-coordinate tree holds only a point foot and straight knees
-        # (exuwalker.exudyn_tree): say so here, not in a traceback when the step map is built
+        # (exuwalker.exudyn.tree_system): say so here, not in a traceback when the step map is built
         arc = foot.as_arc()
         if arc is None or arc[1] != 0.0:
             raise ModelError(f"solver.formulation: tree needs point feet (foot.type: point), got foot.type "
@@ -498,9 +498,9 @@ def _check_geometry(spec: ModelFile) -> None:
 def shipped_models_dir() -> Path:
     """The shipped models: package data in an installed exuwalker; in a checkout
     exuwalker/models is a symlink to the top-level models/ folder."""
-    here = Path(__file__).resolve().parent
-    d = here / "models"
-    return d if d.is_dir() else here.parent / "models"
+    package = Path(__file__).resolve().parents[1]        # exuwalker/
+    d = package / "models"
+    return d if d.is_dir() else package.parent / "models"
 
 
 def shipped_model(name: str) -> Optional[Path]:

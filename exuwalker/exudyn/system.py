@@ -8,7 +8,7 @@ slope and the ground line y = 0; gravity is tilted by the slope.
 
 - Kneecaps, eq. (2): CoordinateSpringDamper on psi = phi_shank - phi_thigh with a one-sided
   spring-force user function, symbolic (C++) or Python. ``knee.locked``: CoordinateConstraint.
-- Feet, eq. (3)-(5): :mod:`exuwalker.exudyn_feet` (arc, arc chain or general curve).
+- Feet, eq. (3)-(5): :mod:`exuwalker.exudyn.feet_items` (arc, arc chain or general curve).
 - Integration: generalized-alpha (index 3), low-level stepping so that the hybrid layer
   (:mod:`exuwalker.hybrid`) can stop at events, refine, apply impacts and restart.
 
@@ -31,9 +31,9 @@ import exudyn as exu
 from exudyn import itemInterface as ei
 from exudyn.advancedUtilities import CreateSymbolicUserFunction
 
-from .exudyn_feet import make_foot_items
-from .feet import make_foot, rolling_foot
-from .kinematics import pose, velocities
+from .feet_items import make_foot_items
+from ..walker.feet import make_foot, rolling_foot
+from ..walker.kinematics import pose, velocities
 
 __all__ = ["ExudynWalker", "CallbackGuard", "solve_steps", "HIP", "THIGH1", "SHANK1", "THIGH2", "SHANK2"]
 
@@ -151,7 +151,7 @@ class ExudynWalker:
 
     Coordinates: ``q``/``v`` the ODE2 coordinates/velocities of the 5 body nodes (ground
     frame; arc chains append their hub nodes); :meth:`com_coordinates` gives the centres of
-    mass. The minimal state x of eq. (6) maps to them through :mod:`exuwalker.kinematics`.
+    mass. The minimal state x of eq. (6) maps to them through :mod:`exuwalker.walker.kinematics`.
     """
 
     def __init__(self, params, kneecap: str | None = None, foot_constraint: str | None = None):
@@ -396,7 +396,7 @@ class ExudynWalker:
         our own callbacks propagate."""
         tangent = self.tangent
         if tangent is not None:             # before the integrator's start-up (it resets it)
-            from .exudyn_tangent import TangentUnsupported
+            from .tangent import TangentUnsupported
             if post_step is None:
                 raise TangentUnsupported("trial steps (event location without an interpolant)")
             tangent.restart(q, v, t0)
@@ -553,7 +553,7 @@ class ExudynWalker:
         systems: massless nodes, e.g. of rolling feet, are fixed by their constraints).
         Overwrites the current configuration; raises numpy's LinAlgError if the active
         constraints are dependent."""
-        from .hybrid.impact import kkt_solve
+        from ..hybrid.impact import kkt_solve
         q, v = np.array(q, float), np.array(v, float)
         self.set_current(q, v)
         M = self.mass_matrix()

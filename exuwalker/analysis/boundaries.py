@@ -67,7 +67,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from ..hybrid.guards import MONITORS
+from ..walker.guards import MONITORS
 
 __all__ = ["Point", "point_of", "crossing_type", "locate", "trace_value", "assemble", "missing_windows",
            "window_contains", "STABILITY_TYPES", "BOUNDARY_TYPES"]
@@ -89,7 +89,7 @@ class Point:
     no_gait (step-map failure code or ``no_convergence``), ``reason``, ``presumed``: stable
     only presumed (converged, multipliers not computed: see :func:`locate`), ``gait`` the
     GaitResult (warm starts), ``row`` its table row, ``monitors`` the constraint monitors of
-    its step (finite values of :data:`~exuwalker.hybrid.guards.MONITORS`; empty without a
+    its step (finite values of :data:`~exuwalker.walker.guards.MONITORS`; empty without a
     converged step), ``warm_distance`` [deg] how far from its warm start it was solved (inf:
     a coarse point, or not known)."""
     slope: float
@@ -1190,8 +1190,8 @@ def merged_windows(rec, seed_recs):
 
 def sweep_windows(study, records: dict, seeds: dict):
     """Per 1-D sweep: (index, axis, task ids, values, axis info, windows per value)."""
-    from .schema import axis_values
-    from .tasks import axis_info
+    from ..study.schema import axis_values
+    from ..study.tasks import axis_info
     for i, (a, tids) in enumerate(zip(study.spec.sweeps, study.sweep_task_ids())):
         vals = axis_values(a)
         yield i, a, tids, vals, axis_info(a, vals, study.base), [merged_windows(records.get(t), seeds.get(t, []))
@@ -1256,8 +1256,8 @@ def boundaries_document(study, records: dict, seeds: dict, closings: Optional[li
     landing agrees with the end located at the next value; the agreeing pieces' points are in
     the curves' ``path`` and the regions' ``lo_path`` / ``hi_path``), and the notes of the
     tasks (dips searched, windows seeded)."""
-    from .maps import LABELS, _SYMBOLS
-    from .tasks import canonical_name
+    from ..study.maps import LABELS, _SYMBOLS
+    from ..study.tasks import canonical_name
     slack = study.spec.slopes.step_deg
     out = []
     for i, a, tids, vals, info, per_value in sweep_windows(study, records, seeds):

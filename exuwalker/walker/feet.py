@@ -27,7 +27,7 @@ from scipy.interpolate import CubicSpline
 __all__ = ["Foot", "PointFoot", "ArcFoot", "PointsFoot", "ArcChainFoot", "FootError", "make_foot", "rolling_foot",
            "ROLLOVER_CSV", "load_points_csv"]
 
-ROLLOVER_CSV = Path(__file__).resolve().parent / "data" / "rollover.csv"
+ROLLOVER_CSV = Path(__file__).resolve().parents[1] / "data" / "rollover.csv"
 
 
 class FootError(ValueError):
@@ -205,7 +205,7 @@ class ArcChainFoot(Foot):
     upright shank) whose contact point there is ``p0`` (shank frame). The curvature jumps at
     the bounds, the contact point and normal do not; S = 0 at a = -pi/2.
 
-    Each arc rolls on the ground with Exudyn's own items (see :mod:`exuwalker.model`), so any
+    Each arc rolls on the ground with Exudyn's own items (see :mod:`exuwalker.exudyn.system`), so any
     convex sole fitted by a chain (:meth:`fit`) runs without Python user functions; the
     contact passing a bound is a hybrid event that switches the rolling arc."""
 
@@ -318,7 +318,7 @@ def rollover_points(L_b: float, leg_length: float, scale: float = 1.0) -> np.nda
 
 
 def make_foot(p) -> Foot:
-    """Build the foot curve of a :class:`~exuwalker.params.WalkerParams`."""
+    """Build the foot curve of a :class:`~exuwalker.walker.params.WalkerParams`."""
     f = p.foot
     if f.type == "point":
         return PointFoot(f.position if f.position is not None else (0.0, -p.L_b))

@@ -1,8 +1,8 @@
-"""The five-body step map (paper Sec. II-B) on the Exudyn model :class:`~exuwalker.model.ExudynWalker`.
+"""The five-body step map (paper Sec. II-B) on the Exudyn model :class:`~exuwalker.exudyn.system.ExudynWalker`.
 
 Phases: double stance (both rolling constraints on) and single stance (stance foot only), each
 with the kneecap branches of eq. (2) and, for arc-chain soles, the rolling arc of each foot as
-hybrid modes. The guards and failure rules are :mod:`exuwalker.hybrid.guards`; the phases are
+hybrid modes. The guards and failure rules are :mod:`exuwalker.walker.guards`; the phases are
 integrated and the events located by :func:`exuwalker.hybrid.phase.run_phase`:
 
 =============  ====================================  =========================================
@@ -30,16 +30,17 @@ import math
 
 import numpy as np
 
-from ..hybrid.guards import FailureRules, arc_guard, cap_guard, classify_touchdown, toe_off_guard, touchdown_guard
+from ..walker.guards import FailureRules, arc_guard, cap_guard, classify_touchdown, toe_off_guard, touchdown_guard
 from contextlib import contextmanager
 
 from ..hybrid.error_control import RecordingControl, ScheduledControl
 from ..hybrid.impact import ImpactError, OneSided, kkt_solve, plastic_impact
 from ..hybrid.phase import PhaseBackend, Window, hermite3, run_phase
-from ..hybrid.stepmap import StepFailure, finish_step, relabel
-from ..kinematics import PENETRATION_TOL
-from ..model import ExudynWalker
-from ..results import Event, StepResult, Trajectory
+from ..hybrid.stepmap import StepFailure, finish_step
+from ..walker.state import relabel
+from ..walker.kinematics import PENETRATION_TOL
+from .system import ExudynWalker
+from ..hybrid.results import Event, StepResult, Trajectory
 
 __all__ = ["StepMap", "GAP_TOL", "VEL_TOL", "PEN_TOL", "CAP_ENGAGED_TOL"]
 
@@ -63,7 +64,7 @@ def main_window_end(t_start: float, t_max: float, h: float) -> float:
 
 class StepMap:
     """Step map P of the Exudyn walker: section state x (eq. 6) just after a heel strike of
-    leg 1 -> :class:`~exuwalker.results.StepResult` just after the next heel strike (legs
+    leg 1 -> :class:`~exuwalker.hybrid.results.StepResult` just after the next heel strike (legs
     relabelled). The Exudyn system is built once and reused for every call."""
 
     def __init__(self, params, kneecap: str | None = None, step_size: float | None = None,
@@ -100,7 +101,7 @@ class StepMap:
         return q, v, double
 
     def witness(self, q, v, lam, double):
-        """Values of the guard functions at a state (see :mod:`exuwalker.hybrid.guards`)."""
+        """Values of the guard functions at a state (see :mod:`exuwalker.walker.guards`)."""
         m, psi0 = self.model, self.p.psi0
         q = q.tolist()                       # plain floats: this runs after every time step
         lam = lam.tolist()
@@ -308,11 +309,11 @@ class StepMap:
     # ------------------------------------------------------------ tangent (exudyn_tangent)
     def tangent_jacobian(self, x):
         """(StepResult P(x), DP(x) by tangent propagation or None, why None): the step map's
-        Jacobian from one walking step with its linearization (:mod:`exuwalker.exudyn_tangent`)
+        Jacobian from one walking step with its linearization (:mod:`exuwalker.exudyn.tangent`)
         instead of 8 perturbed steps; call it on a frozen schedule (:meth:`frozen_at`) for the
         Jacobian of the smooth frozen map. None where the step takes a path the tangent does
         not cover (trial-step event location, arc-chain switches, a grazing guard)."""
-        from ..exudyn_tangent import StepTangent, TangentUnsupported
+        from .tangent import StepTangent, TangentUnsupported
         m = self.model
         x = np.asarray(x, float)
         if self.tolerance is None:
@@ -341,14 +342,14 @@ class StepMap:
             if double:
                 vv = self._project(qq, vv)
             return np.r_[qq, vv]
-        from ..exudyn_tangent import _directional
+        from .tangent import _directional
         T = _directional(start, x, np.eye(len(x)))
         n = m.n_ode2
         tan.start(0.0, q, v, T[:n], T[n:])
 
     def _tangent_event(self, tan, end, double):
         """The saltation of a located event (the phase's crossing step: the interpolant's ends)."""
-        from ..exudyn_tangent import TangentUnsupported
+        from .tangent import TangentUnsupported
         if end.action == "switch_arc":
             raise TangentUnsupported("arc-chain switch")
         ends = self._interp_ends
@@ -364,7 +365,7 @@ class StepMap:
 
     def _tangent_impact(self, tan, q, v):
         """DP: the tangent of x_end = relabel(state(q, v+ of the heel-strike impact))."""
-        from ..exudyn_tangent import _directional
+        from .tangent import _directional
         m = self.model
         n = m.n_ode2
 
@@ -427,7 +428,7 @@ class StepMap:
         integrator's q and v, velocities on that of v and the accelerations consistent with the
         end states (:func:`~exuwalker.hybrid.phase.hermite3`; the integrator's own index-3
         accelerations oscillate from step to step), then moved onto the active constraints
-        (:meth:`~exuwalker.model.ExudynWalker.onto_constraints`: the interpolant leaves them by
+        (:meth:`~exuwalker.exudyn.system.ExudynWalker.onto_constraints`: the interpolant leaves them by
         its O(h^4) error, ~4e-9 rad in Garcia's walker at h = 0.01), multipliers linear.
         Measured against tolerance/512 solutions (2026-12-20), the step map's error is that of
         trial steps (free caps 5.2e-5 against 5.1e-5, nominal 5.7e-5 against 5.0e-5, first
@@ -435,7 +436,7 @@ class StepMap:
         costs 62 ms instead of 72 (no trial solves), and the located state is continuous where
         the crossing moves to the next step. Called only after the phase's integration has
         stopped (the consistent solves reset the integrator). Without ``onto_constraints``
-        (the tangent's event saltation, :mod:`exuwalker.exudyn_tangent`) the state stays on
+        (the tangent's event saltation, :mod:`exuwalker.exudyn.tangent`) the state stays on
         the interpolant: perturbed steps carry their own no-slip references, which the move
         would replace by the unperturbed ones (the leading multiplier 0.18 off), and the move
         changes the located state by ~1e-9."""

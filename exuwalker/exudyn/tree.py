@@ -1,17 +1,17 @@
 """Step map of point-foot, locked-knee walkers in minimal coordinates (``solver.formulation:
 tree``): the compass gait and Garcia's simplest walker.
 
-Single stance runs on :class:`~exuwalker.exudyn_tree.ExudynTreeWalker` (an Exudyn kinematic
+Single stance runs on :class:`~exuwalker.exudyn.tree_system.ExudynTreeWalker` (an Exudyn kinematic
 tree pinned at the stance foot, explicit adaptive DOPRI5), through the same phase integrator,
 guards and failure rules as the five-body step map (:mod:`exuwalker.hybrid`). The five-body
-:class:`~exuwalker.formulations.bodies.StepMap` of the same parameters supplies the
+:class:`~exuwalker.exudyn.bodies.StepMap` of the same parameters supplies the
 admissibility of the start state, the heel-strike impact (Exudyn's mass matrix and constraint
 Jacobian) and, when a step starts in double stance, the whole step. The ground reaction on the
 stance foot, needed for the lift-off and slip rules, is m a - m g summed over the links.
 
 This is the compass gait's and the simplest walker's fast path: no constraints, no fine
 restart steps (explicit Runge-Kutta has no start-up transient) and steps of ~10 ms. Free
-knees and arc or point-set feet cannot use it (see :class:`~exuwalker.exudyn_tree.ExudynTreeWalker`).
+knees and arc or point-set feet cannot use it (see :class:`~exuwalker.exudyn.tree_system.ExudynTreeWalker`).
 """
 from __future__ import annotations
 
@@ -19,11 +19,12 @@ import math
 
 import numpy as np
 
-from ..exudyn_tree import ExudynTreeWalker
-from ..hybrid.guards import FailureRules, classify_touchdown, touchdown_guard
+from .tree_system import ExudynTreeWalker
+from ..walker.guards import FailureRules, classify_touchdown, touchdown_guard
 from ..hybrid.phase import PhaseBackend, Window, run_phase
-from ..hybrid.stepmap import StepFailure, finish_step, relabel
-from ..results import Event, StepResult, Trajectory
+from ..hybrid.stepmap import StepFailure, finish_step
+from ..walker.state import relabel
+from ..hybrid.results import Event, StepResult, Trajectory
 from .bodies import PEN_TOL, StepMap
 
 __all__ = ["TreeStepMap"]
@@ -119,7 +120,7 @@ class TreeStepMap:
         return E
 
     def witness(self, qt, vt, at):
-        """Guard witness (see :mod:`exuwalker.hybrid.guards`) from the chain's kinematics."""
+        """Guard witness (see :mod:`exuwalker.walker.guards`) from the chain's kinematics."""
         k = self.kinematics(qt, vt, at)
         return dict(psi1=0.0, psi2=0.0, gap=float(k["foot2"][1]),
                     ahead=float(k["foot2"][0]), hip_y=float(k["hip"][1]), hip_vx=float(k["hip_v"][0]),
