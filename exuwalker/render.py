@@ -705,7 +705,7 @@ def render_study(out, png=None, ncols: int = 4, dpi: int = 110) -> list[Path]:
     if m["boundaries"] is not None:
         for folder in {out, Path(png).parent if png else out}:
             check_writable_folder(folder, error=ModelError, what="the figures")
-        from .analysis.boundaries import boundaries_summary
+        from .study.boundary_documents import boundaries_summary
         files = [boundary_maps(m["boundaries"], png or out / "design_maps.png", ncols=ncols,
                                title=f"{m['spec'].name}: slopes with a stable passive gait (traced boundaries, "
                                      f"located to {m['boundaries']['slope_tol_deg']:g} deg)", dpi=dpi)]

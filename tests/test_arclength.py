@@ -82,7 +82,7 @@ def _win(lo, hi, lo_type="period_doubling", hi_type="scuffing"):
 def test_arc_segments_pair_neighbouring_ends_of_one_traceable_type():
     """Pieces between neighbouring values of a region, per side, only where both ends have
     the same traceable type (not slope_range, not a type change) and a gait to start from."""
-    from exuwalker.analysis.boundaries import arc_segments
+    from exuwalker.study.boundary_documents import arc_segments
     per_value = [[_win(-3.3, -1.4)], [_win(-3.1, -1.3)], [_win(-2.9, -1.2, hi_type="slope_range")], None]
     segs = arc_segments([1.0, 2.0, 3.0, 4.0], per_value, slack=1.0)
     got = sorted((s_["side"], s_["type"], tuple(s_["p"])) for s_ in segs)
@@ -93,7 +93,7 @@ def test_arc_segments_pair_neighbouring_ends_of_one_traceable_type():
 def test_only_agreeing_pieces_add_points_to_the_drawn_curves():
     """A piece that reached the next value within 2 tol adds its interior points to the
     curve's path and the region's side; one that landed 0.05 deg off (or was lost) adds none."""
-    from exuwalker.analysis.boundaries import _apply_arcs, assemble
+    from exuwalker.study.boundary_documents import _apply_arcs, assemble
     per_value = [[_win(-3.3, -1.4)], [_win(-3.1, -1.3)], [_win(-2.9, -1.2)]]
     traced = assemble([1.0, 2.0, 3.0], per_value, slack=1.0)
     good = dict(region=0, side="lo", type="period_doubling", p=[1.0, 2.0], end="reached", landing_error=0.004,

@@ -13,7 +13,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from exuwalker.analysis.boundaries import Point, assemble, crossing_type, failure_code, locate, missing_windows, point_of, trace_value
+from exuwalker.analysis.boundaries import Point, crossing_type, failure_code, locate, point_of
+from exuwalker.study.boundary_documents import assemble, missing_windows
+from exuwalker.analysis.boundary_trace import trace_value
 
 TOL = 0.01
 
@@ -402,7 +404,7 @@ def test_a_2d_cell_from_located_windows():
 
 
 def test_coexistence_hints_seed_overlapping_windows_where_the_first_pass_has_a_gait():
-    from exuwalker.analysis.boundaries import coexistence_hints
+    from exuwalker.study.boundary_documents import coexistence_hints
     per_value = [[_win(-3.0, -1.5)], [_win(-3.2, -1.4)], [_win(-5.2, -4.9)]]
     rows = lambda slopes: {"status": "ok", "rows": [{"slope_deg": s, "converged": True, "fixed_point": [0.0] * 8}
                                                      for s in slopes]}
@@ -451,7 +453,7 @@ def test_window_hints_seed_a_constraint_end_from_the_coarse_gait_inside_it():
     clearance), and continued in the parameter its first step scuffs; with the value's rows
     the hint for that end is the stable coarse gait inside the window nearest to it. A
     stability end (period doubling) keeps its own gait, and without rows nothing changes."""
-    from exuwalker.analysis.boundaries import window_hints
+    from exuwalker.study.boundary_documents import window_hints
     w = dict(lo=dict(slope=-2.26, type="period_doubling", bracket=[-2.255, -2.265], x_inside=[1.0] * 8),
              hi=dict(slope=-1.063, type="scuffing", bracket=[-1.068, -1.058], x_inside=[2.0] * 8))
     rows = [dict(slope_deg=s, stable=st, fixed_point=[s] * 8) for s, st in ((-0.5, False), (-1.5, True),
@@ -616,7 +618,7 @@ def test_a_coexistence_hint_starts_from_the_neighbours_own_gait_at_its_slope():
     """Where the neighbour's first pass has a stable gait at the seed's slope, the hint is that
     gait (x_slope = slope: worker._from_neighbour then solves nothing at the neighbour's
     parameters); else the gait of the neighbour window's nearest end."""
-    from exuwalker.analysis.boundaries import coexistence_hints
+    from exuwalker.study.boundary_documents import coexistence_hints
     per_value = [[_win(-3.0, -1.5)], [_win(-3.2, -1.4)]]
 
     def rec(slopes, x0):
@@ -730,7 +732,7 @@ def test_a_failed_solve_with_unstable_gaits_beyond_is_not_the_branch_end():
     -1.78 deg, and the coarse -1.5 and -0.5 have none. The branch ends past -1.78, where its
     search then finds the stable gaits before the scuffing end; the failure at -2.042 is no
     end. (A failure followed by a stable run ends the branch before it, as before.)"""
-    from exuwalker.analysis.boundaries import _branch_failure
+    from exuwalker.analysis.boundary_trace import _branch_failure
     cls = [(-2.5, "stable"), (-2.069, "stable"), (-2.060, "unknown"), (-2.042, "no_gait"), (-1.978, "unstable"),
            (-1.780, "unstable"), (-1.5, "no_gait"), (-0.5, "no_gait")]
     lead = {"stable": complex(0.6, 0), "unstable": complex(1.3, 0)}
@@ -833,7 +835,7 @@ def test_a_window_is_also_seeded_from_its_stable_gait_nearest_the_middle():
     -2.41 turned to the middle -3.67, m_b = 0.094 met the ground; the located gait nearest the
     middle, at its own slope, is a second centre seed (without solved gaits inside there is
     only the first)."""
-    from exuwalker.analysis.boundaries import window_hints
+    from exuwalker.study.boundary_documents import window_hints
     w = dict(lo=dict(slope=-4.942, type="period_doubling", bracket=[-4.9376, -4.9471], x_inside=[1.0] * 8),
              hi=dict(slope=-2.405, type="period_doubling", bracket=[-2.4098, -2.4003], x_inside=[2.0] * 8))
     rows = [dict(slope_deg=s, stable=None, fixed_point=[s] * 8) for s in (-2.5, -3.5, -4.5)]
@@ -895,7 +897,7 @@ def test_a_narrow_window_beside_a_wide_one_does_not_take_the_wide_ones_region():
     -5.21..-0.96, between values with one window -5.24..-0.94 and -5.41..-0.98. Within the
     slack of one coarse step the narrow one overlaps the neighbours too; matched in slope
     order it took their region, and the map had notches. The longest overlap is matched first."""
-    from exuwalker.analysis.boundaries import match_windows
+    from exuwalker.study.boundary_documents import match_windows
 
     def win(lo, hi):
         return dict(lo=dict(slope=lo), hi=dict(slope=hi))
@@ -1148,5 +1150,5 @@ def test_a_period_doubling_found_past_a_newton_band_stays_one_when_the_windows_a
     assert len(got) == 2, got
     # (the secant across the band to the first unstable gait, on this law's square-root rise)
     assert got[0][2] == "period_doubling" and -2.06 < got[0][3] < -2.04, got
-    from exuwalker.analysis.boundaries import PAST_BAND_STEPS
+    from exuwalker.analysis.boundary_trace import PAST_BAND_STEPS
     assert sum(1 for src, _ in law.sources if src == "past_band") <= len(PAST_BAND_STEPS), law.sources

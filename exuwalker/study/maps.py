@@ -17,24 +17,13 @@ from ..io import parse_yaml
 from ..walker.params import ModelError, model_from_dict
 from .schema import axis_values
 from .store import ResultsStore
+from ..walker.names import LABELS, SYMBOLS as _SYMBOLS
 from .tasks import axis_info, canonical_name, study_from_text
 
 __all__ = ["load_results", "task_rows", "windows", "study_maps", "LABELS", "STABLE", "UNCERTAIN",
            "UNKNOWN", "NO_STABLE_GAIT"]
 
 STABLE, UNCERTAIN, UNKNOWN, NO_STABLE_GAIT = 1.0, 0.75, 0.5, 0.0
-
-#: x-axis labels (with units) of the paper's parameters
-LABELS = {"hip.mass": "M [kg]", "hip.inertia": "I [kg m^2]", "thigh.mass": "m_a [kg]",
-          "shank.mass": "m_b [kg]", "thigh.inertia": "I_a [kg m^2]", "shank.inertia": "I_b [kg m^2]",
-          "thigh.com": "l_a [m]", "shank.com": "l_b [m]", "shank.com_offset": "l_bx [m]",
-          "thigh.length": "L_a [m]", "shank.length": "L_b [m]", "knee.stiffness": "k [N m/rad]",
-          "knee.damping": "c [N m s/rad]", "knee.psi0_deg": r"$\psi_0$ [deg]", "gravity": "g [m/s^2]"}
-_SYMBOLS = {"hip.mass": "M", "hip.inertia": "I", "thigh.mass": "m_a", "shank.mass": "m_b",
-            "thigh.inertia": "I_a", "shank.inertia": "I_b", "thigh.com": "l_a", "shank.com": "l_b",
-            "shank.com_offset": "l_bx", "thigh.length": "L_a", "shank.length": "L_b",
-            "knee.stiffness": "k", "knee.damping": "c", "knee.psi0_deg": r"$\psi_0$"}
-
 
 def load_results(out) -> dict:
     """Manifest and finished task records of a results folder: dict(manifest, tasks={id: record}).

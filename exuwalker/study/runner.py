@@ -155,7 +155,7 @@ def _seed_passes(ex, study, store, records, summary) -> dict:
     never seeded twice from the same hint. Seed results
     are stored (tasks/seeds/) and reused on resume when their hints are the same. Returns
     {task id: [seed records]}."""
-    from ..analysis.boundaries import coexistence_hints, merged_windows, missing_windows, window_hints
+    from .boundary_documents import coexistence_hints, merged_windows, missing_windows, window_hints
     seeds: dict = {}
     slack = study.spec.slopes.step_deg
     tasks = {t["id"]: t for t in study.tasks}
@@ -258,7 +258,7 @@ def _closing_and_arc_passes(ex, study, store, records, seeds, summary) -> tuple[
     105 s of closing passes for 154 s of probes, one probe 45 s). The results are those of
     rounds run one after the other. Returns (closings, probe records, arc records), each in
     the order the passes one after the other gave."""
-    from ..analysis.boundaries import sweep_windows
+    from .boundary_documents import sweep_windows
     slack = study.spec.slopes.step_deg
     rounds = study.spec.boundaries.closing_bisections
     active = _closing_starts(study, records, seeds)
@@ -338,7 +338,7 @@ def _closing_starts(study, records, seeds) -> list:
     closing is {sweep, j_in, k_in (the region's end: value index in increasing order, window
     index), side, between [value with, value without] (``p_in``, ``p_out`` while open), kind
     ("closes" or "merges"), found [(value, window), ...]}, ``rnd`` its probes so far."""
-    from ..analysis.boundaries import match_windows, spans_two_windows, sweep_windows
+    from .boundary_documents import match_windows, spans_two_windows, sweep_windows
     slack = study.spec.slopes.step_deg
     active = []
     for i, a, tids, vals, info, per_value in sweep_windows(study, records, seeds):
@@ -363,7 +363,7 @@ def _closing_starts(study, records, seeds) -> list:
 def _probe(study, store, c, rnd):
     """(spec, None) of closing c's probe number ``rnd``, or (None, its stored result) where a
     probe with the same value and hints is stored."""
-    from ..analysis.boundaries import window_hints
+    from .boundary_documents import window_hints
     p_m = (math.sqrt(c["p_in"] * c["p_out"]) if c["info"]["log"] else 0.5 * (c["p_in"] + c["p_out"]))
     hints = [dict(h_, from_changes={c["param"]: c["p_in"]}) for h_ in window_hints(c["window"], *c["rows"])]
     pid = f"{c['key']}~close{rnd}"
@@ -380,7 +380,7 @@ def _probe_done(c, res, slack) -> None:
     """Closing c after its probe ``res``: the region goes on to the probe's value where the
     probe has its window, ends there by merging where the probe's window spans two, and is
     closed before it otherwise."""
-    from ..analysis.boundaries import _overlap, spans_two_windows
+    from .boundary_documents import _overlap, spans_two_windows
     c["rnd"] += 1
     match = [w for w in (res.get("windows") or []) if res["status"] == "ok" and _overlap(w, c["window"], slack)]
     if any(spans_two_windows(w, c["window"], c["others"]) for w in match):
@@ -402,7 +402,7 @@ def _arc_specs(study, store, sweep, closings) -> list:
     tasks/seeds/ and reused on resume when the piece is the same. Returns [(id, spec to run or
     None, stored arc record or None)] in the order of the pieces (records: {id, arc: {sweep,
     region, side, type, p, points, end, landing, located, landing_error, ...}, extra_rows})."""
-    from ..analysis.boundaries import arc_segments
+    from .boundary_documents import arc_segments
     b = study.spec.boundaries
     if not b.arclength_steps:
         return []

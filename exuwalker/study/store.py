@@ -225,7 +225,7 @@ class ResultsStore:
 
     def write_boundaries(self, study, records: dict, seeds: dict, closings: list, arcs: Optional[list] = None) -> None:
         """boundaries.json (curves and windows per sweep) and summary.json (windows per value)."""
-        from ..analysis.boundaries import boundaries_document, boundaries_summary
+        from .boundary_documents import boundaries_document, boundaries_summary
         doc = boundaries_document(study, records, seeds, closings, arcs)
         write_json(self.out / "boundaries.json", doc)
         write_json(self.out / "summary.json", boundaries_summary(doc))

@@ -595,7 +595,8 @@ def _seed_pass(spec) -> dict:
       gait: farther than 1e-3 (rad, rad/s) is a second, coexisting gait (two ways to walk),
       whose window (if it is stable) is traced by marching along the slope and marked
       ``branch: coexisting``."""
-    from ..analysis.boundaries import point_of, window_contains
+    from ..analysis.boundaries import point_of
+    from .boundary_documents import window_contains
     task, record = spec["task"], spec["record"]
     map_at = _map_at(spec)
     extra_rows: list = []
@@ -656,7 +657,7 @@ def _seed_pass(spec) -> dict:
 def _trace_value(pts, evaluate, spec, map_at, dip_margin, done=None):
     """boundaries.trace_value with this task's settings (tolerance, error estimates, period
     two)."""
-    from ..analysis.boundaries import trace_value
+    from ..analysis.boundary_trace import trace_value
     opts = spec["boundaries"]
     return trace_value(pts, evaluate, opts["slope_tol_deg"], dip_margin=dip_margin,
                        estimate=_estimator(map_at, spec) if opts["error_estimate"] else None,
@@ -729,7 +730,8 @@ def _probe(spec) -> dict:
     """A probe of the closing pass: at an intermediate parameter value (``task.changes``),
     solve from the window of the value next to it (``probe_hints``: boundaries.window_hints);
     from a stable gait, trace its window (:func:`_march_window`)."""
-    from ..analysis.boundaries import point_of, window_contains
+    from ..analysis.boundaries import point_of
+    from .boundary_documents import window_contains
     task, record = spec["task"], spec["record"]
     map_at = _map_at(spec)
     extra_rows: list = []
@@ -756,7 +758,8 @@ def _arc(spec) -> dict:
     log axes, slope [deg]); every gait solved becomes a row. Returns rows and ``arc``: points
     [[p, slope], ...], how it ended, the landing slope at p_b against the end located there."""
     from ..analysis.arclength import ArcPoint, trace_arc
-    from ..analysis.boundaries import ARC_MONITOR, point_of
+    from .boundary_documents import ARC_MONITOR
+    from ..analysis.boundaries import point_of
     arc, task, search, record = spec["arc"], spec["task"], spec["search"], spec["record"]
     param, kind, log = arc["parameter"], arc["type"], arc["log"]
     ea, eb = arc["ends"]
