@@ -41,6 +41,7 @@ from ..walker.state import relabel
 from ..walker.kinematics import PENETRATION_TOL
 from .system import ExudynWalker
 from ..hybrid.results import Event, StepResult, Trajectory
+from ..walker.disturbance import DisturbanceUnsupported, active, push_direction, push_guard, terrain_gap
 
 __all__ = ["StepMap", "GAP_TOL", "VEL_TOL", "PEN_TOL", "CAP_ENGAGED_TOL"]
 
@@ -86,18 +87,29 @@ class StepMap:
         self._interp_ends = None             # (a, b, end accelerations) of the step last interpolated
         self._has_margins = bool(self.model.feet.arc_legs())    # witness values of the feet's own guards
         self.last_schedule = {}              # the schedule the last error-controlled call took
+        self._dist = None                    # the Disturbance of the running call (None: none)
+        self._push_pending = False           # a push waits for the hip to pass the stance contact
 
     # ------------------------------------------------------------ pieces of the hybrid system
-    def initial_coordinates(self, x):
+    def initial_coordinates(self, x, floor: float = 0.0):
         """Body coordinates for x and whether the step starts in double stance (trailing foot on
-        the ground and not moving away: then velocities are projected onto both contacts)."""
+        the ground and not moving away: then velocities are projected onto both contacts).
+        ``floor`` [m]: the height of the floor under the trailing foot above the slope plane
+        through the stance contact (a disturbed step, :mod:`exuwalker.walker.disturbance`);
+        a double-stance start on a floor of another height is not modelled
+        (DisturbanceUnsupported)."""
         m = self.model
         q, v = m.coordinates_from_state(np.asarray(x, float))
         gx, gy = m.foot_point(1, q)
+        if floor != 0.0:
+            gy -= floor
         if gy < -PEN_TOL:
             raise StepFailure("invalid_state", f"swing foot {-gy * 1e3:.3f} mm below the ground", 0.0)
         vn = m.foot_normal_velocity(1, q, v)
         double = gy < GAP_TOL and vn <= VEL_TOL
+        if double and floor != 0.0:
+            raise DisturbanceUnsupported(f"a double-stance start with the trailing foot on a floor "
+                                         f"{floor * 1e3:.3f} mm above the slope plane is not modelled")
         return q, v, double
 
     def witness(self, q, v, lam, double):
@@ -112,6 +124,10 @@ class StepMap:
                  F1=m.foot_force(0, lam), F2=m.foot_force(1, lam), double=double)
         if self._has_margins:
             w.update(m.feet.margins(m, q, double))  # arc chains: contact passing to the next arc
+        d = self._dist
+        if d is not None:                        # a disturbed step: the floor under the swing foot
+            w["gap"] = terrain_gap(gap2, w["ahead"], d)
+            w["hip_ahead"] = q[0] - fx1
         return w
 
     def guards(self, double):
@@ -123,6 +139,8 @@ class StepMap:
             g.append(toe_off_guard(lambda w, s_: m.foot_force(1, m.consistent_multipliers(s_[1], s_[2]))[1]))
         else:
             g.append(touchdown_guard())
+        if self._push_pending:
+            g.append(push_guard())
         return g
 
     def impact(self, q, v):
@@ -159,9 +177,32 @@ class StepMap:
         return res.v_plus, info
 
     # ------------------------------------------------------------ the step map
-    def __call__(self, x, record: bool = True) -> StepResult:
+    def __call__(self, x, record: bool = True, disturbance=None) -> StepResult:
+        """The step from x (eq. 6); ``disturbance``: a
+        :class:`~exuwalker.walker.disturbance.Disturbance` of this step (None or a zero one:
+        the undisturbed step, bit for bit)."""
+        d = active(disturbance)
+        if d is None:
+            return self._step(x, record)
+        if d.push_impulse != 0.0 and self.model.tangent is not None:
+            from .tangent import TangentUnsupported
+            raise TangentUnsupported("a push (the tangent has no external hip force)")
+        frozen = self._frozen
+        if d.push_impulse != 0.0:
+            self._frozen = None                  # a push adds phases: no schedule to replay
+        self._dist = d
+        self._push_pending = d.push_impulse != 0.0
+        try:
+            return self._step(x, record)
+        finally:
+            self._dist, self._push_pending, self._frozen = None, False, frozen
+            self.model.set_push(0.0)
+
+    def _step(self, x, record: bool) -> StepResult:
         x = np.asarray(x, float).copy()
         m, p = self.model, self.p
+        dist = self._dist
+        push_on = push_off = None                # [s] the push's start and end
         events: list[Event] = []
         samples = []                                     # (t, q, v, lam, double, cap modes)
         t = 0.0
@@ -169,7 +210,7 @@ class StepMap:
         self.off_schedule_steps = 0
         self.tail_controlled_steps = 0
         try:
-            q, v, double = self.initial_coordinates(x)
+            q, v, double = self.initial_coordinates(x, dist.trailing_floor if dist is not None else 0.0)
             m.set_foot_active(0, True, q)
             m.set_foot_active(1, double, q)
             if double:
@@ -185,9 +226,17 @@ class StepMap:
             knee_struck = False
             fine = True
             self.last_schedule = {}
+            pushing = False
+            if self._push_pending and q[0] >= m.foot_point(0, q)[0]:
+                push_on, push_off = self._start_push(0.0)   # the hip is already over the contact
+                pushing = True
             for k_phase in range(10_000):
-                end = self._phase(samples, double, fine, k_phase)
+                end = self._phase(samples, double, fine, k_phase, t_stop=push_off if pushing else None)
                 t, q, v = end.t, end.sample[1], end.sample[2]
+                if end.guard is None:                  # the push's time is up
+                    m.set_push(0.0)
+                    pushing, fine = False, True
+                    continue
                 if tan is not None and end.guard is not None and end.action != "spurious":
                     self._tangent_event(tan, end, double)
                 # no fine restart steps after an arc switch of a chain foot: the velocities are
@@ -214,6 +263,9 @@ class StepMap:
                     m.set_foot_active(1, False)
                     double = False
                     events.append(Event("toe_off", t, 2))
+                elif end.action == "push_on":
+                    push_on, push_off = self._start_push(t)
+                    pushing = True
                 elif end.action == "heel_strike":
                     q, v = m.feet.roll_on_contact_arc(m, 1, q, v)   # arc chains: the contact arc
                     if tan is not None:
@@ -235,13 +287,23 @@ class StepMap:
                              speed=hip_adv / t, info=dict(double_stance_start=bool(samples[0][4])))
         except StepFailure as f:
             res = f.result(x)
+        if push_on is not None:                  # [s] the push acted from, to (heel strike at the latest)
+            res.info["push"] = (push_on, min(push_off, res.period) if res.ok else push_off)
         if self._frozen is not None:
             res.info["off_schedule_steps"] = self.off_schedule_steps
             res.info["tail_controlled_steps"] = self.tail_controlled_steps
         return finish_step(res, events, record, lambda: self._trajectory(samples), self.rules.monitors)
 
-    def _phase(self, samples, double, fine, k_phase=0):
-        """Integrate phase number k_phase from samples[-1] to its located event (PhaseEnd)."""
+    def _start_push(self, t):
+        """Switch the push of the running disturbance on at time t [s]: (start, end) [s]."""
+        d = self._dist
+        self._push_pending = False
+        self.model.set_push(push_direction(self.p.slope) * d.push_force)
+        return t, t + d.push_duration
+
+    def _phase(self, samples, double, fine, k_phase=0, t_stop=None):
+        """Integrate phase number k_phase from samples[-1] to its located event (PhaseEnd);
+        ``t_stop`` [s]: a time event (a push's end), where the phase ends with guard None."""
         m, s = self.model, self.p.solver
         t = samples[-1][0]
         # double stance keeps fixed steps: its toe-off witness is the integrator's multiplier
@@ -259,6 +321,8 @@ class StepMap:
             windows.append(Window(t_fine, s.restart_step_size, controlled=False))
             t_main = t_fine
         windows.append(Window(main_window_end(t_main, s.max_step_time, self.h), self.h))
+        if t_stop is not None:                   # a time event: the windows end there
+            windows = [Window(min(w_.t_end, t_stop), w_.h, w_.controlled) for w_ in windows]
 
         def integrate(s_, t_end, h, post_step, controlled=True):
             return m.integrate(s_[1], s_[2], s_[0], t_end, h, post_step, control=control if controlled else None)
@@ -278,7 +342,7 @@ class StepMap:
         try:
             return run_phase(samples, backend, self.guards(double), self.rules, windows,
                              s.event_tolerance, DT_MIN, classify=self._classify,
-                             bracket_from_previous=True, settled_after=t_fine)
+                             bracket_from_previous=True, settled_after=t_fine, end_ok=t_stop is not None)
         finally:
             self.off_schedule_steps += getattr(control, "n_off_schedule", 0)
             self.tail_controlled_steps += getattr(control, "n_tail_controlled", 0)

@@ -240,6 +240,10 @@ class ExudynWalker:
         ]
         self._build_knees()
         self.feet.build(self)
+        # the push of a disturbed step (exuwalker.walker.disturbance) on the hip, in the ground
+        # frame: zero except while a push acts (a zero load leaves every step bit-identical)
+        self.push_load = mbs.AddLoad(ei.LoadForceVector(markerNumber=marker(HIP, 0, 0), loadVector=[0.0, 0.0, 0.0]))
+        self.push_force = 0.0
 
     def _build_knees(self):
         """Kneecaps (eq. 2) or locked knees."""
@@ -359,6 +363,14 @@ class ExudynWalker:
         """Switch the rolling constraint of foot ``leg`` (0/1) on or off (eq. 4); when switched
         on at body coordinates q, the no-slip reference X0 is set so that it holds there."""
         self.feet.set_active(self, leg, active, q)
+
+    def set_push(self, fx: float):
+        """The push force on the hip [N] along ground-frame x (0: none); a load value switched
+        between phases, never inside a time step."""
+        fx = float(fx)
+        if fx != self.push_force:
+            self.mbs.SetLoadParameter(self.push_load, "loadVector", [fx, 0.0, 0.0])
+            self.push_force = fx
 
     # ------------------------------------------------------------------ feet
     def foot_point(self, leg, q):

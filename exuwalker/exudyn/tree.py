@@ -26,6 +26,7 @@ from ..hybrid.stepmap import StepFailure, finish_step
 from ..walker.state import relabel
 from ..hybrid.results import Event, StepResult, Trajectory
 from .bodies import PEN_TOL, StepMap
+from ..walker.disturbance import active, push_direction, push_guard, terrain_gap
 
 __all__ = ["TreeStepMap"]
 
@@ -58,6 +59,8 @@ class TreeStepMap:
         p, pf = params, self.tree.pf
         c, s = math.cos(p.psi0), math.sin(p.psi0)
         self._foot2 = (float(c * pf[0] - s * pf[1]), float(-p.L_a + s * pf[0] + c * pf[1]))
+        self._dist = None                       # the Disturbance of the running call
+        self._push_pending = False
 
     # ------------------------------------------------------------ kinematics of the chain
     def kinematics(self, qt, vt, at=None):
@@ -122,20 +125,46 @@ class TreeStepMap:
     def witness(self, qt, vt, at):
         """Guard witness (see :mod:`exuwalker.walker.guards`) from the chain's kinematics."""
         k = self.kinematics(qt, vt, at)
-        return dict(psi1=0.0, psi2=0.0, gap=float(k["foot2"][1]),
-                    ahead=float(k["foot2"][0]), hip_y=float(k["hip"][1]), hip_vx=float(k["hip_v"][0]),
-                    F1=k["force"], F2=(0.0, 0.0), double=False)
+        (hx, hy), (fx, fy) = k["hip"], k["foot2"]
+        w = dict(psi1=0.0, psi2=0.0, gap=float(fy),
+                 ahead=float(fx), hip_y=float(hy), hip_vx=float(k["hip_v"][0]),
+                 F1=k["force"], F2=(0.0, 0.0), double=False,
+                 swing_vx=float(k["hip_v"][0] - k["w"][1] * (fy - hy)))   # the swing foot's x rate
+        d = self._dist
+        if d is not None:                       # a disturbed step: the floor under the swing foot,
+            w["gap"] = terrain_gap(w["gap"], w["ahead"], d)
+            w["hip_ahead"] = float(hx)          # the hip over the stance contact (the origin)
+            F = self.tree.push_force            # the push is not a ground force
+            if F != 0.0 and w["F1"] is not None:
+                w["F1"] = (w["F1"][0] - F, w["F1"][1])
+        return w
 
     # ------------------------------------------------------------ the step map
-    def __call__(self, x, record: bool = True) -> StepResult:
+    def __call__(self, x, record: bool = True, disturbance=None) -> StepResult:
+        """The step from x (eq. 6); ``disturbance``: a
+        :class:`~exuwalker.walker.disturbance.Disturbance` of this step (None or a zero one:
+        the undisturbed step, bit for bit)."""
+        d = active(disturbance)
+        if d is None:
+            return self._step(x, record)
+        self._dist, self._push_pending = d, d.push_impulse != 0.0
+        try:
+            return self._step(x, record)
+        finally:
+            self._dist, self._push_pending = None, False
+            self.tree.set_push(0.0)
+
+    def _step(self, x, record: bool) -> StepResult:
         x = np.asarray(x, float).copy()
         base, tree = self.base, self.tree
+        dist = self._dist
         try:
-            q, v, double = base.initial_coordinates(x)
+            q, v, double = base.initial_coordinates(x, dist.trailing_floor if dist is not None else 0.0)
         except StepFailure as f:
             return f.result(x)
         if double:
-            return base(x, record=record)             # double stance: the five-body model
+            return base(x, record=record, disturbance=dist)   # double stance: the five-body model
+        push_on = push_off = None
         events: list[Event] = []
         qt, vt = tree.tree_state(x)
         samples = []
@@ -143,10 +172,20 @@ class TreeStepMap:
         try:
             t = 0.0
             samples.append((t, qt.copy(), vt.copy(), tree.accelerations(qt, vt)))
+            pushing = False
+            if self._push_pending and self.kinematics(qt, vt)["hip"][0] >= 0.0:
+                push_on, push_off = self._start_push(samples, 0.0)   # the hip already over the contact
+                pushing = True
             while True:                                 # to the heel strike
-                end = self._phase(samples)
+                end = self._phase(samples, push_off if pushing else None)
                 t = end.t
-                if end.action == "heel_strike":
+                if end.guard is None:                   # the push's time is up
+                    self._switch_push(samples, 0.0)
+                    pushing = False
+                elif end.action == "push_on":
+                    push_on, push_off = self._start_push(samples, t)
+                    pushing = True
+                elif end.action == "heel_strike":
                     break
             qt, vt = samples[-1][1], samples[-1][2]
             x_minus = tree.section_state(qt, vt)
@@ -168,10 +207,26 @@ class TreeStepMap:
                              info=dict(double_stance_start=False))
         except StepFailure as f:
             res = f.result(x)
+        if push_on is not None:                  # [s] the push acted from, to (heel strike at the latest)
+            res.info["push"] = (push_on, min(push_off, res.period) if res.ok else push_off)
         return finish_step(res, events, record, lambda: self._trajectory(samples), self.rules.monitors)
 
-    def _phase(self, samples):
-        """Integrate from the last sample to the next located touch-down of the swing foot."""
+    def _switch_push(self, samples, fx):
+        """Set the push force [N] and the last sample's accelerations to match it."""
+        self.tree.set_push(fx)
+        t, qt, vt, _ = samples[-1]
+        samples[-1] = (t, qt, vt, self.tree.accelerations(qt, vt))
+
+    def _start_push(self, samples, t):
+        """Switch the push of the running disturbance on at time t [s]: (start, end) [s]."""
+        d = self._dist
+        self._push_pending = False
+        self._switch_push(samples, push_direction(self.p.slope) * d.push_force)
+        return t, t + d.push_duration
+
+    def _phase(self, samples, t_stop=None):
+        """Integrate from the last sample to the next located touch-down of the swing foot (or
+        a pending push's start, or ``t_stop`` [s], a push's end: guard None)."""
         tree, s = self.tree, self.p.solver
 
         def integrate(s_, t_end, h, post_step, controlled=True):     # DOPRI5 has its own control
@@ -188,15 +243,24 @@ class TreeStepMap:
 
         backend = PhaseBackend(integrate=integrate, current=current, trial=trial,
                                witness=lambda s_: self.witness(s_[1], s_[2], s_[3]), error=tree.last_error)
-        return run_phase(samples, backend, [touchdown_guard()], self.rules, [Window(s.max_step_time, None)],
+        guards = [touchdown_guard(), push_guard()] if self._push_pending else [touchdown_guard()]
+        t_end = s.max_step_time if t_stop is None else min(s.max_step_time, t_stop)
+        return run_phase(samples, backend, guards, self.rules, [Window(t_end, None)],
                          s.event_tolerance, DT_MIN, classify=self._classify, bracket_from_previous=False,
-                         max_steps=MAX_STEPS, skip_start_report=True)
+                         max_steps=MAX_STEPS, skip_start_report=True, end_ok=t_stop is not None)
 
     def _classify(self, guard, w, t, located=False):
+        if guard.name != "touchdown":
+            return guard.action
         kind = classify_touchdown(w, self.p.solver.hs_min_distance, self.rules.scuff_fails)
         if kind == "scuffing":
             raise StepFailure("scuffing", f"swing foot touched the ground {1e3 * w['ahead']:.1f} mm "
                                           "from the stance foot", t)
+        if kind is None and w["swing_vx"] < 0.0:
+            # scuffing ignored, but the foot comes down behind the stance foot moving backward
+            # (issue 33): the walker falls back onto it
+            raise StepFailure("fall", f"heel strike {1e3 * -w['ahead']:.1f} mm behind the stance foot "
+                                      f"with the swing foot moving backward ({w['swing_vx']:.3f} m/s)", t)
         return kind
 
     def _trajectory(self, samples) -> Trajectory:

@@ -115,6 +115,20 @@ class ExudynTreeWalker:
             linkMasses=[m for _, m, _, _ in links],
             gravity=[self.g[0], self.g[1], 0.0]))
         self.links = links
+        # the push of a disturbed step on the hip (the stance link's joint to the swing leg),
+        # in the ground frame: zero except while a push acts (bit-identical steps)
+        hip = links[1][0]
+        mk = self.mbs.AddMarker(ei.MarkerKinematicTreeRigid(objectNumber=self.tree, linkNumber=0,
+                                                            localPosition=[hip[0], hip[1], 0.0]))
+        self.push_load = self.mbs.AddLoad(ei.LoadForceVector(markerNumber=mk, loadVector=[0.0, 0.0, 0.0]))
+        self.push_force = 0.0
+
+    def set_push(self, fx: float):
+        """The push force on the hip [N] along ground-frame x (0: none), switched between phases."""
+        fx = float(fx)
+        if fx != self.push_force:
+            self.mbs.SetLoadParameter(self.push_load, "loadVector", [fx, 0.0, 0.0])
+            self.push_force = fx
 
     # ------------------------------------------------------------------ state
     def tree_state(self, x):
