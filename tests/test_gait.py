@@ -184,7 +184,8 @@ def _shoot_counting_jacobians(P, x0, jacobian0=None):
         return orig(*a, **k)
     gait.jacobian = counted
     try:
-        g = gait.shoot(P, x0, tol=1e-9, stability=False, record=False, error_estimate=False, jacobian0=jacobian0)
+        g = gait.shoot(P, x0, gait.ShootingOptions(tol=1e-9, stability=False, record=False, error_estimate=False),
+                       jacobian0=jacobian0)
     finally:
         gait.jacobian = orig
     return g, calls

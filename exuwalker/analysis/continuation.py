@@ -13,6 +13,7 @@ from typing import Callable, Optional, Sequence
 
 import numpy as np
 
+from ..hybrid.stepmap import capability
 from ..hybrid.results import StepResult
 from .shooting import GaitResult, _freeze_through, find_fixed_point
 
@@ -138,7 +139,7 @@ class SlopeFrameMap:
     @property
     def finer(self):
         """The wrapped map's ``finer`` in slope coordinates (None if it has none)."""
-        inner = getattr(self.P, "finer", None)
+        inner = capability(self.P, "finer")
         if inner is None:
             return None
 

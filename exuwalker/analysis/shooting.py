@@ -16,14 +16,15 @@ import dataclasses
 import math
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Callable, Optional, Sequence
+from typing import Optional, Union
 
 import numpy as np
 
 from ..walker.guards import clearance_watched
+from ..hybrid.stepmap import capability
 from ..hybrid.results import StepResult, _plain
 
-__all__ = ["GaitResult", "find_fixed_point", "multipliers", "gait_metrics", "estimate_errors",
+__all__ = ["GaitResult", "ShootingOptions", "find_fixed_point", "multipliers", "gait_metrics", "estimate_errors",
            "find_period_two"]
 
 
@@ -136,7 +137,7 @@ def tangent_jacobian(P, x, k=1, eps=1e-7, fx=None, failures=None):
     its linearization, :mod:`exuwalker.exudyn.tangent`) where the map has one and k = 1 (call
     it on a frozen schedule), else the forward-difference :func:`jacobian`; also where the
     step takes a path the tangent does not cover."""
-    tj = getattr(P, "tangent_jacobian", None)
+    tj = capability(P, "tangent_jacobian")
     if tj is not None and k == 1:
         r, DP, _ = tj(x)
         if DP is not None:
@@ -251,12 +252,48 @@ MIN_STABILITY_EPS = 1e-6
 EIGENPAIR_TOL = 0.02
 
 
-def find_fixed_point(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
-                     eps: float = 1e-7, jacobian0=None, stability="central",
-                     stability_eps: float = 1e-5, record: bool = True,
-                     error_estimate: bool = True, stall_tol: Optional[float] = None,
-                     predictor: bool = False) -> GaitResult:
-    """Newton shooting for P^k(x) = x (see :func:`shoot`). On an error-controlled step map
+@dataclass(frozen=True)
+class ShootingOptions:
+    """Options of a Newton shooting solve for P^k(x) = x (:func:`find_fixed_point`, :func:`shoot`).
+
+    Attributes
+    ----------
+    k : int
+        Steps per period (1: a period-one gait).
+    tol : float
+        Convergence: |P^k(x) - x| < tol (2-norm of the section state, rad and rad/s).
+    max_iter : int
+        Newton iterations at most.
+    eps : float
+        Relative finite-difference step of Newton's Jacobian.
+    stability : {"central", "forward", "tangent", False}
+        How the multipliers' Jacobian is computed (True means "central"; False: no multipliers).
+    stability_eps : float
+        Relative finite-difference step of the multipliers' Jacobian.
+    record : bool
+        Record the final step's trajectory (metrics with forces).
+    error_estimate : bool
+        Estimate the errors of the fixed point and the leading multiplier (maps with ``finer``).
+    stall_tol : float or None
+        A Newton iteration that stops decreasing |P(x) - x| below it counts as converged
+        (the map's noise floor); None: only ``tol`` counts.
+    """
+    k: int = 1
+    tol: float = 1e-9
+    max_iter: int = 25
+    eps: float = 1e-7
+    stability: Union[str, bool] = "central"
+    stability_eps: float = 1e-5
+    record: bool = True
+    error_estimate: bool = True
+    stall_tol: Optional[float] = None
+
+
+def find_fixed_point(P, x0, options: Optional[ShootingOptions] = None, *, jacobian0=None,
+                     predictor: bool = False, **overrides) -> GaitResult:
+    """Newton shooting for P^k(x) = x (see :func:`shoot`) with ``options`` (a
+    :class:`ShootingOptions`; keyword ``overrides`` replace its fields, e.g. ``tol=1e-7``);
+    ``jacobian0`` a warm-start Jacobian of P^k. On an error-controlled step map
     (one with ``frozen_at(x)``, whose step schedule depends on x and would make it jump where
     a step is just accepted or rejected), the solve runs on a frozen step schedule: first the
     one chosen at x0 (converged to ``FIRST_STAGE_TOL_FACTOR * tol`` only), then the one chosen
@@ -268,31 +305,32 @@ def find_fixed_point(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
     tangent Jacobian. ``predictor`` (with ``stability=False``): stage one only, a guess for a
     later solve (a continuation substep), not a gait to report: its residual is below
     ``FIRST_STAGE_TOL_FACTOR * tol`` on the schedule chosen at x0."""
+    o = dataclasses.replace(options or ShootingOptions(), **overrides)
+    k, stability = o.k, o.stability
     if predictor and stability is not False:
         raise ValueError("find_fixed_point: predictor=True is a solve without multipliers (stability=False)")
-    freeze = getattr(P, "frozen_at", None)
+    freeze = capability(P, "frozen_at")
     if freeze is None:
-        return shoot(P, x0, k, tol, max_iter, eps, jacobian0, stability, stability_eps, record, error_estimate,
-                     stall_tol=stall_tol)
+        return shoot(P, x0, o, jacobian0=jacobian0)
     x0 = np.asarray(x0, float)
-    tol1 = FIRST_STAGE_TOL_FACTOR * tol
+    # stage one: to FIRST_STAGE_TOL_FACTOR * tol, without multipliers, record or error estimate
+    o1 = dataclasses.replace(o, tol=FIRST_STAGE_TOL_FACTOR * o.tol, stability=False, record=False,
+                             error_estimate=False)
 
     # with the tangent, each stage's controlled step (the one recording its schedule) carries
     # the tangent along where a Jacobian is wanted there: stage one's Newton Jacobian without a
     # warm start, stage two's multipliers
-    use_tangent = stability == "tangent" and k == 1 and getattr(P, "tangent_jacobian", None) is not None
+    use_tangent = stability == "tangent" and k == 1 and capability(P, "tangent_jacobian") is not None
 
     def frozen(x, want):
         return freeze(x, tangent=True) if use_tangent and want else freeze(x)
 
     def stage_two(x, J, r):
-        return shoot(P, x, k, tol, max_iter, eps, J, stability, stability_eps, record, error_estimate,
-                     first=r if k == 1 else None, stall_tol=stall_tol,
+        return shoot(P, x, o, jacobian0=J, first=r if k == 1 else None,
                      stability_first=stability in ("forward", "tangent"), newton_tangent=use_tangent)
     with frozen(x0, jacobian0 is None) as r0:
         J0 = jacobian0 if jacobian0 is not None else r0.info.get("tangent_jacobian")
-        g = shoot(P, x0, k, tol1, max_iter, eps, J0, False, stability_eps, False, False,
-                  first=r0 if k == 1 else None, stall_tol=stall_tol, newton_tangent=use_tangent)
+        g = shoot(P, x0, o1, jacobian0=J0, first=r0 if k == 1 else None, newton_tangent=use_tangent)
         if g.converged and np.array_equal(g.fixed_point, x0) and not predictor:
             return stage_two(x0, g.jacobian, r0)   # no iteration: x0's schedule is the found point's
     if not g.converged or predictor:
@@ -301,12 +339,13 @@ def find_fixed_point(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
         return stage_two(g.fixed_point, g.jacobian, r1)
 
 
-def shoot(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
-          eps: float = 1e-7, jacobian0=None, stability="central",
-          stability_eps: float = 1e-5, record: bool = True,
-          error_estimate: bool = True, first=None, stall_tol: Optional[float] = None,
+def shoot(P, x0, options: ShootingOptions = ShootingOptions(), *, jacobian0=None, first=None,
           stability_first: bool = False, newton_tangent: Optional[bool] = None) -> GaitResult:
-    """Newton shooting for P^k(x) = x from the guess x0 (``first``: the StepResult P(x0) if
+    """Newton shooting for P^k(x) = x from the guess x0 with ``options`` (:class:`ShootingOptions`:
+    k, tol, max_iter, eps, stability, stability_eps, record, error_estimate, stall_tol, as
+    described below; the function is long because its branches share the Newton state: the
+    iterate, the last step computed, the Broyden matrix and its refresh count).
+    ``first``: the StepResult P(x0) if
     already computed, e.g. by ``frozen_at``, whose controlled step differs from the frozen
     replay by ~1e-12). The Jacobian is computed by finite
     differences at the start (or taken from ``jacobian0``), updated by Broyden's rank-one
@@ -333,6 +372,9 @@ def shoot(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
     ``stability="tangent"`` that Jacobian is ``first.info["tangent_jacobian"]`` where the
     step at x0 carried the tangent (``frozen_at(x, tangent=True)``). ``newton_tangent``:
     Newton's own Jacobians from the tangent (default: when ``stability="tangent"``)."""
+    o = options
+    k, tol, max_iter, eps, stability = o.k, o.tol, o.max_iter, o.eps, o.stability
+    stability_eps, record, error_estimate, stall_tol = o.stability_eps, o.record, o.error_estimate, o.stall_tol
     x = np.asarray(x0, float).copy()
     if first is not None and k == 1:
         fx, res = (first.x_end if first.ok else None), [first]
@@ -436,7 +478,7 @@ def shoot(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
         else:
             out.jacobian = Jc
             out.multipliers = multipliers(Jc)
-            if error_estimate and getattr(P, "finer", None) is not None:
+            if error_estimate and capability(P, "finer") is not None:
                 Pk = P if k == 1 else _Iterated(P, k)
                 rk = r if k == 1 else dataclasses.replace(r, x_end=x + F)
                 out.error_estimate = estimate_errors(Pk, x, rk, Jc)
@@ -447,7 +489,7 @@ def shoot(P, x0, k: int = 1, tol: float = 1e-9, max_iter: int = 25,
 def _freeze_through(P, to_inner, result):
     """``frozen_at`` of a map that wraps P: freezes P at to_inner(z) and yields result(r, z)
     (r: P's controlled step at to_inner(z)); None if P has no frozen_at."""
-    inner = getattr(P, "frozen_at", None)
+    inner = capability(P, "frozen_at")
     if inner is None:
         return None
 
@@ -490,7 +532,7 @@ def estimate_errors(P, x, r: StepResult, J, eps: float = 1e-4) -> dict:
       whose perturbed steps change their cap events; 3e-5..1e-4 agree).
     NaN where a finer step failed (then the verdict is "unknown")."""
     Pf, factor = P.finer()
-    freeze = getattr(Pf, "frozen_at", None)
+    freeze = capability(Pf, "frozen_at")
     if freeze is None:
         return _estimate(P, Pf, factor, x, r, J, eps, Pf(x, record=False))
     with freeze(x) as rf:        # a smooth finer map for the directional differences

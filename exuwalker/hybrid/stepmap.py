@@ -14,7 +14,7 @@ import numpy as np
 
 from .results import StepResult, Trajectory
 
-__all__ = ["StepFailure", "StepMapProtocol", "Walk", "walk", "finish_step"]
+__all__ = ["StepFailure", "StepMapProtocol", "CAPABILITIES", "capability", "Walk", "walk", "finish_step"]
 
 
 class StepFailure(Exception):
@@ -34,10 +34,34 @@ class StepFailure(Exception):
 
 @runtime_checkable
 class StepMapProtocol(Protocol):
-    """What analysis and studies need of a step map: the parameter record ``p`` and the call."""
+    """What analysis and studies need of a step map: the parameter record ``p`` and the call
+    ``P(x, record=True) -> StepResult``.
+
+    A step map may also offer the optional capabilities of :data:`CAPABILITIES`, each an
+    attribute that is absent or None where the map lacks it; analyses read them through
+    :func:`capability` (a plain callable is a step map without any)."""
     p: object
 
     def __call__(self, x, record: bool = True) -> StepResult: ...
+
+
+#: the optional capabilities of a step map (:func:`capability`):
+#:
+#: - ``frozen_at(x, tangent=False)``: a context manager yielding P(x) computed with the map's
+#:   error control, inside which the map replays that step schedule (smooth in x, for shooting);
+#:   with ``tangent`` the result carries ``info["tangent_jacobian"]``;
+#: - ``tangent_jacobian(x)``: DP(x) from the linearized step (one walking step) or None;
+#: - ``finer()``: ``(P_fine, factor)``, the same map at a tolerance ``factor`` times smaller, for
+#:   error estimates.
+CAPABILITIES = ("frozen_at", "tangent_jacobian", "finer")
+
+
+def capability(P, name: str):
+    """The optional capability ``name`` (one of :data:`CAPABILITIES`) of step map ``P``, or
+    None where ``P`` lacks it. Raises ``ValueError`` for a name that is not a declared capability."""
+    if name not in CAPABILITIES:
+        raise ValueError(f"{name!r} is not a step-map capability (one of {', '.join(CAPABILITIES)})")
+    return getattr(P, name, None)
 
 
 def finish_step(res, events, record, trajectory, monitors=None):
