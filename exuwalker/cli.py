@@ -7,6 +7,7 @@
                        [--against reference|mujoco] [--contact-stiffness K] [--friction MU]
     exuwalker demo [--model MODEL] [--out DIR]
     exuwalker models
+    exuwalker robustness MODEL [--slope DEG] [--json] [--workers N] [--measures LIST]
     exuwalker study STUDY.yaml [--workers N] [--scheduler ADDRESS] [--out DIR] [--resume]
     exuwalker render-study OUT_DIR
 
@@ -602,6 +603,9 @@ def build_parser():
 
     s = sub.add_parser("models", help="list the shipped models (name, description, path)")
     s.set_defaults(func=cmd_models)
+
+    from .cli_robustness import add_robustness_parser
+    add_robustness_parser(sub, model_help)
 
     s = sub.add_parser("study", help="run a YAML design study (Fig. 7 maps) on all cores or a Dask cluster")
     s.add_argument("study", help="study file (docs/studies.md)")

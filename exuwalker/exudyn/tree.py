@@ -62,6 +62,15 @@ class TreeStepMap:
         self._dist = None                       # the Disturbance of the running call
         self._push_pending = False
 
+    def tighter(self):
+        """A map of the same model with the DOPRI5 tolerance 100 x tighter (at least 1e-13),
+        built once: for re-checking a result at a tighter integration tolerance (the
+        robustness edges). Not ``finer``: the tree map's error is not estimated from it."""
+        if getattr(self, "_tighter", None) is None:
+            tol = max(self.p.solver.tree_tolerance / 100.0, 1e-13)
+            self._tighter = TreeStepMap(self.p.replace(**{"solver.tree_tolerance": tol}))
+        return self._tighter
+
     # ------------------------------------------------------------ kinematics of the chain
     def kinematics(self, qt, vt, at=None):
         """Ground-frame (relative to the stance contact) hip position and velocity, swing-foot

@@ -1,0 +1,157 @@
+"""The robustness card of a gait (issue 33): d_max, u_max, I_max, I_min and the gait sensitivity
+norm, computed on one step map from the gait's fixed point.
+
+Parallel evaluation: the four edges are independent (each a sequential bisection) and run as
+four tasks of ``map_`` (an executor's map over processes, or the builtin map); the GSN's walks
+are four more tasks. Tasks rebuild the step map in their process from a picklable
+``make_map`` (e.g. :class:`MapFactory`), once per process.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Optional
+
+import numpy as np
+
+from .edges import Edge, EdgeOptions, locate_edge
+from .gsn import GSN, GSNOptions, gait_sensitivity_norm, gsn_walk_task, _frozen
+
+__all__ = ["CardOptions", "RobustnessCard", "robustness_card", "MapFactory", "EDGE_MEASURES"]
+
+#: the card's edge measures: (kind, sign)
+EDGE_MEASURES = {"d_max": ("step_down", +1), "u_max": ("step_down", -1),
+                 "I_max": ("push", +1), "I_min": ("push", -1)}
+MEASURES = tuple(EDGE_MEASURES) + ("gsn", "gsn_step_length")
+
+
+@dataclass(frozen=True)
+class CardOptions:
+    """``measures``: which of :data:`MEASURES` to compute (gsn and gsn_step_length come
+    together); ``edge`` and ``gsn`` the options of each."""
+    measures: tuple = MEASURES
+    edge: EdgeOptions = EdgeOptions()
+    gsn: GSNOptions = GSNOptions()
+
+    def __post_init__(self):
+        bad = [m for m in self.measures if m not in MEASURES]
+        if bad:
+            raise ValueError(f"unknown robustness measure {bad[0]!r} (expected some of {', '.join(MEASURES)})")
+
+
+@dataclass(frozen=True)
+class MapFactory:
+    """A picklable, hashable recipe for a step map: ``build(*args)`` (a module-level function,
+    e.g. make_step_map) and its hashable ``args`` (e.g. the WalkerParams). Calling it returns
+    the step map, built once per process."""
+    build: Callable
+    args: tuple = ()
+
+    def __call__(self):
+        P = _MAPS.get(self)
+        if P is None:
+            P = _MAPS[self] = self.build(*self.args)
+        return P
+
+
+_MAPS: dict = {}
+
+
+def _edge_task(make_map, x_star, name, options):
+    kind, sign = EDGE_MEASURES[name]
+    return locate_edge(make_map(), np.asarray(x_star, float), kind, sign, options)
+
+
+def _scan_walk(make_map, x_star, kind, value, options):
+    from .edges import _survives
+    return _survives(make_map(), np.asarray(x_star, float), kind, value, options).survived
+
+
+def _gsn_walk(make_map, x_star, e, n):
+    P = make_map()
+    with _frozen(P, np.asarray(x_star, float)):
+        return gsn_walk_task(P, np.asarray(x_star, float), e, n)
+
+
+@dataclass
+class RobustnessCard:
+    """The robustness measures of one gait: edges (:class:`~.edges.Edge`) ``d_max``, ``u_max``
+    (step up, as a positive height), ``I_max``, ``I_min``, and the ``gsn`` record; ``mfpt``
+    (rough terrain, filled by its own analysis) optional; ``wall_s`` [s]."""
+    d_max: Optional[Edge] = None
+    u_max: Optional[Edge] = None
+    I_max: Optional[Edge] = None
+    I_min: Optional[Edge] = None
+    gsn: Optional[GSN] = None
+    mfpt: Optional[dict] = None
+    slope_deg: Optional[float] = None
+    fixed_point: Optional[list] = None
+    wall_s: float = float("nan")
+    extra: dict = field(default_factory=dict)
+
+    @staticmethod
+    def _edge(e: Optional[Edge], positive: bool = False):
+        if e is None:
+            return None
+        s = -1.0 if positive and e.sign < 0 else 1.0
+        d = e.to_dict()
+        d["value"] = None if e.value is None else s * e.value
+        d["bracket"] = None if e.bracket is None else [None if b is None else s * b for b in e.bracket]
+        return d
+
+    def value(self, name: str) -> Optional[float]:
+        """A measure as a number (u_max positive; None if unknown or not computed)."""
+        if name in ("gsn", "gsn_step_length"):
+            return None if self.gsn is None else getattr(self.gsn, name)
+        e = getattr(self, name)
+        if e is None or e.value is None:
+            return None
+        return -e.value if name == "u_max" else e.value
+
+    def to_dict(self) -> dict:
+        """The ``--json`` object of ``exuwalker robustness`` (issue 33): d_max, u_max, I_max,
+        I_min (each {value, bracket, islands_beyond, ...} or None), gsn [s/m],
+        gsn_step_length [m/m], gsn_detail, mfpt (or None)."""
+        return {"d_max": self._edge(self.d_max), "u_max": self._edge(self.u_max, positive=True),
+                "I_max": self._edge(self.I_max), "I_min": self._edge(self.I_min),
+                "gsn": self.value("gsn"), "gsn_step_length": self.value("gsn_step_length"),
+                "gsn_detail": None if self.gsn is None else self.gsn.to_dict(),
+                "mfpt": self.mfpt, "slope_deg": self.slope_deg,
+                "fixed_point": self.fixed_point, "wall_s": self.wall_s}
+
+
+def robustness_card(make_map: Callable, x_star, options: CardOptions = CardOptions(),
+                    map_: Callable = map, slope_deg: Optional[float] = None) -> RobustnessCard:
+    """The robustness card of the gait with fixed point ``x_star``.
+
+    Parameters
+    ----------
+    make_map : callable
+        ``make_map() -> step map`` (picklable, e.g. :class:`MapFactory`, when ``map_`` runs in
+        other processes).
+    x_star : array
+        the fixed point (eq. 6) of a stable gait of that map.
+    options : CardOptions
+    map_ : callable
+        ``map_(fn, *iterables)``, ordered like the builtin map (default: in this process).
+    slope_deg : float, optional
+        recorded on the card.
+
+    Returns
+    -------
+    RobustnessCard
+    """
+    import functools
+    t0 = time.perf_counter()
+    x_star = np.asarray(x_star, float)
+    o = options
+    card = RobustnessCard(slope_deg=slope_deg, fixed_point=[float(v) for v in x_star])
+    names = [m for m in EDGE_MEASURES if m in o.measures]
+    edges = list(map_(functools.partial(_edge_task, make_map, x_star.tolist()), names, [o.edge] * len(names)))
+    for n_, e in zip(names, edges):
+        setattr(card, n_, e)
+    if "gsn" in o.measures or "gsn_step_length" in o.measures:
+        card.gsn = gait_sensitivity_norm(make_map(), x_star, o.gsn, map_,
+                                         functools.partial(_gsn_walk, make_map, x_star.tolist()))
+    card.wall_s = time.perf_counter() - t0
+    return card

@@ -1,0 +1,54 @@
+"""Robustness measures at the CLI and study level (issue 33): the executors as the ``map_`` of
+:mod:`exuwalker.analysis.robustness`, and the card of a gait point of a study.
+
+The analyses take an executor-like ``map_(fn, *iterables)``; :func:`executor_map` makes one of
+an executor of :mod:`.executors` (a process pool, Dask), so that the card's independent pieces
+(the four edges, the GSN's walks) run in parallel.
+"""
+from __future__ import annotations
+
+__all__ = ["executor_map", "card_of_point", "card_row", "ROBUSTNESS_COLUMNS"]
+
+#: the points.csv columns of a study's robustness measures (numbers; empty where unknown)
+ROBUSTNESS_COLUMNS = ("d_max", "u_max", "I_max", "I_min", "gsn", "gsn_step_length")
+
+
+def _call(spec):
+    """Run one mapped call in a worker: ``spec["call"] = (fn, args)``."""
+    fn, args = spec["call"]
+    return {"value": fn(*args), "id": spec["task"]["id"]}
+
+
+def executor_map(executor):
+    """``map_(fn, *iterables) -> list`` (ordered like the builtin map) running the calls as
+    tasks of ``executor`` (``run(fn, specs, finish)``); ``fn`` and its arguments must be
+    picklable. A task whose worker died raises RuntimeError with the executor's reason."""
+    def map_(fn, *iterables):
+        calls = list(zip(*iterables))
+        specs = [{"task": {"id": i}, "call": (fn, args)} for i, args in enumerate(calls)]
+        out = [None] * len(calls)
+
+        def finish(res):
+            if res.get("status") == "failed":
+                raise RuntimeError(f"robustness task {res['id']}: {res.get('reason')}")
+            out[res["id"]] = res["value"]
+        executor.run(_call, specs, finish)
+        return out
+    return map_
+
+
+def card_of_point(params, x_star, measures, map_=map, options=None):
+    """The robustness card (:func:`~exuwalker.analysis.robustness.robustness_card`) of the gait
+    with fixed point ``x_star`` of the model ``params``, measures ``measures``."""
+    from ..analysis.robustness import CardOptions, MapFactory, robustness_card
+    from ..exudyn import make_step_map
+    import math
+    o = options or CardOptions()
+    o = CardOptions(measures=tuple(measures), edge=o.edge, gsn=o.gsn)
+    return robustness_card(MapFactory(make_step_map, (params,)), x_star, o, map_=map_,
+                           slope_deg=math.degrees(params.slope))
+
+
+def card_row(card) -> dict:
+    """The measures of a card as numbers for points.csv (None where unknown)."""
+    return {k: card.value(k) for k in ROBUSTNESS_COLUMNS}
