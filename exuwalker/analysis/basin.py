@@ -7,7 +7,7 @@ the step map, e.g. ``fall``), until the section state is within ``tol`` (infinit
 (``"converged"``), or for ``max_steps`` steps (``"undecided"``: neither, reported as such);
 the steps taken are kept per cell. Cells run through a ``map``-like callable (e.g. a process
 pool's ``map``), in chunks of one grid row each; the step map must then be picklable (the
-reference walkers are) or be wrapped in a :class:`LazyStepMap` that builds it in the worker.
+reference walkers are) or be a :class:`FactoryStepMap` that builds it in the worker.
 """
 from __future__ import annotations
 
@@ -19,32 +19,22 @@ import numpy as np
 
 from ..walker.params import ModelError, STATE_NAMES
 
-__all__ = ["BasinOptions", "BasinResult", "basin_slice", "basin_figure", "LazyStepMap", "OUTCOMES", "save_basin_figure"]
+__all__ = ["BasinOptions", "BasinResult", "basin_slice", "basin_figure", "FactoryStepMap", "OUTCOMES", "save_basin_figure"]
 
 #: per-cell outcomes
 OUTCOMES = ("converged", "fail", "undecided")
 
 
-class LazyStepMap:
-    """A picklable step map: ``build(*args)`` (a picklable callable, e.g.
-    ``exuwalker.exudyn.make_step_map`` with a WalkerParams) is called on the first step in
-    each process; calls are forwarded to the map it returns."""
+class FactoryStepMap:
+    """A picklable step map from a picklable recipe ``make_map`` (``make_map()`` returns the
+    step map, e.g. :class:`~exuwalker.analysis.robustness.MapFactory`, which builds it once per
+    process); calls are forwarded to it."""
 
-    def __init__(self, build: Callable, *args, **kwargs):
-        self.build, self.args, self.kwargs = build, args, kwargs
-        self._P = None
+    def __init__(self, make_map: Callable):
+        self.make_map = make_map
 
     def __call__(self, x, record: bool = False, **kw):
-        if self._P is None:
-            self._P = self.build(*self.args, **self.kwargs)
-        return self._P(x, record=record, **kw)
-
-    def __getstate__(self):
-        return {"build": self.build, "args": self.args, "kwargs": self.kwargs}
-
-    def __setstate__(self, d):
-        self.__dict__.update(d)
-        self._P = None
+        return self.make_map()(x, record=record, **kw)
 
 
 @dataclass(frozen=True)

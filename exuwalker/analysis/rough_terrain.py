@@ -33,7 +33,7 @@ Two estimates:
 
 Both run their walks or transitions through a ``map``-like callable (``map(fn, items)``,
 e.g. a process pool's ``map``); ``fn`` and the step map must then be picklable (the reference
-walkers are; for an Exudyn map pass a :class:`~exuwalker.analysis.basin.LazyStepMap`).
+walkers are; for an Exudyn map pass a :class:`~exuwalker.analysis.basin.FactoryStepMap`).
 """
 from __future__ import annotations
 
@@ -45,10 +45,7 @@ import numpy as np
 
 from ..walker.params import ModelError, STATE_NAMES
 
-try:
-    from ..walker.disturbance import Disturbance
-except ImportError:                                 # pragma: no cover - until it lands
-    from ..reference.classical import Disturbance
+from ..walker.disturbance import Disturbance
 
 __all__ = ["RoughTerrainOptions", "MFPTResult", "mfpt_monte_carlo", "mfpt_markov_chain", "check_sigma",
            "terrain_bins"]
@@ -120,9 +117,11 @@ def _walk(task):
     P, x_star, sigma, seed_seq, max_steps = task
     rng = np.random.default_rng(seed_seq)
     x = np.array(x_star, float)
+    d = Disturbance()
     for k in range(max_steps):
         e = float(rng.normal(0.0, sigma)) if sigma > 0 else 0.0
-        r = P(x, record=False, disturbance=Disturbance(step_down=e))
+        d = d.after(Disturbance(step_down=e))          # the trailing foot on the floor it left
+        r = P(x, record=False, disturbance=d)
         if not r.ok:
             return k, r.failure
         x = r.x_end

@@ -33,6 +33,10 @@ foot is at the origin, the hip at -L u(phi_1), u(phi) = (sin phi, -cos phi), w(p
   phi1'+ = c phi1'-, phi2'+ = c^2 phi1'-, c = cos(phi1- - phi2-) (Garcia's eq. 4 for a level
   heel strike).
 
+The floor behind the stance contact (``Disturbance.trailing_floor``) is not modelled: these
+walkers ignore scuffing and have point feet, so it could only matter for the rule below on a
+touch-down behind the stance foot, which is applied at the heel-strike level.
+
 Events and rules (issue 33's contract, the model files' defaults): the swing foot's height
 above the slope plane through the stance contact is L (cos phi1 - cos phi2); a heel strike is
 the first downward crossing of -d (``disturbance.step_down`` d, < 0 a step up) after the foot
@@ -62,16 +66,7 @@ from numba import njit
 
 from ..hybrid.results import StepResult
 
-try:                                          # the robustness layer's record (issue 33)
-    from ..walker.disturbance import Disturbance
-except ImportError:                            # pragma: no cover - until it lands
-    @dataclass(frozen=True)
-    class Disturbance:
-        """Disturbance of one step: ``step_down`` [m] (< 0 a step up), ``push_impulse``
-        [N s] along the downhill tangent, ``push_duration`` [s]."""
-        step_down: float = 0.0
-        push_impulse: float = 0.0
-        push_duration: float = 0.1
+from ..walker.disturbance import Disturbance
 
 __all__ = ["CompassGaitWalker", "SimplestWalker", "Disturbance"]
 
