@@ -58,7 +58,7 @@ def _guess(P, p, p0, n_steps=6):
     """The shipped fixed point, continued in slope to the case's slope (0.2 deg steps, each
     guess turned with the ground and lifted onto it, as a study does), then walked a few steps
     on the case's map (towards its gait, which may differ: free caps)."""
-    from exuwalker.study.worker import _admissible, _shift
+    from exuwalker.study.scan import _admissible, _shift
     x = np.array(X_FREE if p.cap_in_impact == "free" and p0.cap_in_impact != "free" else p0.x0, float)
     s0, s1 = math.degrees(p0.slope), math.degrees(p.slope)
     n = int(math.ceil(abs(s1 - s0) / 0.2 - 1e-9))

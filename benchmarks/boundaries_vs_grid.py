@@ -21,6 +21,7 @@ import numpy as np
 
 from exuwalker.study import load_study
 from exuwalker.study import worker
+from exuwalker.study import scan
 from exuwalker.study.schema import slope_count
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -36,7 +37,7 @@ def run_grid(study, task, slopes, estimate):
         res = worker.run_task(dict(sp, method="grid"))
         rows = res["rows"]
     else:
-        scan = worker._scan(dict(sp, method="boundaries"))
+        scan = scan._scan(dict(sp, method="boundaries"))
         rows = scan.rows
     return time.perf_counter() - t0, sum(1 for r in rows if r.get("attempted"))
 

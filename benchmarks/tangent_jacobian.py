@@ -20,6 +20,7 @@ from exuwalker.analysis import shooting as gait
 from exuwalker.io import write_json
 from exuwalker.study import load_study
 from exuwalker.study import worker
+from exuwalker.study import scan
 
 
 def _gaits(folder: Path, study):
@@ -48,7 +49,7 @@ def main(argv=None):
     rows = []
     for i in rng.choice(len(pts), size=min(a.n, len(pts)), replace=False):
         tid, slope, x = pts[i]
-        P = worker._map_at(study.task_spec(tasks[tid]))(slope)
+        P = scan._map_at(study.task_spec(tasks[tid]))(slope)
         with P.frozen_at(x) as r0:
             t0 = time.perf_counter()
             r, DP, why = P.tangent_jacobian(x)

@@ -32,6 +32,8 @@ import numpy as np
 def audit(study_file: Path, folder: Path, types: set, sweeps=None) -> dict:
     from exuwalker.analysis.shooting import checked_jacobian, multipliers
     from exuwalker.study import load_study, worker
+    from exuwalker.study import process
+    from exuwalker.study import scan
     study = load_study(study_file)
     doc = json.loads((folder / "boundaries.json").read_text())
     specs = {}
@@ -46,14 +48,14 @@ def audit(study_file: Path, folder: Path, types: set, sweeps=None) -> dict:
             spec = specs.get((sw["index"], j))
             if spec is None:
                 continue
-            map_at = worker._map_at(spec)
+            map_at = scan._map_at(spec)
             for w in ws:
                 for side in ("lo", "hi"):
                     e = w[side]
                     if e["type"] not in types or e.get("x_inside") is None or e.get("lam_inside") is None:
                         continue
                     s_in, x = float(e["bracket"][0]), np.asarray(e["x_inside"], float)
-                    worker.check_interrupt()
+                    process.check_interrupt()
                     P = map_at(s_in)
                     # on the step schedule chosen at x (an error-controlled map), else as it is
                     freeze = getattr(P, "frozen_at", None)
@@ -96,12 +98,14 @@ def trend_crossing(map_at, tol, x_in, s_in, end) -> dict:
     trend_rejected [slope, ...]."""
     from exuwalker.analysis.shooting import checked_jacobian, find_fixed_point, multipliers
     from exuwalker.study import worker
+    from exuwalker.study import process
+    from exuwalker.study import scan
     s_end, samples, rejected = float(end["slope"]), [], []
     for d in TREND_OFFSETS:
         s = s_end + d
-        worker.check_interrupt()
+        process.check_interrupt()
         P = map_at(s)
-        g = find_fixed_point(P, worker._shift(x_in, s - s_in), tol=tol, max_iter=12, stability=False,
+        g = find_fixed_point(P, scan._shift(x_in, s - s_in), tol=tol, max_iter=12, stability=False,
                              record=False, error_estimate=False)
         if not g.converged:
             rejected.append(s)

@@ -168,10 +168,10 @@ def test_no_point_is_taken_at_an_edge_where_newton_failed_from_afar(bend, near):
 
 
 def test_a_constraint_curves_landing_on_the_located_end_is_that_end():
-    """The stability check of a scuffing curve's points (worker._arc's confirm) is not solved
+    """The stability check of a scuffing curve's points (boundary_tasks._arc's confirm) is not solved
     again where the point is the end located at the target value: at that value, within the
     location tolerance of that end, of the curve's type, with a stable inside gait."""
-    from exuwalker.study.worker import landing_at_located_end
+    from exuwalker.study.boundary_tasks import landing_at_located_end
     end = dict(slope=-1.3285, type="scuffing", lam_inside=0.62)
     chord = (3.0, 3.1)
     assert landing_at_located_end(3.1, -1.3301, chord, end, "scuffing", 0.01)

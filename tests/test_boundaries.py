@@ -417,18 +417,18 @@ def test_coexistence_hints_seed_overlapping_windows_where_the_first_pass_has_a_g
 
 
 def test_a_seeded_window_goes_on_past_first_pass_points_newton_missed(monkeypatch):
-    """The seed pass (worker._seed_pass) traces a window a neighbour's gait found at this
+    """The seed pass (boundary_tasks._seed_pass) traces a window a neighbour's gait found at this
     value. Its first pass had no gait at -3.5 and -4.5 deg (Newton from a distant guess
     failed) although stable gaits exist there (the law: stable from -5.2 to -2.8 deg, a
     period doubling below, scuffing above); solved from within the window they are stable, so
     the window goes on to its real ends (before, with only the nearest first-pass points on
     each side, it stopped at -4.5 and -3.5, typed slope_range)."""
-    from exuwalker.study import worker
+    from exuwalker.study import boundary_tasks
     law = Law(period_doubling_at(-5.2), [(-2.8, 0.0, "scuffing")])
-    monkeypatch.setattr(worker, "_evaluator", lambda spec, map_at, rows: law.evaluate)
-    monkeypatch.setattr(worker, "_from_neighbour", lambda spec, h, s, map_at, known=None: law.gait(s))
-    monkeypatch.setattr(worker, "_map_at", lambda spec, changes=None: None)
-    monkeypatch.setattr(worker, "_row", lambda task, slope, g, source, from_slope, record, **kw: dict(slope_deg=slope))
+    monkeypatch.setattr(boundary_tasks, "_evaluator", lambda spec, map_at, rows: law.evaluate)
+    monkeypatch.setattr(boundary_tasks, "_from_neighbour", lambda spec, h, s, map_at, known=None: law.gait(s))
+    monkeypatch.setattr(boundary_tasks, "_map_at", lambda spec, changes=None: None)
+    monkeypatch.setattr(boundary_tasks, "_row", lambda task, slope, g, source, from_slope, record, **kw: dict(slope_deg=slope))
     first = []
     for s in (-0.5, -1.5, -2.5, -3.5, -4.5, -5.5):
         g = law.gait(s)
@@ -441,7 +441,7 @@ def test_a_seeded_window_goes_on_past_first_pass_points_newton_missed(monkeypatc
     spec = dict(task=dict(id="t", changes={"knee.damping": 4.5}, axes=[dict(nominal=4.5)]), record={},
                 neighbours=first, seed_hints=[dict(slope=-4.0, x=[0.0] * 8, x_slope=-4.0, **{"from": 1})],
                 boundaries=dict(slope_tol_deg=TOL, error_estimate=False, period_two="none"), search={})
-    out = worker._seed_pass(spec)
+    out = boundary_tasks._seed_pass(spec)
     assert len(out["windows"]) == 1, out["windows"]
     w = out["windows"][0]
     assert w["lo"]["type"] == "period_doubling" and abs(w["lo"]["slope"] + 5.2) <= TOL
@@ -478,10 +478,10 @@ def test_window_hints_seed_a_constraint_end_from_the_coarse_gait_inside_it():
 def test_two_seeds_either_side_of_an_unstable_gap_give_two_windows():
     """Stable -1.94..-1.61 deg, period doubled (max|lambda| <= 1.006) -1.61..-1.51, stable
     again to a scuffing end at -1.10 (the consistent nominal at c = 0.5 N m s/rad); the first
-    pass found no gait anywhere. Seeds at -1.66 and -1.5 (worker._Traced, as the seed pass
+    pass found no gait anywhere. Seeds at -1.66 and -1.5 (boundary_tasks._Traced, as the seed pass
     uses it): two windows with ends at the law's crossings, not one across the gap or two
     that overlap (each seed traced alone, the second spanned the gap)."""
-    from exuwalker.study.worker import _Traced
+    from exuwalker.study.boundary_tasks import _Traced
 
     def lead(s):
         if s < -1.94:
@@ -616,7 +616,7 @@ def test_a_value_is_not_seeded_twice_from_the_same_hint(tmp_path):
 
 def test_a_coexistence_hint_starts_from_the_neighbours_own_gait_at_its_slope():
     """Where the neighbour's first pass has a stable gait at the seed's slope, the hint is that
-    gait (x_slope = slope: worker._from_neighbour then solves nothing at the neighbour's
+    gait (x_slope = slope: boundary_tasks._from_neighbour then solves nothing at the neighbour's
     parameters); else the gait of the neighbour window's nearest end."""
     from exuwalker.study.boundary_documents import coexistence_hints
     per_value = [[_win(-3.0, -1.5)], [_win(-3.2, -1.4)]]
@@ -1091,7 +1091,7 @@ def _branch(s):
 
 
 def test_the_guess_is_exact_on_a_parabola_and_better_than_the_secant_on_a_smooth_branch():
-    from exuwalker.study.worker import predict_fixed_point
+    from exuwalker.study.scan import predict_fixed_point
     quad = lambda s: np.array([1.0 + 0.5 * s - 0.02 * s * s, -0.9 * s + 0.03 * s * s])
     x = predict_fixed_point(-2.9, (-2.5, quad(-2.5)), [(-1.5, quad(-1.5)), (-0.5, quad(-0.5))])
     assert np.max(np.abs(x - quad(-2.9))) < 1e-12
@@ -1108,7 +1108,7 @@ def test_the_guess_is_exact_on_a_parabola_and_better_than_the_secant_on_a_smooth
 
 
 def test_no_guess_from_gaits_that_do_not_reach_the_target_and_no_parabola_across_branches():
-    from exuwalker.study.worker import predict_fixed_point
+    from exuwalker.study.scan import predict_fixed_point
     xw = _branch(-2.5)
     assert predict_fixed_point(-2.9, (-2.5, xw), []) is None
     assert predict_fixed_point(-4.6, (-2.5, xw), [(-1.5, _branch(-1.5))]) is None      # > 2 spacings beyond

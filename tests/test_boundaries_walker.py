@@ -170,14 +170,14 @@ def test_the_audit_trend_of_max_lambda_crosses_one_at_garcias_period_doubling(tr
     """The audit's trend check (gaits 0.02 and 0.04 deg either side of an end, a line through
     their reproducible multipliers) puts Garcia's period doubling within 0.0033 deg of the
     published gamma = 0.0150884 rad, and within the slope tolerance of the traced end."""
-    from exuwalker.study import load_study, worker
+    from exuwalker.study import load_study, scan
     folder, doc = traced
     study = load_study(folder / "boundaries.yaml")
     end = doc["sweeps"][0]["windows"][0][0]["lo"]
     assert end["type"] == "period_doubling"
     task = next(t for t in study.tasks if t["index"] == doc["sweeps"][0]["index"] and t["pos"] == [0])
     spec = study.task_spec(task)
-    out = _script("audit_multipliers").trend_crossing(worker._map_at(spec), spec["search"]["tol"],
+    out = _script("audit_multipliers").trend_crossing(scan._map_at(spec), spec["search"]["tol"],
                                                       np.asarray(end["x_inside"], float), end["bracket"][0], end)
     assert len(out["trend_samples"]) >= 3, out
     assert abs(out["trend_crossing"] - PD_DEG) <= 0.0033, out
@@ -290,23 +290,25 @@ def test_the_nominals_shallow_end_is_its_swing_foot_grazing_the_ground(tmp_path)
 
 
 def test_a_coexistence_seed_that_finds_the_values_own_gait_skips_its_multipliers(tmp_path):
-    """The seed pass's coexistence check (worker._from_neighbour with ``known``): a seed that
+    """The seed pass's coexistence check (boundary_tasks._from_neighbour with ``known``): a seed that
     converges to the gait the value already has is that gait, and its multipliers are not
     computed a second time; one that converges elsewhere (here: "known" is moved by 0.01, as
     a second branch would be) gets its own multipliers, which agree with the gait's own."""
     from exuwalker.study import worker
+    from exuwalker.study import boundary_tasks
+    from exuwalker.study import scan
     from exuwalker.analysis.shooting import find_fixed_point
     st = _study(tmp_path, "boundaries", 0.1, [dict(parameter="shank.mass", values=[1e-5])])
     spec = st.task_spec(st.tasks[0])
     slope = -0.8
-    P = worker._map_at(spec)(slope)
+    P = scan._map_at(spec)(slope)
     own = find_fixed_point(P, st.base.x0, stability="forward", record=False, error_estimate=False)
     assert own.converged, own.reason
     hint = dict(x=own.fixed_point + 1e-4, x_slope=slope, from_changes=dict(spec["task"]["changes"]))
-    same = worker._from_neighbour(spec, hint, slope, worker._map_at(spec), known=own.fixed_point)
+    same = boundary_tasks._from_neighbour(spec, hint, slope, scan._map_at(spec), known=own.fixed_point)
     assert same.converged and same.multipliers is None
-    assert worker._distance(same.fixed_point, own.fixed_point) <= worker.SAME_GAIT
-    other = worker._from_neighbour(spec, hint, slope, worker._map_at(spec), known=own.fixed_point + 0.01)
+    assert boundary_tasks._distance(same.fixed_point, own.fixed_point) <= boundary_tasks.SAME_GAIT
+    other = boundary_tasks._from_neighbour(spec, hint, slope, scan._map_at(spec), known=own.fixed_point + 0.01)
     assert other.converged and other.multipliers is not None
     assert abs(other.max_multiplier - own.max_multiplier) < 1e-3
 
@@ -318,10 +320,12 @@ def test_a_seed_starts_newton_from_its_hints_jacobian(tmp_path, monkeypatch):
     started afresh."""
     from exuwalker.analysis import shooting as gait
     from exuwalker.study import worker
+    from exuwalker.study import boundary_tasks
+    from exuwalker.study import scan
     st = _study(tmp_path, "boundaries", 0.1, [dict(parameter="shank.mass", values=[1e-5])])
     spec = st.task_spec(st.tasks[0])
     slope = -0.8
-    own = gait.find_fixed_point(worker._map_at(spec)(slope), st.base.x0, stability="forward", record=False,
+    own = gait.find_fixed_point(scan._map_at(spec)(slope), st.base.x0, stability="forward", record=False,
                                 error_estimate=False)
     assert own.converged and own.jacobian is not None
     calls = []
@@ -329,13 +333,13 @@ def test_a_seed_starts_newton_from_its_hints_jacobian(tmp_path, monkeypatch):
     monkeypatch.setattr(gait, "jacobian", lambda *a, **k: calls.append(1) or orig(*a, **k))
     src = dict(spec["task"]["changes"])
     hint = dict(x=list(own.fixed_point + 1e-4), x_slope=slope, from_changes=src)
-    fresh = worker._from_neighbour(spec, hint, slope, worker._map_at(spec), known=own.fixed_point)
+    fresh = boundary_tasks._from_neighbour(spec, hint, slope, scan._map_at(spec), known=own.fixed_point)
     n_fresh, calls[:] = len(calls), []
-    warm = worker._from_neighbour(spec, dict(hint, jacobian=own.jacobian.tolist()), slope, worker._map_at(spec),
+    warm = boundary_tasks._from_neighbour(spec, dict(hint, jacobian=own.jacobian.tolist()), slope, scan._map_at(spec),
                                   known=own.fixed_point)
     assert fresh.converged and warm.converged
     assert n_fresh >= 1 and len(calls) == 0
-    assert worker._distance(warm.fixed_point, fresh.fixed_point) < 1e-6
+    assert boundary_tasks._distance(warm.fixed_point, fresh.fixed_point) < 1e-6
 
 
 def test_warm_start_jacobians_stay_in_the_task_records(traced):

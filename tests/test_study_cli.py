@@ -375,15 +375,15 @@ def test_stability_unknown_is_stored_and_drawn_as_unknown(tmp_path, capsys, monk
     from matplotlib.image import imread
     from matplotlib.colors import to_rgb
     from exuwalker import render
-    from exuwalker.study import study_maps, worker
-    real = worker.find_fixed_point
+    from exuwalker.study import scan, study_maps
+    real = scan.find_fixed_point
 
     def no_multipliers_at_minus_2_25(P, x, **kw):
         g = real(P, x, **kw)
         if abs(math.degrees(P.p.slope) + 2.25) < 1e-9 and kw.get("stability"):
             g.multipliers, g.stable, g.reason = None, False, "stability unknown: a perturbed step failed"
         return g
-    monkeypatch.setattr(worker, "find_fixed_point", no_multipliers_at_minus_2_25)
+    monkeypatch.setattr(scan, "find_fixed_point", no_multipliers_at_minus_2_25)
     f = write(tmp_path, small(sweeps=[SWEEP]))
     out = tmp_path / "o"
     rc, _, err = run_cli(capsys, "study", f, "--out", out, "--workers", "1", "--no-progress")
@@ -412,7 +412,7 @@ def test_step_map_cache_key_includes_the_model_folder(tmp_path):
     step maps (WalkerParams compare equal: only the folder differs)."""
     import numpy as np
     from exuwalker.walker.params import load_model
-    from exuwalker.study import worker
+    from exuwalker.study import process
     from conftest import wavy_sole_points
     pts = np.array(wavy_sole_points())
     d = yaml.safe_load(NOMINAL.read_text())
@@ -426,8 +426,8 @@ def test_step_map_cache_key_includes_the_model_folder(tmp_path):
         models.append(load_model(tmp_path / name / "m.yaml"))
     pa, pb = models
     assert pa == pb                                   # equal records: only the folder differs
-    Pa, Pb = worker.step_map(pa), worker.step_map(pb)
-    assert Pa is not Pb and worker.step_map(pa) is Pa
+    Pa, Pb = process.step_map(pa), process.step_map(pb)
+    assert Pa is not Pb and process.step_map(pa) is Pa
     xa, xb = (P.model.foot.contact(0.0)[0] for P in (Pa, Pb))
     assert xb - xa == pytest.approx(0.002, abs=1e-4)  # each map rolls its own sole
 

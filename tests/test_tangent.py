@@ -7,7 +7,7 @@ import pytest
 from exuwalker.analysis import shooting as gait
 from exuwalker.exudyn.tangent import StepTangent
 from exuwalker.walker.params import load_model
-from exuwalker.study.worker import step_map
+from exuwalker.study.process import step_map
 
 from conftest import NOMINAL
 

@@ -367,7 +367,7 @@ def _window(pts, i0, i1, done, evaluate, tol, out, estimate, period_two) -> Wind
             done[key], located = _locate_end(evaluate, pts[i_in], pts[i_out], tol, out, estimate, period_two,
                                              inner, further)
             # also under its final bracket, which a later trace through the points solved
-            # here (worker._Traced, the branch-end search) has as neighbours, and under the
+            # here (boundary_tasks._Traced, the branch-end search) has as neighbours, and under the
             # bracket location closed before a gait past a Newton band took its outside end's
             # place (traced again from there, the band's search starts from other guesses and
             # can miss the gait: seen at l_bx = 0.04 m, -2.045 deg, typed branch_end)

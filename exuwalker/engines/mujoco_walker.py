@@ -348,7 +348,9 @@ class MujocoWalker:
         """Walk from the section state x0 (eq. 6, leg 1 in stance just after its heel strike)
         until ``n_steps`` heel strikes (each followed by the end of its compression phase),
         a failure, or ``t_max`` [s]. Samples every ``record_every`` time steps and at events;
-        contact statistics (friction use, sole range, slip) are taken at the samples."""
+        contact statistics (friction use, sole range, slip) are taken at the samples. One long
+        function because it is MuJoCo's stepping loop: the event detection, the contact
+        statistics and the sampling share the loop's state at every time step."""
         p, sv, d, m = self.p, self.p.solver, self.data, self.model
         qpos, qvel = self.section_to_state(x0, sink)
         self.set_state(qpos, qvel)

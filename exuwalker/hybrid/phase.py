@@ -94,7 +94,9 @@ def run_phase(samples: list, backend: PhaseBackend, guards: Sequence[Guard], rul
     settled-only guards) are trusted only after this time (index-3 multipliers oscillate,
     period 2, +-1800 N, for ~1 ms after a restart). ``skip_start_report``: ignore a post-step
     call at the start time (explicit solvers report their start). Failures raise
-    StepFailure."""
+    StepFailure. The phase loop is one
+    function (just above 80 lines) because its windows, the armed guards and the previous
+    witness are shared state of the loop."""
     first = len(samples) - 1
     st = {"prev": backend.witness(samples[-1]), "hit": None, "n": 0}
     rules.start_phase(st["prev"])

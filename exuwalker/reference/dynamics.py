@@ -357,7 +357,9 @@ class ReferenceDynamics:
 
     def _fast(self, y, eng, ds, X):
         """Scalar implementation of :meth:`dynamics` (same equations, written out for speed;
-        checked against the matrix form in the tests). Returns the witness dictionary."""
+        checked against the matrix form in the tests). Returns the witness dictionary. One long
+        function on purpose: it is the hot path of the reference integrator, and written out
+        in scalars it avoids the matrix form's allocations; splitting it would cost calls."""
         p = self.p
         sl, La, la, ma, mb, mt = p.slope, p.L_a, p.l_a, p.m_a, p.m_b, self.m_total
         gx, gy = self.g_vec

@@ -78,7 +78,10 @@ class ReferenceWalker(ReferenceDynamics):
 
     def step(self, x, record: bool = False) -> StepResult:
         """One walking step from the section state x of eq. (6) just after heel strike of leg 1.
-        Returns a StepResult (never raises for walking failures)."""
+        Returns a StepResult (never raises for walking failures). One long function because the
+        phases of the step (single stance, knee strike, double stance, toe off, heel strike)
+        share the integrator's state and the event log; each phase's physics is in
+        :mod:`.dynamics` and :mod:`.impact`."""
         p, sv = self.p, self.p.solver
         x = np.array(x, dtype=float).reshape(-1)
         info = {"model": "reference"}

@@ -153,7 +153,7 @@ def coexistence_hints(per_value: list, records: list, slack: float) -> dict[int,
     the neighbour window's centre and where j's first pass has a converged gait
     ({j: [{"slope", "x", "x_slope", "from", "kind": "coexistence"}]}): the neighbour's own
     stable gait at that slope where its first pass has one (then the seed needs no solve at
-    the neighbour's parameters: worker._from_neighbour), else the gait of the window's end
+    the neighbour's parameters: boundary_tasks._from_neighbour), else the gait of the window's end
     nearest to it."""
     out: dict[int, list[dict]] = {}
     for j, ws in enumerate(per_value):

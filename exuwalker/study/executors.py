@@ -17,7 +17,7 @@ import threading
 import time
 
 from ..walker.params import ModelError
-from . import worker
+from . import process, worker
 
 __all__ = ["make_executor", "SerialExecutor", "PoolExecutor", "DaskExecutor", "CONNECT_TIMEOUT_S"]
 
@@ -34,23 +34,23 @@ def failed_result(spec, why: str) -> dict:
 
 @contextlib.contextmanager
 def _sigint_sets_flag():
-    """In the main thread: Ctrl-C sets worker.INTERRUPTED (checked between solves) and raises
+    """In the main thread: Ctrl-C sets process.INTERRUPTED (checked between solves) and raises
     KeyboardInterrupt as usual."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
 
     def handler(signum, frame):
-        worker.INTERRUPTED.set()
+        process.INTERRUPTED.set()
         raise KeyboardInterrupt
     old = signal.signal(signal.SIGINT, handler)
-    worker.INTERRUPTED.clear()
+    process.INTERRUPTED.clear()
     try:
         yield
     finally:
         signal.signal(signal.SIGINT, old)
-        if worker.INTERRUPTED.is_set():
-            worker.INTERRUPTED.clear()
+        if process.INTERRUPTED.is_set():
+            process.INTERRUPTED.clear()
             raise KeyboardInterrupt
 
 
@@ -80,7 +80,7 @@ class SerialExecutor:
         with _sigint_sets_flag():
             while todo:
                 res = fn(todo.popleft())
-                worker.check_interrupt()            # an interrupt swallowed inside the task
+                process.check_interrupt()            # an interrupt swallowed inside the task
                 todo.extend(finish(res) or ())
 
     def close(self):

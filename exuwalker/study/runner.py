@@ -13,6 +13,7 @@ from typing import Optional
 
 from ..walker.params import ModelError
 from . import worker
+from . import boundary_tasks
 from .executors import make_executor
 from .store import ResultsStore
 from .tasks import Study
@@ -151,7 +152,7 @@ def _seed_passes(ex, study, store, records, summary) -> dict:
     neighbours that overlap no window it has (boundaries.missing_windows), until no new
     window appears or ``boundaries.seed_rounds`` passes are done; the first pass also seeds
     every value from the neighbours' windows that do overlap one of its own, at a coarse slope
-    where it has a gait, to find a second, coexisting gait (worker._seed_pass). A value is
+    where it has a gait, to find a second, coexisting gait (boundary_tasks._seed_pass). A value is
     never seeded twice from the same hint. Seed results
     are stored (tasks/seeds/) and reused on resume when their hints are the same. Returns
     {task id: [seed records]}."""
@@ -397,7 +398,7 @@ def _arc_specs(study, store, sweep, closings) -> list:
     """The arclength pieces of one sweep (``boundaries.arclength``; ``sweep`` an item of
     boundaries.sweep_windows, ``closings`` its closings, done): every piece of a stability or
     constraint curve between two neighbouring values (boundaries.arc_segments) is traced from
-    the lower value's located end by pseudo-arclength continuation (worker._arc), landing on
+    the lower value's located end by pseudo-arclength continuation (boundary_tasks._arc), landing on
     the upper value, where the landing is compared with the end located there. Stored under
     tasks/seeds/ and reused on resume when the piece is the same. Returns [(id, spec to run or
     None, stored arc record or None)] in the order of the pieces (records: {id, arc: {sweep,
