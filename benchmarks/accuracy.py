@@ -27,7 +27,7 @@ from exuwalker.exudyn.bodies import StepMap      # noqa: E402
 from exuwalker.analysis.shooting import find_fixed_point            # noqa: E402
 from exuwalker.io import write_json                    # noqa: E402
 from exuwalker.walker.params import load_model                # noqa: E402
-from exuwalker.validate import validate_model          # noqa: E402
+from exuwalker.validation import validate_model          # noqa: E402
 
 NOMINAL = ROOT / "models" / "nominal_stop.yaml"
 FREE = {"knee.cap_in_impact": "free"}

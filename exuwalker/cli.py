@@ -8,10 +8,14 @@
     exuwalker demo [--model MODEL] [--out DIR]
     exuwalker models
     exuwalker robustness MODEL [--slope DEG] [--json] [--workers N] [--measures LIST]
-    exuwalker study STUDY.yaml [--workers N] [--scheduler ADDRESS] [--out DIR] [--resume]
-    exuwalker render-study OUT_DIR
+    exuwalker studies
+    exuwalker study STUDY [--workers N] [--scheduler ADDRESS] [--out DIR] [--resume] [--retry-failed]
+                          [--no-progress]
+    exuwalker render-study OUT_DIR [--png FILE]
+    exuwalker --version
 
-MODEL is a model file or the name of a shipped model (``exuwalker models`` lists them).
+MODEL is a model file or the name of a shipped model (``exuwalker models`` lists them);
+STUDY a study file or the name of a shipped study (``exuwalker studies``).
 Bad input (model file, arguments, output paths) ends with one line naming the field and the
 value and exit status 2, before any computation: ``exuwalker: <file>: <field> <problem>, got
 <value>``. Ctrl-C ends any command with ``exuwalker: interrupted`` and exit status 130.
@@ -30,7 +34,7 @@ from pathlib import Path
 try:                                     # Ctrl-C while the command starts: no traceback either
     import numpy as np
 
-    from .walker.params import ModelError, load_model, STATE_NAMES, shipped_model, shipped_models_dir
+    from .walker.params import ModelError, load_model, STATE_NAMES, shipped_models_dir
 except KeyboardInterrupt:
     sys.stderr.write("exuwalker: interrupted\n")
     sys.exit(130)
@@ -96,33 +100,26 @@ class _Parser(argparse.ArgumentParser):
 # ----------------------------------------------------------------------------- models and paths
 def shipped_models() -> dict:
     """Shipped model name -> path, sorted by name."""
-    return {f.stem: f for f in sorted(SHIPPED_MODELS.glob("*.yaml"))}
+    from .api.models import shipped_models as _shipped
+    return _shipped()
 
 
 def model_description(path: Path) -> str:
-    """The first comment line of a model file (its one-line description)."""
+    """The first comment line of a model or study file (its one-line description), with the
+    lines it runs on into (ending in a comma or a colon)."""
+    text = []
     for line in path.read_text(encoding="utf-8").splitlines():
-        if line.startswith("#"):
-            return line.lstrip("#").strip()
-        if line.strip():
+        if not line.startswith("#") or (text and not text[-1].endswith((",", ":"))):
             break
-    return ""
+        text.append(line.lstrip("#").strip())
+    return " ".join(text)
 
 
 def resolve_model(arg: str) -> Path:
     """A MODEL argument: an existing file, else the name of a shipped model (``nominal`` or
     ``nominal.yaml``); else a one-line ModelError."""
-    path = Path(arg)
-    if path.is_file():
-        return path
-    found = shipped_model(arg)
-    if found is not None:
-        return found
-    shipped = shipped_models()
-    if path.exists():
-        raise ModelError(f"MODEL {arg}: not a file")
-    raise ModelError(f"MODEL {arg}: no such file and no shipped model of that name "
-                     f"(shipped: {', '.join(shipped)}; exuwalker models lists them)")
+    from .api.models import resolve_model as _resolve
+    return _resolve(arg)
 
 
 def _writable_ancestor(folder: Path, flag: str, arg) -> None:
@@ -369,10 +366,14 @@ def cmd_gait(args):
 
 
 # ----------------------------------------------------------------------------- render
+#: the Fig. 4 start: theta1_dot this much (relative) off the fixed point
+OFF_ORBIT = 0.05
+
+
 def _off_orbit(x_star):
     """Initial conditions off the periodic orbit, for Fig. 4-style convergence plots."""
     x = np.array(x_star, float)
-    x[4] *= 1.05          # 5 % faster stance leg
+    x[4] *= 1.0 + OFF_ORBIT          # 5 % faster stance leg
     return x
 
 
@@ -393,7 +394,9 @@ def render_outputs(p, x_star, frames=None, phase=None, gif=None, steps=10):
             out.append(render.animation(p, w1.trajectory, gif))
     if phase:
         w = walk(P, _off_orbit(x_star), steps)
-        out.append(render.phase_planes(p, w.trajectory, w.events, phase))
+        cycle = walk(P, x_star, 2)
+        out.append(render.phase_planes(p, w.trajectory, cycle.events, phase, orbit=cycle.trajectory,
+                                       off_orbit=OFF_ORBIT))
     return out
 
 
@@ -437,7 +440,7 @@ def tolerance_excess(rep: dict, tol_deg: float) -> dict:
 
 
 def cmd_validate(args):
-    from .validate import validate_model
+    from .validation import validate_model
     if args.against == "reference":
         for flag, v in (("--contact-stiffness", args.contact_stiffness), ("--friction", args.friction)):
             if v is not None:
@@ -452,7 +455,7 @@ def cmd_validate(args):
             print("exuwalker: --against mujoco needs the optional extra: pip install -e '.[validation]'",
                   file=sys.stderr)
             return 2
-        from .validate import validate_against_engine
+        from .validation import validate_against_engine
         kw = {k: v for k, v in (("stiffness", args.contact_stiffness), ("friction", args.friction)) if v is not None}
         rep = validate_against_engine(p, args.against, n_steps=args.steps, out_dir=folder,
                                       perturb=args.perturb, **kw)
@@ -466,7 +469,7 @@ def cmd_validate(args):
     if args.json:
         print(json.dumps(rep, indent=2))
     else:
-        from .validate import print_engine_report, print_report
+        from .validation import print_engine_report, print_report
         (print_report if args.against == "reference" else print_engine_report)(rep)
     if args.tolerance is not None:
         verdict = "within tolerance" if not bad else "FAILED: " + ", ".join(f"{n} {v}" for n, v in bad.items())
@@ -500,6 +503,15 @@ def cmd_models(args):
     models = shipped_models()
     w = max(len(n) for n in models)
     for name, path in models.items():
+        print(f"{name:{w}s}  {model_description(path)}\n{'':{w}s}  {path}")
+    return 0
+
+
+def cmd_studies(args):
+    from .study.tasks import shipped_studies as _shipped
+    studies = _shipped()
+    w = max(len(n) for n in studies)
+    for name, path in studies.items():
         print(f"{name:{w}s}  {model_description(path)}\n{'':{w}s}  {path}")
     return 0
 
@@ -548,57 +560,71 @@ def cmd_render_study(args):
 
 # ----------------------------------------------------------------------------- main
 def build_parser():
-    ap = _Parser(prog="exuwalker", description=__doc__.split("\n\n")[0])
-    sub = ap.add_subparsers(dest="cmd", required=True)
-    model_help = "model file, or the name of a shipped model (exuwalker models)"
+    from . import __version__
+    ap = _Parser(prog="exuwalker", description="A passive dynamic biped walker with knees, kneecaps and "
+                 "roll-over feet in Exudyn: gaits, stability, validation and design studies (paper Fig. 3-7).",
+                 epilog="exuwalker COMMAND --help describes a command's arguments and options.")
+    ap.add_argument("--version", action="version", version=f"exuwalker {__version__}")
+    sub = ap.add_subparsers(dest="cmd", title="commands", metavar="COMMAND")
+    model_help = "model file, or the name of a shipped model (exuwalker models lists them)"
+    slope_help = "slope [deg], negative downhill (default: the model's slope_deg)"
 
     s = sub.add_parser("simulate", help="walk N steps from the model's initial state")
     s.add_argument("model", help=model_help)
-    s.add_argument("--steps", type=positive_int, default=10)
-    s.add_argument("--slope", type=slope_deg, help="slope in degrees (overrides the model)")
-    s.add_argument("--json", action="store_true", help="JSON on stdout (the per-step lines go to stderr)")
-    s.add_argument("--out", help="folder for trajectory.npz, trajectory.csv and simulation.json")
+    s.add_argument("--steps", type=positive_int, default=10, help="walking steps (default: 10)")
+    s.add_argument("--slope", type=slope_deg, help=slope_help)
+    s.add_argument("--json", action="store_true",
+                   help="JSON on stdout; the per-step lines go to stderr (default: text)")
+    s.add_argument("--out", help="folder for trajectory.npz, trajectory.csv and simulation.json "
+                                 "(default: write no files)")
     s.set_defaults(func=cmd_simulate)
 
     s = sub.add_parser("gait", help="find the periodic gait and its stability")
     s.add_argument("model", help=model_help)
-    s.add_argument("--slope", type=slope_deg)
-    s.add_argument("--json", action="store_true")
+    s.add_argument("--slope", type=slope_deg, help=slope_help)
+    s.add_argument("--json", action="store_true", help="the gait as JSON on stdout (default: text)")
     s.set_defaults(func=cmd_gait)
 
     s = sub.add_parser("render", help="Fig. 3 frames, Fig. 4 phase planes, animation")
     s.add_argument("model", help=model_help)
-    s.add_argument("--frames", help="Fig. 3 gait frames (.png, .pdf or .svg)")
-    s.add_argument("--phase", help="Fig. 4 phase planes (.png, .pdf or .svg)")
-    s.add_argument("--gif", help="animation of two steps (.gif)")
-    s.add_argument("--steps", type=positive_int, default=10, help="steps in the phase planes")
-    s.add_argument("--slope", type=slope_deg)
-    s.add_argument("--no-solve", action="store_true", help="use initial_state, do not solve for the gait")
+    s.add_argument("--frames", metavar="FILE", help="Fig. 3 gait frames, .png, .pdf or .svg (default: not drawn)")
+    s.add_argument("--phase", metavar="FILE", help="Fig. 4 phase planes, .png, .pdf or .svg (default: not drawn)")
+    s.add_argument("--gif", metavar="FILE", help="animation of two steps, .gif (default: not drawn)")
+    s.add_argument("--steps", type=positive_int, default=10,
+                   help="steps from the off-orbit start in the phase planes (default: 10)")
+    s.add_argument("--slope", type=slope_deg, help=slope_help)
+    s.add_argument("--no-solve", action="store_true",
+                   help="draw from initial_state, do not solve for the gait (default: solve)")
     s.set_defaults(func=cmd_render)
 
-    s = sub.add_parser("validate", help="compare the Exudyn model with the reference formulation")
+    s = sub.add_parser("validate", help="compare the Exudyn model with the reference formulation (or MuJoCo)")
     s.add_argument("model", help=model_help)
-    s.add_argument("--steps", type=positive_int, default=10)
-    s.add_argument("--slope", type=slope_deg)
-    s.add_argument("--json", action="store_true")
-    s.add_argument("--out", help="folder for fig6_validation.png and validation.json")
-    s.add_argument("--perturb", type=perturbation, default=0.05,
-                   help="relative change of theta1_dot from initial_state (off-orbit start; 0 = as given)")
+    s.add_argument("--steps", type=positive_int, default=10, help="walking steps compared (default: 10)")
+    s.add_argument("--slope", type=slope_deg, help=slope_help)
+    s.add_argument("--json", action="store_true", help="the report as JSON on stdout (default: text)")
+    s.add_argument("--out", metavar="DIR", help="folder for fig6_validation.png and validation.json "
+                                                "(default: write no files)")
+    s.add_argument("--perturb", type=perturbation, default=0.05, metavar="REL",
+                   help="relative change of theta1_dot from initial_state: the off-orbit start; 0 = as given "
+                        "(default: 0.05)")
     s.add_argument("--tolerance", type=tolerance_deg, metavar="DEG",
                    help="exit status 1 if an angle differs by more than DEG degrees (or the two walk a "
-                        "different number of steps)")
+                        "different number of steps) (default: no check)")
     s.add_argument("--against", choices=("reference", "mujoco"), default="reference",
                    help="reference: Exudyn vs the reference formulation; mujoco: the reference formulation "
-                        "vs the independent MuJoCo model with compliant contact (extra 'validation')")
+                        "vs the independent MuJoCo model with compliant contact (extra 'validation') "
+                        "(default: reference)")
     s.add_argument("--contact-stiffness", type=positive_number, metavar="K",
-                   help="--against mujoco: contact stiffness [N/m] (default 1e7)")
+                   help="with --against mujoco: contact stiffness [N/m] (default: 1e7)")
     s.add_argument("--friction", type=positive_number, metavar="MU",
-                   help="--against mujoco: Coulomb mu (default contact.friction, else 0.8)")
+                   help="with --against mujoco: Coulomb friction coefficient (default: the model's "
+                        "contact.friction, else 0.8)")
     s.set_defaults(func=cmd_validate)
 
-    s = sub.add_parser("demo", help="nominal gait, its summary and figures")
+    s = sub.add_parser("demo", help="the nominal gait, its summary and figures")
     s.add_argument("--model", help="model file or shipped model name (default: the shipped nominal)")
-    s.add_argument("--out", default="exuwalker-demo")
+    s.add_argument("--out", metavar="DIR", default="exuwalker-demo",
+                   help="folder for the figures, the animation and gait.json (default: exuwalker-demo)")
     s.set_defaults(func=cmd_demo)
 
     s = sub.add_parser("models", help="list the shipped models (name, description, path)")
@@ -607,19 +633,29 @@ def build_parser():
     from .cli_robustness import add_robustness_parser
     add_robustness_parser(sub, model_help)
 
+    s = sub.add_parser("studies", help="list the shipped example studies (name, description, path)")
+    s.set_defaults(func=cmd_studies)
+
     s = sub.add_parser("study", help="run a YAML design study (Fig. 7 maps) on all cores or a Dask cluster")
-    s.add_argument("study", help="study file (docs/studies.md)")
-    s.add_argument("--workers", type=int, help="worker processes (default: all cores; 1 = in this process)")
-    s.add_argument("--scheduler", help="Dask scheduler address (host:port), or 'local' for a local cluster")
-    s.add_argument("--out", help="results folder (default: the study file's output)")
-    s.add_argument("--resume", action="store_true", help="continue a study: skip the tasks already done")
-    s.add_argument("--retry-failed", action="store_true", help="resume and run failed tasks again")
-    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.add_argument("study", help="study file, or the name of a shipped study (exuwalker studies lists them)")
+    s.add_argument("--workers", type=int, metavar="N",
+                   help="worker processes; 1 = in this process (default: all cores)")
+    s.add_argument("--scheduler", metavar="ADDRESS",
+                   help="Dask scheduler address (host:port), or 'local' for a local cluster (extra 'cluster') "
+                        "(default: no Dask)")
+    s.add_argument("--out", metavar="DIR", help="results folder (default: the study's output; for a shipped "
+                                                "study results/NAME under the current folder)")
+    s.add_argument("--resume", action="store_true",
+                   help="continue a study: skip the tasks already done (default: a fresh folder)")
+    s.add_argument("--retry-failed", action="store_true",
+                   help="resume and run the failed tasks again (default: leave them)")
+    s.add_argument("--no-progress", action="store_true", help="no progress bar (default: a bar on stderr)")
     s.set_defaults(func=cmd_study)
 
-    s = sub.add_parser("render-study", help="design maps (PNG) of a study results folder")
-    s.add_argument("out_dir")
-    s.add_argument("--png", help="file for the Fig. 7 grid (.png, .pdf or .svg; default OUT_DIR/design_maps.png)")
+    s = sub.add_parser("render-study", help="design maps (Fig. 7) of a study results folder")
+    s.add_argument("out_dir", metavar="OUT_DIR", help="a study's results folder")
+    s.add_argument("--png", metavar="FILE",
+                   help="file for the Fig. 7 grid, .png, .pdf or .svg (default: OUT_DIR/design_maps.png)")
     s.set_defaults(func=cmd_render_study)
     return ap
 
@@ -630,6 +666,9 @@ def main(argv=None):
         args = ap.parse_args(argv)
     except SystemExit as e:                  # argparse: --help, or a one-line error (exit 2)
         return e.code
+    if args.cmd is None:                     # no command: what there is to run
+        sys.stderr.write(ap.format_help())
+        return 2
     # a Ctrl-C is a KeyboardInterrupt everywhere; inside Exudyn's solver, which can swallow it,
     # exuwalker.exudyn.system.solve_steps records the signal and raises it after Exudyn returns
     try:

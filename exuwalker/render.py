@@ -2,7 +2,7 @@
 
 Nothing here runs a simulation: every function takes recorded results (a
 :class:`~exuwalker.hybrid.results.Trajectory`, arrays, or a list of map panels), writes one file and
-returns its path. Output directories are created as needed and files are written atomically
+returns its path, or, given no file (None), returns the open matplotlib Figure. Output directories are created as needed and files are written atomically
 (saved to a temporary file with the same extension in the same directory, then
 ``os.replace``), so a reader never sees a half-written figure.
 
@@ -35,7 +35,7 @@ from .walker.kinematics import rot  # noqa: E402
 
 from .walker.feet import make_foot  # noqa: E402
 
-__all__ = ["leg_points", "walker_points", "stance_leg", "gait_frames", "phase_planes", "animation",
+__all__ = ["save_figure", "event_name", "leg_points", "walker_points", "stance_leg", "gait_frames", "phase_planes", "animation",
            "validation_overlay", "design_maps", "map_2d", "STANCE_COLOR", "SWING_COLOR",
            "STABLE_COLOR", "UNSTABLE_COLOR", "UNKNOWN_COLOR", "NOT_COMPUTED_COLOR", "render_study",
            "boundary_maps", "BOUNDARY_STYLES"]
@@ -64,9 +64,24 @@ def _publish(tmp, out):
     os.replace(tmp, out)
 
 
-def _save(fig, out, writer=None, suffix=None, **kw) -> Path:
+def save_figure(fig, out, **kw) -> Path:
+    """Write ``fig`` atomically to ``out`` (.png, .pdf, .svg; a figure of :func:`animation`
+    also to .gif) and keep it open; ``kw`` go to ``savefig`` (dpi, bbox_inches, ...)."""
+    anim = getattr(fig, "animation", None)
+    if anim is not None and Path(out).suffix.lower() == ".gif":
+        fps = kw.pop("fps", 25)
+        return _save(fig, out, close=False, suffix=".gif", writer=lambda tmp: anim.save(
+            tmp, writer=_mpl_animation.PillowWriter(fps=fps), dpi=kw.get("dpi", 80)))
+    return _save(fig, out, close=False, **kw)
+
+
+def _save(fig, out, writer=None, suffix=None, close=True, **kw):
     """Save ``fig`` atomically to ``out`` (temp file in the same directory, then os.replace),
-    close it and return the path. ``writer(tmp_path)`` replaces ``fig.savefig`` (animations)."""
+    close it (unless ``close`` is False) and return the path. ``writer(tmp_path)`` replaces
+    ``fig.savefig`` (animations). Without ``out`` (None) nothing is written and the open
+    Figure is returned."""
+    if out is None:
+        return fig
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.stem}-", suffix=out.suffix or suffix or "")
@@ -82,7 +97,8 @@ def _save(fig, out, writer=None, suffix=None, **kw) -> Path:
             os.unlink(tmp)
         raise
     finally:
-        plt.close(fig)
+        if close:
+            plt.close(fig)
     return out
 
 
@@ -153,12 +169,16 @@ def _interp_rows(t, Y, tq):
     return np.column_stack([np.interp(tq, t, Y[:, j]) for j in range(Y.shape[1])])
 
 
-def _draw_walker(ax, params, foot, q_row, stance=0, lw=2.0, alpha=1.0, zorder=3, hip_size=7):
-    """Stick figure of the walker (world coordinates); returns the artists."""
+def _draw_walker(ax, params, foot, q_row, stance=0, lw=2.0, alpha=1.0, zorder=3, hip_size=7, colors=None):
+    """Stick figure of the walker (world coordinates); returns the artists. The stance leg
+    is blue and the swing leg orange, or ``colors`` = (leg 1's, leg 2's) per physical leg."""
     arts = []
     for leg in (1 - stance, stance):           # swing leg behind, stance leg in front
         P = leg_points(params, foot, q_row, leg)
-        col = STANCE_COLOR if leg == stance else SWING_COLOR
+        if colors is not None:
+            col = colors[leg]
+        else:
+            col = STANCE_COLOR if leg == stance else SWING_COLOR
         chain = np.array([P["hip"], P["knee"], P["ankle"]])
         arts += ax.plot(chain[:, 0], chain[:, 1], "-", color=col, lw=lw, alpha=alpha,
                         solid_capstyle="round", zorder=zorder)
@@ -227,9 +247,11 @@ def gait_frames(params, trajectory, out_png, n_frames: int = 8, spread=None, sta
     ax.set_ylabel("y [m]")
     ax.plot([], [], "-", color=STANCE_COLOR, lw=2, label="stance leg")
     ax.plot([], [], "-", color=SWING_COLOR, lw=2, label="swing leg")
-    ax.legend(loc="best", fontsize=8, frameon=False)
-    ax.set_title(title or f"Gait progression over {tq[-1] - tq[0]:.3f} s "
-                          f"(slope {math.degrees(params.slope):.2f}°)", fontsize=10)
+    ax.legend(loc="upper right", fontsize=8, frameon=False)
+    apart = (f"frames drawn {spread / L:.2f} leg lengths apart along the slope" if spread
+             else "frames at their true positions")
+    ax.set_title(title or f"Gait progression over {tq[-1] - tq[0]:.3f} s in {n_frames} frames, equally spaced "
+                          f"in time\n({apart}; slope {math.degrees(params.slope):.2f}°)", fontsize=10)
     ax.margins(x=0.02, y=0.08)
     fig.tight_layout()
     return _save(fig, out_png, dpi=dpi, bbox_inches="tight", pad_inches=0.08)
@@ -249,14 +271,29 @@ def _event_index(t, te):
     return min(max(i, 0), len(t) - 1)
 
 
+#: legend text of an event label (Fig. 4)
+_EVENT_NAMES = {"HS": "heel strike", "KS": "knee strike", "TO": "toe-off"}
+
+
+def event_name(label: str) -> str:
+    """Legend text of an event label: ``"HS2"`` -> ``"HS2: heel strike, leg 2"``."""
+    name = _EVENT_NAMES.get(label[:2])
+    return f"{label}: {name}, leg {label[2:]}" if name and label[2:].isdigit() else label
+
+
 def phase_planes(params, trajectory, events, out_png, degrees: bool = True, leg: int = 0,
-                 title=None, dpi=150) -> Path:
+                 title=None, dpi=150, orbit=None, off_orbit=None) -> Path:
     """Fig. 4: phase planes of one physical leg, (a) theta vs theta_dot and (b) psi vs psi_dot,
     as a dashed line over the whole (multi-step) ``trajectory``; ``leg`` 0 = leg 1 (columns
     theta1, psi1). ``events`` is a list of (time [s], label), e.g. ``(0.54, "HS2")``; each label
     gets its own marker and legend entry, placed at the sample at the event time (the
     pre-impact state for heel strikes). Angles in deg and deg/s if ``degrees`` else rad and
-    rad/s. Read clockwise, as in the paper. ``params`` is accepted for a uniform signature."""
+    rad/s. Read clockwise, as in the paper. ``params`` is accepted for a uniform signature.
+
+    With ``orbit`` (a Trajectory of the converged cycle: two steps from the fixed point) the
+    ``trajectory`` is the walk from an off-orbit start (``off_orbit``: its relative change of
+    theta1_dot, for the legend), drawn dashed, and the cycle is drawn once, solid; then
+    ``events`` are the cycle's."""
     tr = trajectory
     c = 1.0 if not degrees else 180.0 / math.pi
     ua, ur = ("deg", "deg/s") if degrees else ("rad", "rad/s")
@@ -274,24 +311,43 @@ def phase_planes(params, trajectory, events, out_png, degrees: bool = True, leg:
     extra = iter(_EXTRA_MARKERS)
     for i, lab in enumerate(labels):
         style[lab] = _EVENT_STYLE.get(lab) or dict(marker=next(extra, "o"), color=f"C{i % 10}")
+    start = (f"start {100 * off_orbit:g} % off the orbit" if off_orbit is not None else "start off the orbit")
+    marked = orbit if orbit is not None else tr
     for ax, (j, name, dname, panel) in zip(axes, cols):
-        ax.plot(c * tr.q[:, j], c * tr.qd[:, j], "--", color="#1a1a1a", lw=0.9, dashes=(4, 2.5),
-                label=f"leg {n}", zorder=2)
+        if orbit is not None:
+            ax.plot(c * tr.q[:, j], c * tr.qd[:, j], "--", color="#8a8a8a", lw=0.8, dashes=(4, 2.5),
+                    label=f"leg {n}, {start} ({_steps_of(events, tr)} steps, converging)", zorder=2)
+            ax.plot(c * orbit.q[:, j], c * orbit.qd[:, j], "-", color="#1a1a1a", lw=1.3,
+                    label=f"leg {n}, converged cycle (once)", zorder=3)
+        else:
+            ax.plot(c * tr.q[:, j], c * tr.qd[:, j], "--", color="#1a1a1a", lw=0.9, dashes=(4, 2.5),
+                    label=f"leg {n}", zorder=2)
         for lab in labels:
-            idx = [_event_index(tr.t, te) for te, l_ in events if l_ == lab]
-            ax.plot(c * tr.q[idx, j], c * tr.qd[idx, j], ls="none", ms=7, mec="black", mew=0.6,
-                    label=lab, zorder=4, **style[lab])
+            idx = [_event_index(marked.t, te) for te, l_ in events if l_ == lab]
+            ax.plot(c * marked.q[idx, j], c * marked.qd[idx, j], ls="none", ms=7, mec="black", mew=0.6,
+                    label=event_name(lab), zorder=4, **style[lab])
         ax.set_xlabel(f"{name} [{ua}]")
         ax.set_ylabel(f"{dname} [{ur}]")
         ax.set_title(panel, fontsize=10)
         ax.grid(True, lw=0.4, alpha=0.5)
         ax.axhline(0, color="#999999", lw=0.6, zorder=1)
     h, l_ = axes[0].get_legend_handles_labels()
-    fig.legend(h, l_, loc="lower center", ncol=len(l_), fontsize=9, frameon=False)
+    ncol = 2 if orbit is not None else min(len(l_), 4)
+    rows = -(-len(l_) // ncol)
+    fig.legend(h, l_, loc="lower center", ncol=ncol, fontsize=9, frameon=False)
     if title:
         fig.suptitle(title, fontsize=11)
-    fig.tight_layout(rect=(0, 0.07, 1, 0.95 if title else 1))
+    fig.tight_layout(rect=(0, 0.055 * rows + 0.02, 1, 0.95 if title else 1))
     return _save(fig, out_png, dpi=dpi)
+
+
+def _steps_of(events, tr) -> str:
+    """The number of steps of a walk, as text, from its time span and the cycle's events
+    (two heel strikes per cycle of two steps)."""
+    hs = sorted(te for te, lab in events if lab.startswith("HS"))
+    if len(hs) < 2:
+        return "several"
+    return f"{round((tr.t[-1] - tr.t[0]) / (hs[-1] - hs[-2])):d}"
 
 
 # --------------------------------------------------------------------------- animation
@@ -300,7 +356,9 @@ def animation(params, trajectory, out_gif, fps: int = 25, window=None, stance=No
     """GIF of the walker (matplotlib PillowWriter): one frame every ``speed / fps`` seconds of
     simulated time (``speed`` = 1: real time), camera following the hip along the slope,
     slope line, time text. ``window`` [m] is the visible width (default 2.2 leg lengths);
-    the stance leg is coloured as in :func:`gait_frames`."""
+    each leg keeps its colour (leg 1 blue, leg 2 orange) and a legend says which is which.
+    Without ``out_gif`` (None) the Figure is returned, its ``animation`` attribute the
+    ``matplotlib.animation.FuncAnimation``."""
     foot = make_foot(params)
     tr = trajectory
     L = params.leg_length
@@ -333,15 +391,22 @@ def animation(params, trajectory, out_gif, fps: int = 25, window=None, stance=No
         artists.clear()
         q = Q[k]
         s = stance if stance is not None else stance_leg(params, foot, q, F[k])
-        artists.extend(_draw_walker(ax, params, foot, q, stance=s))
+        artists.extend(_draw_walker(ax, params, foot, q, stance=s, colors=(STANCE_COLOR, SWING_COLOR)))
         c = _to_world(params, np.array([q[0], 0.5 * L]))
         ax.set_xlim(c[0] - 0.5 * window, c[0] + 0.5 * window)
         ax.set_ylim(c[1] - 0.45 * window * 0.7, c[1] + 0.45 * window * 0.7)
         txt.set_text(f"t = {tq[k] - tq[0]:6.3f} s")
         return artists + [txt]
 
+    ax.plot([], [], "-", color=STANCE_COLOR, lw=2, label="leg 1")
+    ax.plot([], [], "-", color=SWING_COLOR, lw=2, label="leg 2")
+    ax.legend(loc="upper right", fontsize=8, frameon=True, framealpha=0.8)
     fig.tight_layout()
     anim = _mpl_animation.FuncAnimation(fig, draw, frames=len(tq), interval=1000 / fps, blit=False)
+    fig.animation = anim
+    if out_gif is None:
+        draw(0)
+        return fig
     out = Path(out_gif)
     return _save(fig, out, suffix=".gif",
                  writer=lambda tmp: anim.save(tmp, writer=_mpl_animation.PillowWriter(fps=fps), dpi=dpi))

@@ -1,3 +1,5 @@
+# 2-D design map (first design): thigh inertia I_a x knee damping c, on the 0.25 deg slope grid.
+#
 # 2-D design map: thigh inertia I_a x knee damping c; colour = the smallest slope (in
 # magnitude, i.e. the most efficient gait) with a stable passive gait, and the width of the
 # stable slope window.

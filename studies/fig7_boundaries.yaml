@@ -1,3 +1,5 @@
+# Paper Fig. 7 of the first design (stop caps) as traced stability boundaries: 14 sweeps.
+#
 # Paper Fig. 7 as traced boundaries (method: boundaries, docs/studies.md "Boundaries"): the same
 # 14 sweeps as fig7_design_maps.yaml (the grid), on the same first design (stop caps). Each
 # value is scanned on a 1 deg coarse slope grid, then every end of a stable window is located

@@ -1,3 +1,5 @@
+# Paper Fig. 7 of the first design (stop caps) on a 0.25 deg slope grid: 14 sweeps.
+#
 # Paper Fig. 7: for each model parameter swept around the nominal design (one panel each), the
 # slopes on which a stable passive gait exists. Masses, inertias and COM distances 0.5x-2x
 # (log, 9 values: the middle one is the nominal), lengths +-0.08 m, k 200-5000 N m/rad and

@@ -1,3 +1,5 @@
+# Two sweeps of Fig. 7 (M and c, first design) on the 0.25 deg grid, to check the traced boundaries.
+#
 # Two sweeps of Fig. 7 (M and c, first design) on the 0.25 deg slope grid of
 # fig7_design_maps.yaml: the check of the traced boundaries against a grid (docs/studies.md).
 #   exuwalker study studies/fig7_grid_check.yaml

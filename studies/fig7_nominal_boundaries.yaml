@@ -1,3 +1,5 @@
+# Paper Fig. 7 of the consistent nominal (free caps) as traced stability boundaries: 14 sweeps.
+#
 # Fig. 7 of the consistent nominal design (models/nominal.yaml: free caps, eq. (2) taken
 # literally) as traced boundaries. Sweeps 0.5x-2x around its values (log) as in
 # fig7_boundaries.yaml, re-centred where the design differs from the first one:

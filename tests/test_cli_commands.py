@@ -35,7 +35,8 @@ def test_checkout_and_package_models_are_the_same_files():
 
 @pytest.mark.slow
 def test_wheel_ships_the_models(tmp_path):
-    """A non-editable build (the wheel pip installs) holds every shipped model file, byte for byte."""
+    """A non-editable build (the wheel pip installs) holds every shipped model file, byte for byte,
+    and every shipped study."""
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(tmp_path), str(ROOT)],
                    check=True, capture_output=True)
     (whl,) = tmp_path.glob("exuwalker-*.whl")
@@ -43,7 +44,9 @@ def test_wheel_ships_the_models(tmp_path):
         shipped = {n[len("exuwalker/models/"):]: z.read(n) for n in z.namelist()
                    if n.startswith("exuwalker/models/")}
         assert "exuwalker/data/rollover.csv" in z.namelist()
+        studies = {n[len("exuwalker/studies/"):] for n in z.namelist() if n.startswith("exuwalker/studies/")}
     assert shipped == _shipped_files(ROOT / "models")
+    assert studies == {f.name for f in (ROOT / "studies").glob("*.yaml")}
 
 
 def test_models_command_lists_name_description_path(capsys):

@@ -33,7 +33,7 @@ def _cpu_seconds(pid: int) -> float:
 def import_cpu():
     """CPU time [s] a process takes to import everything a command needs."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    subprocess.run([sys.executable, "-c", "import exuwalker.cli, exuwalker.analysis.shooting, exuwalker.validate, "
+    subprocess.run([sys.executable, "-c", "import exuwalker.cli, exuwalker.analysis.shooting, exuwalker.validation, "
                     "exuwalker.render, exuwalker.exudyn, exuwalker.reference, exudyn"], check=True)
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)

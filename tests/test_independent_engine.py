@@ -43,7 +43,7 @@ def test_exuwalker_imports_without_mujoco():
     """The engine is an optional extra: the package and the CLI import without it, and the
     CLI says how to install it."""
     code = ("import sys; sys.modules['mujoco'] = None\n"
-            "import exuwalker.cli, exuwalker.validate\n"
+            "import exuwalker.cli, exuwalker.validation\n"
             "from exuwalker.engines.mujoco_walker import mujoco_available\n"
             "assert not mujoco_available()\n"
             "sys.exit(exuwalker.cli.main(['validate', 'models/nominal_stop.yaml', '--against', 'mujoco']))\n")

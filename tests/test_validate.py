@@ -6,7 +6,7 @@ import pytest
 
 from exuwalker.walker.params import load_model, model_from_dict
 from exuwalker.hybrid.results import hermite_resample
-from exuwalker.validate import validate_model
+from exuwalker.validation import validate_model
 from exuwalker.cli import main
 from conftest import NOMINAL
 

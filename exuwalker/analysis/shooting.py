@@ -30,11 +30,41 @@ __all__ = ["GaitResult", "ShootingOptions", "find_fixed_point", "multipliers", "
 
 @dataclass
 class GaitResult:
-    """A periodic gait (or why none was found). ``fixed_point`` x* (eq. 6, rad, rad/s);
-    ``multipliers`` eigenvalues of DP^k(x*) sorted by modulus; ``stable`` iff all |lambda| < 1,
-    None when unknown (no gait, or the multipliers could not be computed);
-    ``metrics`` see :func:`gait_metrics`; ``iterations`` Newton iterations; ``residual``
-    |P(x*) - x*|; ``reason`` why it failed (empty on success); ``period_k`` steps per period."""
+    """A periodic gait (or why none was found).
+
+    Attributes
+    ----------
+    converged : bool
+        Newton converged to a fixed point of P^k.
+    fixed_point : numpy.ndarray or None
+        x* (eq. 6: theta1, psi1, theta2, psi2 [rad], their rates [rad/s]).
+    multipliers : numpy.ndarray or None
+        Eigenvalues of DP^k(x*), sorted by modulus (largest first).
+    stable : bool or None
+        All |lambda| < 1; None when unknown or uncertain (see ``stability``).
+    stability : str
+        ``stable``, ``unstable``, ``uncertain`` (max |lambda| within its estimated error
+        of 1), ``unknown`` (multipliers not computed) or ``no_gait``.
+    metrics : dict
+        Gait metrics (:func:`gait_metrics`): period [s], step_length [m], speed [m/s], cot,
+        clearance, friction need, ...
+    error_estimate : dict or None
+        Estimated errors of the step map, the fixed point and the leading multiplier.
+    residual : float
+        |P^k(x*) - x*|.
+    iterations : int
+        Newton iterations.
+    reason : str
+        Why no gait was found (empty on success).
+    period_k : int
+        Steps per period.
+    step : StepResult or None
+        The step from x* (its events, and its trajectory when recorded).
+    jacobian : numpy.ndarray or None
+        DP^k(x*).
+    model : WalkerParams or None
+        The model of the gait (set by :func:`exuwalker.find_gait`).
+    """
     converged: bool
     fixed_point: Optional[np.ndarray] = None
     multipliers: Optional[np.ndarray] = None
@@ -48,6 +78,27 @@ class GaitResult:
     jacobian: Optional[np.ndarray] = None
     error_estimate: Optional[dict] = None
     stability: str = "no_gait"
+    model: Optional[object] = field(default=None, repr=False, compare=False)
+
+    @property
+    def period(self) -> float:
+        """Step period [s] (NaN without a gait)."""
+        return self.metrics.get("period", float("nan"))
+
+    @property
+    def step_length(self) -> float:
+        """Step length along the slope [m] (NaN without a gait)."""
+        return self.metrics.get("step_length", float("nan"))
+
+    @property
+    def speed(self) -> float:
+        """Mean walking speed along the slope [m/s] (NaN without a gait)."""
+        return self.metrics.get("speed", float("nan"))
+
+    @property
+    def cot(self) -> float:
+        """Cost of transport of the passive gait, sin|slope| (NaN without a gait)."""
+        return self.metrics.get("cot", float("nan"))
 
     def judge(self):
         """Set ``stability`` of a converged gait (stable, unstable, uncertain: max |lambda|
@@ -71,6 +122,9 @@ class GaitResult:
         return float(np.max(np.abs(self.multipliers))) if self.multipliers is not None else float("nan")
 
     def to_dict(self, slope_deg=None) -> dict:
+        """The gait as plain JSON values (``slope_deg`` [deg]: default the model's slope)."""
+        if slope_deg is None and self.model is not None:
+            slope_deg = math.degrees(self.model.slope)
         m = self.metrics
         d = {"converged": self.converged, "stable": self.stable, "stability": self.stability,
              "error_estimate": None if self.error_estimate is None else

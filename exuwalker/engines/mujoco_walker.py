@@ -574,7 +574,7 @@ def compare_with_engine(p, x0, n_steps: int = 10, **engine_kw) -> dict:
     """Walk the rigid reference formulation and the MuJoCo model from the section state x0 for
     ``n_steps`` steps and compare them (:func:`compare_runs`). ``engine_kw`` go to
     :class:`MujocoWalker`. Returns a JSON-friendly report (same keys as
-    :func:`exuwalker.validate.validate_model`, plus the engine's settings and contact
+    :func:`exuwalker.validation.validate_model`, plus the engine's settings and contact
     statistics)."""
     import time
     t0 = time.perf_counter()

@@ -12,7 +12,8 @@ from ..io import load_yaml, parse_yaml
 from ..walker.params import ModelError, WalkerParams, load_model, shipped_model
 from .schema import Axis, Range, StudyFile, axis_values, parse_study, slope_grid
 
-__all__ = ["Study", "load_study", "canonical_name", "MAX_TASKS"]
+__all__ = ["Study", "load_study", "study_from_mapping", "shipped_studies", "shipped_study", "canonical_name",
+           "MAX_TASKS"]
 
 #: at most this many tasks in one study
 MAX_TASKS = 100_000
@@ -125,8 +126,16 @@ class Study:
             yield f"grid2d.{i}.x", g.x
             yield f"grid2d.{i}.y", g.y
 
+    #: True for a study shipped with the package (loaded by name): its ``output`` lies under
+    #: the current folder, not beside the study file
+    shipped = False
+
     @property
     def output(self) -> Path:
+        """The default results folder: ``output`` relative to the study file; for a shipped
+        study ``results/<last part of output>`` under the current folder."""
+        if self.shipped:
+            return (Path.cwd() / "results" / Path(self.spec.output).name).resolve()
         return (self.path.parent / self.spec.output).resolve()
 
     def _check_slopes(self):
@@ -224,11 +233,58 @@ def content_digest(study: Study) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
+def shipped_studies_dir() -> Path:
+    """The shipped example studies: package data in an installed exuwalker; in a checkout
+    exuwalker/studies is a symlink to the top-level studies/ folder."""
+    here = Path(__file__).resolve().parent.parent
+    d = here / "studies"
+    return d if d.is_dir() else here.parent / "studies"
+
+
+def shipped_studies() -> dict:
+    """Shipped study name -> path, sorted by name."""
+    return {f.stem: f for f in sorted(shipped_studies_dir().glob("*.yaml"))}
+
+
+def shipped_study(name: str) -> Optional[Path]:
+    """The shipped study called ``name`` (``ci_small`` or ``ci_small.yaml``, no folder), or None."""
+    n = Path(name)
+    if n.parent != Path(".") or n.suffix not in ("", ".yaml", ".yml"):
+        return None
+    f = shipped_studies_dir() / f"{n.stem}.yaml"
+    return f if f.is_file() else None
+
+
 def load_study(path) -> Study:
-    """Read and validate a study file; errors are one line ``<file>: <field> <problem>``."""
+    """Read and validate a study file, or a shipped study by its name (``exuwalker studies``);
+    errors are one line ``<file>: <field> <problem>``."""
     path = Path(path)
-    text, d = load_yaml(path, error=ModelError)
-    return Study(parse_study(d, path), path, text)
+    shipped = None if path.exists() else shipped_study(str(path))
+    text, d = load_yaml(shipped or path, error=ModelError)
+    st = Study(parse_study(d, shipped or path), shipped or path, text)
+    st.shipped = shipped is not None
+    return st
+
+
+def study_from_mapping(d, where: Optional[str] = None) -> Study:
+    """A study from a mapping with the keys of a study file (Python use). Its ``model`` is a
+    file relative to the current folder or a shipped model's name; ``output`` may be left
+    out (``results/<name>``, relative to the current folder). Errors are one line
+    ``<where>: <field> <problem>`` (``where`` defaults to ``study <name>``)."""
+    import yaml
+    if not isinstance(d, dict):
+        d = dict(d)
+    d = dict(d)
+    name = d.get("name")
+    where = where or f"study {name}" if isinstance(name, str) else (where or "study")
+    if isinstance(name, str) and name.strip() and "output" not in d:
+        d["output"] = f"results/{name.strip()}"
+    spec = parse_study(d, where)
+    try:
+        text = yaml.safe_dump(d, sort_keys=False, allow_unicode=True)
+    except yaml.YAMLError as err:
+        raise ModelError(f"{where}: cannot be written as YAML ({err})") from None
+    return Study(spec, Path.cwd() / f"{spec.name}.yaml", text)
 
 
 def study_from_text(text: str, where: Optional[str] = None) -> StudyFile:
