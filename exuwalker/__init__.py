@@ -28,7 +28,7 @@ _API = {
     "run_study": "api.studies", "load_results": "api.studies", "shipped_studies": "api.studies",
     "load_study": "api.studies", "StudyResults": "api.studies",
     "plot_frames": "api.figures", "plot_phase_planes": "api.figures", "animate": "api.figures",
-    "plot_design_maps": "api.figures",
+    "plot_design_maps": "api.figures", "robustness": "api.robustness",
     "GaitResult": "analysis.shooting", "BranchPoint": "analysis.continuation",
     "Walk": "hybrid.stepmap", "StepResult": "hybrid.results", "Trajectory": "hybrid.results",
 }

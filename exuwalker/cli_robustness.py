@@ -130,13 +130,14 @@ def add_robustness_parser(sub, model_help):
     """The ``robustness`` subcommand's arguments."""
     s = sub.add_parser("robustness", help="robustness card: step-down, step-up, push tolerances, gait sensitivity norm")
     s.add_argument("model", help=model_help)
-    s.add_argument("--slope", type=slope_deg)
-    s.add_argument("--json", action="store_true", help="the card as JSON on stdout (progress to stderr)")
+    s.add_argument("--slope", type=slope_deg, help="slope [deg], negative downhill (default: the model's slope_deg)")
+    s.add_argument("--json", action="store_true",
+                   help="the card as JSON on stdout, progress to stderr (default: text)")
     s.add_argument("--workers", type=positive_int, help="worker processes (default: all cores; 1 = in this process)")
     s.add_argument("--measures", type=measures_list, default=("d_max", "u_max", "I_max", "I_min", "gsn"),
                    help="comma-separated: d_max,u_max,I_max,I_min,gsn (default all)")
     # HOOKS (issue 33): the rough-terrain MFPT and the basin slice, wired by their analyses
     s.add_argument("--rough-terrain", type=positive_number, metavar="SIGMA_M",
-                   help="mean first-passage time on rough terrain of std SIGMA_M [m] (not yet available)")
-    s.add_argument("--basin", nargs=2, metavar="COORD", help="basin slice over two section coordinates (not yet available)")
+                   help="mean first-passage time on rough terrain of std SIGMA_M [m] (not yet available; default: off)")
+    s.add_argument("--basin", nargs=2, metavar="COORD", help="basin slice over two section coordinates (not yet available; default: off)")
     s.set_defaults(func=cmd_robustness)

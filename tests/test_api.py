@@ -151,6 +151,21 @@ def test_continue_gait_unknown_parameter_is_one_line():
         ew.continue_gait("compass_gait", "knee.bogus", [1.0])
 
 
+def test_robustness_card_of_a_gait_is_the_analysis_card():
+    """ew.robustness is robustness_card on the gait's step map (wiring; the card's physics is
+    tested in tests/analysis)."""
+    from exuwalker.analysis.robustness import CardOptions, MapFactory, robustness_card
+    from exuwalker.exudyn import make_step_map
+    g = ew.find_gait("compass_gait")
+    card = ew.robustness(g, measures=["d_max"])
+    ref = robustness_card(MapFactory(make_step_map, (g.model,)), g.fixed_point, CardOptions(measures=("d_max",)))
+    assert card.d_max.value == ref.d_max.value and card.d_max.value > 0
+    assert card.u_max is None
+    unstable = ew.find_gait("compass_gait", slope_deg=1.0, stability=False, error_estimate=False, max_iter=2)
+    with pytest.raises(ew.ModelError, match="needs a stable gait"):
+        ew.robustness(unstable)
+
+
 # --------------------------------------------------------------------------- studies
 STUDY = {"name": "api_2x2", "model": "nominal_stop", "model_overrides": {"solver.step_size": 0.0015},
          "sweeps": [{"parameter": "thigh.inertia", "values": [0.011816, 0.0125]}],
