@@ -3,8 +3,10 @@ robustness card of a model's stable gait (issue 33; :mod:`exuwalker.analysis.rob
 
 Bad input (the model, the arguments, a model without a stable gait on the slope) ends with one
 line and exit status 2 before the card is computed; with ``--json`` stdout is then the JSON
-object ``{"error": ...}``. ``--rough-terrain`` and ``--basin`` are HOOKS for the rough-terrain
-mean first-passage time and the basin slice (:func:`_robustness_hooks`).
+object ``{"error": ...}``. ``--rough-terrain SIGMA_M`` adds the Monte Carlo mean first-passage
+time on rough terrain (:mod:`exuwalker.analysis.rough_terrain`; the card's ``mfpt``), ``--basin
+COORD COORD`` a basin slice (:mod:`exuwalker.analysis.basin`; the card's ``basin`` summary, the
+per-cell result to ``--basin-out``, the figure to ``--png``), both on the card's workers.
 """
 from __future__ import annotations
 
@@ -14,7 +16,7 @@ import math
 import os
 import sys
 
-from .cli import _gait, _load, _need_x0, formulation_line, positive_int, positive_number, slope_deg
+from .cli import _gait, _load, _need_x0, formulation_line, positive_int, slope_deg
 from .walker.params import ModelError
 
 __all__ = ["add_robustness_parser", "cmd_robustness", "print_card"]
@@ -66,16 +68,77 @@ def print_card(card, p, g, workers):
                   f"of it, {lin}; linearization {G.gsn_linearized:.4f}, {agree}; {G.n_terms} steps)")
             print(f"GSN step length {G.gsn_step_length:.4f} m/m (half step {G.gsn_step_length_half:.4f}; "
                   f"linearization {G.gsn_step_length_linearized:.4f})")
+    M = card.mfpt
+    if M is not None:
+        cens = f", {M['censored']} of {M['n_walks']} walks censored at {M['max_steps']} (a lower bound)" \
+            if M["censored"] else ""
+        print(f"rough terrain  MFPT {M['mean']:.2f} +- {M['stderr']:.2f} heel strikes at sigma {1e3 * M['sigma']:g} mm "
+              f"({M['n_walks']} walks, {M['method']}{cens}); failures {M['failures']}")
+    B = card.basin
+    if B is not None:
+        print(f"basin slice    {100 * B['converged_fraction']:.1f} % of {B['resolution'][0]} x {B['resolution'][1]} "
+              f"cells over {B['coords'][0]}, {B['coords'][1]} converge; {B['counts']}"
+              + (f"; figure {B['png']}" if "png" in B else "") + (f"; cells {B['out']}" if "out" in B else ""))
     print(f"({card.wall_s:.1f} s wall, {workers} worker{'s' if workers != 1 else ''})")
 
 
-def _robustness_hooks(args):
-    """HOOKS for the rough-terrain mean first-passage time and the basin slice (their analyses
-    are built separately; wire them here): until then the flags are refused before any work."""
+def _extra_options(args):
+    """The rough-terrain and basin options of the command line (None where not asked), checked
+    before any work: bad values end with one line naming the flag."""
+    from .analysis.basin import BasinOptions
+    from .analysis.rough_terrain import RoughTerrainOptions
+    rough = basin = None
     if args.rough_terrain is not None:
-        raise ModelError("--rough-terrain: not yet available in this version")
+        try:
+            rough = RoughTerrainOptions(sigma=args.rough_terrain, n_walks=args.walks, max_steps=args.max_steps,
+                                        seed=args.seed)
+        except ModelError as err:
+            raise ModelError(f"--rough-terrain: {err}") from None
+    elif args.walks != 200 or args.max_steps != 1000 or args.seed != 0:
+        raise ModelError("--walks/--max-steps/--seed: only with --rough-terrain SIGMA_M")
     if args.basin is not None:
-        raise ModelError("--basin: not yet available in this version")
+        r = args.basin_range
+        n = args.basin_resolution
+        try:
+            basin = BasinOptions(coords=tuple(args.basin), ranges=((r[0], r[1]), (r[2], r[3])),
+                                 resolution=(n[0], n[-1]) if len(n) in (1, 2) else tuple(n))
+        except ModelError as err:
+            raise ModelError(f"--basin: {err}") from None
+        for flag, v in (("--png", args.png), ("--basin-out", args.basin_out)):
+            if v is not None:
+                from .cli import out_file
+                out_file(v, flag, (".png", ".pdf", ".svg") if flag == "--png" else (".json",))
+    elif args.png or args.basin_out or args.basin_range != DEFAULT_RANGE or args.basin_resolution != [21]:
+        raise ModelError("--png/--basin-out/--basin-range/--basin-resolution: only with --basin COORD COORD")
+    return rough, basin
+
+
+#: default --basin-range: offsets from the fixed point [rad, rad/s]
+DEFAULT_RANGE = [-0.3, 0.3, -0.3, 0.3]
+
+
+def _run_extras(args, factory, g, map_, card, log):
+    """The rough-terrain MFPT and the basin slice on the card's map (card.mfpt, card.basin)."""
+    from .analysis.basin import FactoryStepMap, basin_slice, save_basin_figure
+    from .analysis.rough_terrain import mfpt_monte_carlo
+    from .io import write_json
+    rough, basin = args._extras
+    P = FactoryStepMap(factory)
+    if rough is not None:
+        print(f"rough terrain: {rough.n_walks} walks at sigma {rough.sigma:g} m", file=log, flush=True)
+        r = mfpt_monte_carlo(P, g.fixed_point, rough, map=map_)
+        card.mfpt = {k: v for k, v in r.to_dict().items() if k != "detail"}
+    if basin is not None:
+        n0, n1 = basin.resolution
+        print(f"basin slice: {n0} x {n1} cells over {basin.coords[0]}, {basin.coords[1]}", file=log, flush=True)
+        b = basin_slice(P, g.fixed_point, basin, map=map_)
+        d = b.to_dict()
+        card.basin = {k: d[k] for k in ("coords", "ranges", "resolution", "tol", "max_steps", "converged_fraction",
+                                        "counts", "wall_s")}
+        if args.png:
+            card.basin["png"] = str(save_basin_figure(b, args.png))
+        if args.basin_out:
+            card.basin["out"] = str(write_json(args.basin_out, d))
 
 
 def cmd_robustness(args):
@@ -92,7 +155,7 @@ def _robustness(args):
     from .exudyn import make_step_map
     p = _load(args)
     _need_x0(p)
-    _robustness_hooks(args)
+    args._extras = _extra_options(args)
     workers = args.workers or os.cpu_count() or 1
     log = sys.stderr if args.json else sys.stdout
     print(f"{p.name}: finding the gait on slope {math.degrees(p.slope):.3f} deg", file=log, flush=True)
@@ -113,6 +176,7 @@ def _robustness(args):
         map_ = map
     try:
         card = robustness_card(factory, g.fixed_point, opts, map_=map_, slope_deg=math.degrees(p.slope))
+        _run_extras(args, factory, g, map_, card, log)
     finally:
         if executor is not None:
             executor.close()
@@ -136,8 +200,18 @@ def add_robustness_parser(sub, model_help):
     s.add_argument("--workers", type=positive_int, help="worker processes (default: all cores; 1 = in this process)")
     s.add_argument("--measures", type=measures_list, default=("d_max", "u_max", "I_max", "I_min", "gsn"),
                    help="comma-separated: d_max,u_max,I_max,I_min,gsn (default all)")
-    # HOOKS (issue 33): the rough-terrain MFPT and the basin slice, wired by their analyses
-    s.add_argument("--rough-terrain", type=positive_number, metavar="SIGMA_M",
-                   help="mean first-passage time on rough terrain of std SIGMA_M [m] (not yet available; default: off)")
-    s.add_argument("--basin", nargs=2, metavar="COORD", help="basin slice over two section coordinates (not yet available; default: off)")
+    s.add_argument("--rough-terrain", type=float, metavar="SIGMA_M",
+                   help="mean first-passage time on rough terrain: heel strikes at -e_k, e_k ~ N(0, SIGMA_M^2) [m] (default: off)")
+    s.add_argument("--walks", type=int, default=200, help="rough-terrain Monte Carlo walks (default 200)")
+    s.add_argument("--max-steps", type=int, default=1000,
+                   help="cap on a rough-terrain walk [heel strikes]; walks reaching it are reported as censored")
+    s.add_argument("--seed", type=int, default=0, help="seed of the rough-terrain terrain draws (default 0)")
+    s.add_argument("--basin", nargs=2, metavar="COORD",
+                   help="basin slice over two section coordinates (e.g. theta1_dot theta2_dot; default: off)")
+    s.add_argument("--basin-range", nargs=4, type=float, default=DEFAULT_RANGE, metavar=("LO1", "HI1", "LO2", "HI2"),
+                   help="basin ranges as offsets from the fixed point [rad, rad/s] (default -0.3 0.3 -0.3 0.3)")
+    s.add_argument("--basin-resolution", nargs="+", type=int, default=[21], metavar="N",
+                   help="basin cells per coordinate: N or N1 N2 (default 21)")
+    s.add_argument("--png", help="basin figure (.png, .pdf, .svg; default: none)")
+    s.add_argument("--basin-out", help="basin per-cell result (.json; default: none)")
     s.set_defaults(func=cmd_robustness)

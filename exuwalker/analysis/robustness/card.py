@@ -77,13 +77,15 @@ def _gsn_walk(make_map, x_star, e, n):
 class RobustnessCard:
     """The robustness measures of one gait: edges (:class:`~.edges.Edge`) ``d_max``, ``u_max``
     (step up, as a positive height), ``I_max``, ``I_min``, and the ``gsn`` record; ``mfpt``
-    (rough terrain, filled by its own analysis) optional; ``wall_s`` [s]."""
+    (rough terrain, :mod:`~exuwalker.analysis.rough_terrain`) and ``basin`` (a basin slice's
+    summary, :mod:`~exuwalker.analysis.basin`) optional; ``wall_s`` [s]."""
     d_max: Optional[Edge] = None
     u_max: Optional[Edge] = None
     I_max: Optional[Edge] = None
     I_min: Optional[Edge] = None
     gsn: Optional[GSN] = None
     mfpt: Optional[dict] = None
+    basin: Optional[dict] = None
     slope_deg: Optional[float] = None
     fixed_point: Optional[list] = None
     wall_s: float = float("nan")
@@ -116,7 +118,8 @@ class RobustnessCard:
                 "I_max": self._edge(self.I_max), "I_min": self._edge(self.I_min),
                 "gsn": self.value("gsn"), "gsn_step_length": self.value("gsn_step_length"),
                 "gsn_detail": None if self.gsn is None else self.gsn.to_dict(),
-                "mfpt": self.mfpt, "slope_deg": self.slope_deg,
+                "mfpt": self.mfpt, **({"basin": self.basin} if self.basin is not None else {}),
+                "slope_deg": self.slope_deg,
                 "fixed_point": self.fixed_point, "wall_s": self.wall_s}
 
 
