@@ -204,7 +204,7 @@ def add_robustness_parser(sub, model_help):
                    help="mean first-passage time on rough terrain: heel strikes at -e_k, e_k ~ N(0, SIGMA_M^2) [m] (default: off)")
     s.add_argument("--walks", type=int, default=200, help="rough-terrain Monte Carlo walks (default 200)")
     s.add_argument("--max-steps", type=int, default=1000,
-                   help="cap on a rough-terrain walk [heel strikes]; walks reaching it are reported as censored")
+                   help="cap on a rough-terrain walk [heel strikes]; walks reaching it are reported as censored (default 1000)")
     s.add_argument("--seed", type=int, default=0, help="seed of the rough-terrain terrain draws (default 0)")
     s.add_argument("--basin", nargs=2, metavar="COORD",
                    help="basin slice over two section coordinates (e.g. theta1_dot theta2_dot; default: off)")
