@@ -72,7 +72,7 @@ def test_double_stance_and_toe_off_agree_with_reference():
     Energy (c = 0): index-3 generalized-alpha leaves the velocities slightly inconsistent
     with the constraints right after the restart: +2.2e-3 J (1e-4 relative) in the first fine
     steps, damped out to 1e-5 J by toe off (measured)."""
-    from test_reference import _double_stance_start, _model
+    from walker_states import _double_stance_start, _model
     from exuwalker.reference import ReferenceWalker
     from exuwalker.exudyn.bodies import StepMap
     p = _model(load_model(NOMINAL), **{"knee.damping": 0.0})

@@ -18,7 +18,7 @@ import yaml
 
 from exuwalker.cli import main
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 SMALL = ROOT / "studies" / "ci_small.yaml"
 NOMINAL = ROOT / "models" / "nominal_stop.yaml"
 EXE = [sys.executable, "-m", "exuwalker.cli"]

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 NOMINAL = ROOT / "models" / "nominal_stop.yaml"
 CLI = [sys.executable, "-m", "exuwalker.cli"]
 pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads CPU times from Linux /proc")

@@ -579,7 +579,7 @@ def test_a_value_is_not_seeded_twice_from_the_same_hint(tmp_path):
     from exuwalker.study.store import ResultsStore
     from exuwalker.study.tasks import load_study
 
-    model = Path(__file__).resolve().parents[1] / "models" / "nominal_stop.yaml"
+    model = Path(__file__).resolve().parents[2] / "models" / "nominal_stop.yaml"
     f = tmp_path / "s.yaml"
     f.write_text(f"name: s\nmodel: {model}\nmethod: boundaries\n"
                  "sweeps:\n  - {parameter: thigh.inertia, values: [0.010, 0.011, 0.012, 0.013]}\n"
@@ -873,7 +873,7 @@ def test_the_fig7_table_lists_a_closing_at_its_end_cell_and_others_below():
     l_bx = -0.02)."""
     import importlib.util
     spec = importlib.util.spec_from_file_location("boundaries_table",
-                                                  Path(__file__).resolve().parents[1] / "studies" / "boundaries_table.py")
+                                                  Path(__file__).resolve().parents[2] / "studies" / "boundaries_table.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     w = dict(lo=dict(slope=-3.0, type="period_doubling"), hi=dict(slope=-1.5, type="scuffing"))
@@ -995,7 +995,7 @@ def test_a_region_that_splits_off_a_wider_one_merges_there_and_does_not_close(tm
     from exuwalker.study.store import ResultsStore
     from exuwalker.study.tasks import load_study
 
-    model = Path(__file__).resolve().parents[1] / "models" / "nominal_stop.yaml"
+    model = Path(__file__).resolve().parents[2] / "models" / "nominal_stop.yaml"
     f = tmp_path / "s.yaml"
     f.write_text(f"name: s\nmodel: {model}\nmethod: boundaries\n"
                  "sweeps:\n  - {parameter: shank.com_offset, values: [0.03, 0.04]}\n"
@@ -1038,7 +1038,7 @@ def test_closing_probes_and_curve_pieces_run_as_one_pipeline(tmp_path):
     from exuwalker.study.store import ResultsStore
     from exuwalker.study.tasks import load_study
 
-    model = Path(__file__).resolve().parents[1] / "models" / "nominal_stop.yaml"
+    model = Path(__file__).resolve().parents[2] / "models" / "nominal_stop.yaml"
     f = tmp_path / "s.yaml"
     f.write_text(f"name: s\nmodel: {model}\nmethod: boundaries\n"
                  "sweeps:\n  - {parameter: shank.com_offset, values: [0.02, 0.03, 0.04]}\n"

@@ -21,7 +21,7 @@ from exuwalker.analysis.shooting import find_fixed_point, find_period_two
 from exuwalker.walker.params import load_model
 from exuwalker.exudyn.bodies import StepMap
 from conftest import NOMINAL
-from test_classical import garcia_params, section_state
+from classical_models import garcia_params, section_state
 
 GAMMA_PD = 0.0150884          # reference period-doubling slope (benchmarks/garcia_continuation.py)
 P2_THETA = (0.242923, 0.235236)

@@ -18,7 +18,7 @@ from exuwalker.exudyn import make_step_map
 from exuwalker.hybrid.stepmap import walk
 from exuwalker.walker.params import load_model
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 NOMINAL = ROOT / "models" / "nominal_stop.yaml"
 
 

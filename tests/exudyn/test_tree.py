@@ -109,7 +109,7 @@ def test_simplest_walker_on_the_tree_path():
     (O(beta): 0.2002959 at beta = 1e-4), 3.882454, 0.58902; bounds 1e-5, 1e-3, 2e-3. (The
     five-body model at h = 0.01 needs its multipliers from a reduced map for this accuracy,
     tests/test_classical.py.)"""
-    from test_classical import garcia_params, section_state, LONG, GAMMA
+    from classical_models import garcia_params, section_state, LONG, GAMMA
     P = make_step_map(garcia_params(1e-5).replace(**{"solver.formulation": "tree"}))
     g = find_fixed_point(P, section_state(0.2003, -0.1998))
     assert g.converged and g.stable

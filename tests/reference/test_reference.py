@@ -17,7 +17,9 @@ from exuwalker.walker.params import load_model, model_from_dict
 from exuwalker.reference import ReferenceWalker
 from exuwalker.hybrid.results import FAILURES
 
-NOMINAL = Path(__file__).resolve().parents[1] / "models" / "nominal_stop.yaml"
+from walker_states import _double_stance_start, _model
+
+NOMINAL = Path(__file__).resolve().parents[2] / "models" / "nominal_stop.yaml"
 ARC = {"type": "arc", "radius": 0.11, "center": [0.032, -0.165]}
 
 # Garcia, Chatterjee, Ruina, Coleman (1998), "The simplest walking model", gamma = 0.009:
@@ -32,16 +34,6 @@ def nominal():
     return load_model(NOMINAL)
 
 
-def _model(p, **changes):
-    d = p.to_dict()
-    for key, val in changes.items():
-        node = d
-        parts = key.split(".")
-        for k in parts[:-1]:
-            node = node[k]
-        node[parts[-1]] = val
-    d.pop("initial_state", None)
-    return model_from_dict(d)
 
 
 def garcia_model(m_shank, m_thigh, scuffing="ignore"):
@@ -69,25 +61,6 @@ def garcia_state(theta=GARCIA_THETA, theta_dot=GARCIA_THETA_DOT):
                      theta_dot, 0.0, theta_dot - phi_dot, 0.0])
 
 
-def _double_stance_start(w, th1_ground, th1_dot, vn=-0.01):
-    """State with leg 2's foot on the ground, its contact point moving down at vn [m/s]."""
-    p = w.p
-    th1 = th1_ground + p.slope
-
-    def gap(th2):
-        z = np.array([th1, p.psi0, th2, p.psi0])
-        return w.contact_point(w.full_q(z, -w.curve(z[0] + z[1] - p.slope)[3]), 2)[0][1]
-
-    th2 = brentq(gap, -0.8, -0.01, xtol=1e-15)
-    z = np.array([th1, p.psi0, th2, p.psi0])
-    X1 = -w.curve(z[0] + z[1] - p.slope)[3]
-
-    def vn_of(th2d):
-        q, qd, _, _ = w._reduce(z, np.array([th1_dot, 0, th2d, 0]), X1)
-        return (w.foot_constraint(q, 2)[1] @ qd)[1]
-
-    th2d = brentq(lambda v: vn_of(v) - vn, -10, 10)
-    return np.array([th1, p.psi0, th2, p.psi0, th1_dot, 0.0, th2d, 0.0])
 
 
 # ----------------------------------------------------------------------------- pieces

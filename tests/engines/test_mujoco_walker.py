@@ -49,7 +49,7 @@ def test_exuwalker_imports_without_mujoco():
             "sys.exit(exuwalker.cli.main(['validate', 'models/nominal_stop.yaml', '--against', 'mujoco']))\n")
     from pathlib import Path
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                       cwd=Path(__file__).resolve().parent.parent)
+                       cwd=Path(__file__).resolve().parents[2])
     assert r.returncode == 2, r.stderr
     assert "pip install -e '.[validation]'" in r.stderr
 

@@ -23,7 +23,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 NOMINAL = ROOT / "models" / "nominal_stop.yaml"
 NOMINAL_TEXT = NOMINAL.read_text(encoding="utf-8")
 NAN, INF = float("nan"), float("inf")

@@ -19,7 +19,7 @@ import yaml
 
 from exuwalker.study import load_study, run_study
 
-from test_classical import garcia_params, section_state
+from classical_models import garcia_params, section_state
 
 GAMMA_PD = 0.0150884                     # rad, benchmarks/garcia_continuation.py
 PD_DEG = -math.degrees(GAMMA_PD)         # our slopes are negative downhill

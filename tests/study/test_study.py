@@ -13,7 +13,7 @@ from exuwalker.cli import main
 from exuwalker.walker.params import ModelError
 from exuwalker.study import load_results, load_study, run_study, task_rows
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 SMALL = ROOT / "studies" / "ci_small.yaml"
 FIG7 = ROOT / "studies" / "fig7_design_maps.yaml"
 

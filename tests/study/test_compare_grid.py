@@ -5,7 +5,7 @@ import importlib.util
 import json
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 spec = importlib.util.spec_from_file_location("compare_grid_boundaries", ROOT / "studies" / "compare_grid_boundaries.py")
 cmp = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(cmp)
