@@ -20,11 +20,11 @@ from typing import Optional, Union
 
 import numpy as np
 
-from ..walker.guards import clearance_watched
 from ..hybrid.stepmap import capability
 from ..hybrid.results import StepResult, _plain
+from .metrics import gait_metrics
 
-__all__ = ["GaitResult", "ShootingOptions", "find_fixed_point", "multipliers", "gait_metrics", "estimate_errors",
+__all__ = ["GaitResult", "ShootingOptions", "find_fixed_point", "multipliers", "estimate_errors",
            "find_period_two"]
 
 
@@ -627,61 +627,6 @@ def _estimate(P, Pf, factor, x, r, J, eps, rf):
         d_lam = float(abs(w @ dJv / (w @ v)))      # w^T J = lambda w^T (eig of J^T)
     return {"step": float(np.max(np.abs(dP))), "fixed_point": float(np.max(np.abs(dx))),
             "multipliers": d_lam}
-
-
-def gait_metrics(P, r: StepResult) -> dict:
-    """Metrics of one step of a gait: period [s], step_length [m], speed [m/s], cot (eq. 7,
-    sin|alpha|), cot_energy (energy lost / (weight x distance)), knee_strike_time [s],
-    double_stance_time [s], min_clearance [m] (the smallest swing-foot gap in single stance from
-    lift-off to the knee strike: the ``clearance`` monitor,
-    :data:`~exuwalker.walker.guards.MONITORS`, also without a recorded trajectory),
-    knee_collapse_margin_deg (the smallest stance-knee angle above the collapse limit),
-    friction_needed (peak |F_t|/F_n of the stance foot), impact_energy_loss [J]."""
-    p = getattr(P, "p", None)
-    d = dict(period=r.period, step_length=r.step_length, speed=r.speed)
-    if p is not None:
-        d["cot"] = abs(math.sin(p.slope))
-    d["knee_strike_time"] = r.event_time("knee_strike")
-    to = r.event_time("toe_off")
-    d["double_stance_time"] = 0.0 if math.isnan(to) else to
-    mon = r.info.get("monitors") or {}
-    if "clearance" in mon:
-        d["min_clearance"] = mon["clearance"] if math.isfinite(mon["clearance"]) else float("nan")
-    if "knee_margin" in mon and math.isfinite(mon["knee_margin"]):
-        d["knee_collapse_margin_deg"] = math.degrees(mon["knee_margin"])
-    hs = [e for e in r.events if e.kind == "heel_strike"]
-    if hs:
-        d["impact_energy_loss"] = hs[-1].info.get("energy_loss", float("nan"))
-    tr = r.trajectory
-    if tr is not None and len(tr.t) > 2:
-        if p is not None:
-            m_tot = p.M + 2 * (p.m_a + p.m_b)
-            E_post = tr.energy[-1] - d.get("impact_energy_loss", 0.0)
-            d["cot_energy"] = (tr.energy[0] - E_post) / (m_tot * p.g * r.step_length)
-            if tr.gap is not None and "clearance" not in mon:
-                # a formulation without monitors: the same definition on the recorded samples
-                d["min_clearance"] = _trajectory_clearance(tr, p, d["knee_strike_time"])
-        Fn, Ft = tr.force[:, 1], tr.force[:, 0]
-        ok = Fn > 1e-9
-        d["friction_needed"] = float(np.max(np.abs(Ft[ok]) / Fn[ok])) if np.any(ok) else float("nan")
-        d["min_normal_force"] = float(np.min(Fn[1:]))
-    return d
-
-
-def _trajectory_clearance(tr, p, t_knee_strike) -> float:
-    """The clearance monitor (:func:`~exuwalker.walker.guards.clearance_watched`) on recorded
-    samples [m] (NaN if no sample is watched)."""
-    rel = tr.contact_x[:, 1] - tr.contact_x[:, 0]
-    flexed = np.maximum.accumulate(tr.q[:, 5] < p.psi0) & (not p.knee_locked)
-    struck = tr.t >= t_knee_strike if math.isfinite(t_knee_strike) else np.zeros(len(tr.t), bool)
-    single = tr.force[:, 3] == 0.0
-    gap = tr.gap[:, 1]
-    # the highest gap before each sample since lift-off (double stance: the foot on the ground)
-    gap_max = np.r_[0.0, np.maximum.accumulate(np.where(single, gap, 0.0))[:-1]]
-    watched = np.array([clearance_watched(g, gm, a, p.leg_length, f, k)
-                        for g, gm, a, f, k in zip(gap, gap_max, rel, flexed, struck)])
-    watched &= single
-    return float(np.min(gap[watched])) if np.any(watched) else float("nan")
 
 
 def find_period_two(P, x_star, multipliers_=None, jacobian_=None, delta: float = 1e-2,

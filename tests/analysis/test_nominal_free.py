@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from conftest import ROOT
-from exuwalker.analysis.shooting import gait_metrics, jacobian, multipliers
+from exuwalker.analysis.metrics import gait_metrics
+from exuwalker.analysis.shooting import jacobian, multipliers
 from exuwalker.walker.params import load_model
 from exuwalker.reference import ReferenceWalker
 
