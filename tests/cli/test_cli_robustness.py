@@ -37,7 +37,8 @@ def test_no_stable_gait_json(capsys):
     assert rc == 2
     d = json.loads(out)
     assert "no stable gait" in d["error"] and "1.000 deg" in d["error"]
-    assert err.strip().splitlines()[-1].startswith("exuwalker: MODEL compass_gait: no stable gait")
+    errors = [ln for ln in err.splitlines() if ln.startswith("exuwalker:")]
+    assert len(errors) == 1 and errors[0].startswith("exuwalker: MODEL compass_gait: no stable gait")
 
 
 def test_rough_terrain_bad_sigma_json(capsys):

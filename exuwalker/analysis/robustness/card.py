@@ -1,10 +1,11 @@
 """The robustness card of a gait (issue 33): d_max, u_max, I_max, I_min and the gait sensitivity
 norm, computed on one step map from the gait's fixed point.
 
-Parallel evaluation: the four edges are independent (each a sequential bisection) and run as
-four tasks of ``map_`` (an executor's map over processes, or the builtin map); the GSN's walks
-are four more tasks. Tasks rebuild the step map in their process from a picklable
-``make_map`` (e.g. :class:`MapFactory`), once per process.
+Parallel evaluation: the four edges (each a sequential bisection) and the gait sensitivity norm
+(its linearization, then its four walks) are independent and run as five tasks of one ``map_``
+call (an executor's map over processes, or the builtin map), the GSN first (the longest). Tasks
+rebuild the step map in their process from a picklable ``make_map`` (e.g. :class:`MapFactory`),
+once per process.
 """
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from .edges import Edge, EdgeOptions, locate_edge
-from .gsn import GSN, GSNOptions, gait_sensitivity_norm, gsn_walk_task, _frozen
+from .gsn import GSN, GSNOptions, gait_sensitivity_norm
 
 __all__ = ["CardOptions", "RobustnessCard", "robustness_card", "MapFactory", "EDGE_MEASURES"]
 
@@ -57,20 +58,13 @@ class MapFactory:
 _MAPS: dict = {}
 
 
-def _edge_task(make_map, x_star, name, options):
+def _card_task(make_map, x_star, options, name):
+    """One piece of the card in this process: an edge (by its measure name) or the GSN."""
+    P, x = make_map(), np.asarray(x_star, float)
+    if name == "gsn":
+        return gait_sensitivity_norm(P, x, options.gsn)
     kind, sign = EDGE_MEASURES[name]
-    return locate_edge(make_map(), np.asarray(x_star, float), kind, sign, options)
-
-
-def _scan_walk(make_map, x_star, kind, value, options):
-    from .edges import _survives
-    return _survives(make_map(), np.asarray(x_star, float), kind, value, options).survived
-
-
-def _gsn_walk(make_map, x_star, e, n):
-    P = make_map()
-    with _frozen(P, np.asarray(x_star, float)):
-        return gsn_walk_task(P, np.asarray(x_star, float), e, n)
+    return locate_edge(P, x, kind, sign, options.edge)
 
 
 @dataclass
@@ -149,12 +143,9 @@ def robustness_card(make_map: Callable, x_star, options: CardOptions = CardOptio
     x_star = np.asarray(x_star, float)
     o = options
     card = RobustnessCard(slope_deg=slope_deg, fixed_point=[float(v) for v in x_star])
-    names = [m for m in EDGE_MEASURES if m in o.measures]
-    edges = list(map_(functools.partial(_edge_task, make_map, x_star.tolist()), names, [o.edge] * len(names)))
-    for n_, e in zip(names, edges):
-        setattr(card, n_, e)
-    if "gsn" in o.measures or "gsn_step_length" in o.measures:
-        card.gsn = gait_sensitivity_norm(make_map(), x_star, o.gsn, map_,
-                                         functools.partial(_gsn_walk, make_map, x_star.tolist()))
+    names = (["gsn"] if "gsn" in o.measures or "gsn_step_length" in o.measures else []) + \
+        [m for m in EDGE_MEASURES if m in o.measures]
+    for n_, res in zip(names, map_(functools.partial(_card_task, make_map, x_star.tolist(), o), names)):
+        setattr(card, n_, res)
     card.wall_s = time.perf_counter() - t0
     return card
