@@ -20,8 +20,13 @@ import numpy as np
 from ...walker.disturbance import Disturbance
 from .walks import CONVERGED_TOL, disturbed_walk
 
-__all__ = ["EdgeOptions", "Edge", "locate_edge", "step_down_tolerance", "step_up_tolerance",
+__all__ = ["NotAStableGait", "EdgeOptions", "Edge", "locate_edge", "step_down_tolerance", "step_up_tolerance",
            "push_tolerance", "disturbance_of"]
+
+class NotAStableGait(ValueError):
+    """The undisturbed walk from the given fixed point does not survive: not a stable gait of
+    this step map (bad input to the robustness measures)."""
+
 
 #: the kinds of one-parameter disturbance and their units
 KINDS = {"step_down": "m", "push": "N s"}
@@ -143,7 +148,7 @@ def locate_edge(step_map, x_star, kind: str, sign: int, options: EdgeOptions = E
     w0 = _survives(step_map, x_star, kind, 0.0, o)
     e.walks += 1
     if w0.survived is not True:
-        raise ValueError(f"the undisturbed walk from the fixed point does not survive ({w0.failure}: {w0.reason}): "
+        raise NotAStableGait(f"the undisturbed walk from the fixed point does not survive ({w0.failure}: {w0.reason}): "
                          "not a stable gait")
     first = o.first if o.first is not None else default_first(step_map.p, kind)
     top = o.max_value if o.max_value is not None else (0.5 * step_map.p.leg_length if kind == "step_down"
