@@ -786,6 +786,16 @@ def render_study(out, png=None, ncols: int = 4, dpi: int = 110) -> list[Path]:
         files.append(map_2d(mp["x"], mp["y"], mp["z"], mp["xlabel"], mp["ylabel"], mp["zlabel"],
                             out / f"{mp['name']}.png", xlog=mp["xlog"], ylog=mp["ylog"], mark=mp["mark"],
                             dpi=dpi, unknown=mp["unknown"]))
-    files.append(write_json(out / "summary.json", dict(study=m["spec"].name, n_panels=len(m["panels"]),
-                                                       sweeps=m["summary"])))
+    summary = dict(study=m["spec"].name, n_panels=len(m["panels"]), sweeps=m["summary"])
+    if m["spec"].robustness is not None and m["panels"]:      # robustness maps (render_robustness)
+        from .render_robustness import best_designs, robustness_maps
+        measures = [x for x in m["spec"].robustness.measures]
+        for meas in measures:
+            files.append(robustness_maps(m["panels"], meas, out / f"robustness_{meas}.png", ncols=ncols, dpi=dpi,
+                                         title=f"{m['spec'].name}: {meas} at every stable gait\n"
+                                               "(star: the most robust design at each slope)"))
+        summary["robustness_best"] = {P["name"]: {meas: [dict(slope_deg=sl, value=v, measure=r)
+                                                         for sl, v, r in best_designs(P, meas)]
+                                                  for meas in measures} for P in m["panels"]}
+    files.append(write_json(out / "summary.json", summary))
     return files

@@ -112,6 +112,23 @@ def _z_located(windows, color) -> float:
     return float(sum(abs(b - a) for a, b in ends))
 
 
+def robustness_arrays(recs, n_slopes: int, measures) -> dict:
+    """{measure: (values, slopes) array} of the robustness measures of a sweep's task records
+    (NaN where not computed: no stable gait, a failed or missing task, an unknown edge)."""
+    from .robustness import ROBUSTNESS_COLUMNS, robustness_values
+    out = {m: np.full((len(recs), n_slopes), np.nan) for m in measures}
+    for j, rec in enumerate(recs):
+        if rec is None or rec["status"] != "ok":
+            continue
+        for k, row in enumerate(rec["rows"][:n_slopes]):
+            if row.get("robustness"):
+                vals = dict(zip(ROBUSTNESS_COLUMNS, robustness_values(row)))
+                for m in measures:
+                    if vals.get(m) is not None:
+                        out[m][j, k] = vals[m]
+    return out
+
+
 def study_maps(out) -> dict:
     """Panels (for render.design_maps), 2-D maps (for render.map_2d) and a summary (stable
     windows per value: ``failed`` the task failed, ``missing`` it has not been computed) of a
@@ -134,6 +151,8 @@ def study_maps(out) -> dict:
         panels.append(dict(name=_SYMBOLS.get(name, a.parameter), label=a.label or LABELS.get(name, a.parameter),
                            values=vals, slopes_deg=slopes, stable=S, nominal_value=info["nominal"],
                            nominal_slope_deg=s0, log=info["log"]))
+        if spec.robustness is not None:         # the measures over (value, slope), NaN where none
+            panels[-1]["robustness"] = robustness_arrays(recs, len(slopes), spec.robustness.measures)
         summary.append(dict(parameter=a.parameter, nominal=info["nominal"],
                             values=[dict(value=v, windows=windows(slopes, S[j] == STABLE),
                                          unknown_slopes=[s for s, c in zip(slopes, S[j]) if c == UNKNOWN],

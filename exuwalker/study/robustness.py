@@ -7,7 +7,7 @@ an executor of :mod:`.executors` (a process pool, Dask), so that the card's inde
 """
 from __future__ import annotations
 
-__all__ = ["executor_map", "card_of_point", "card_row", "ROBUSTNESS_COLUMNS"]
+__all__ = ["executor_map", "card_of_point", "card_row", "add_robustness", "robustness_values", "ROBUSTNESS_COLUMNS"]
 
 #: the points.csv columns of a study's robustness measures (numbers; empty where unknown)
 ROBUSTNESS_COLUMNS = ("d_max", "u_max", "I_max", "I_min", "gsn", "gsn_step_length")
@@ -52,3 +52,45 @@ def card_of_point(params, x_star, measures, map_=map, options=None):
 def card_row(card) -> dict:
     """The measures of a card as numbers for points.csv (None where unknown)."""
     return {k: card.value(k) for k in ROBUSTNESS_COLUMNS}
+
+
+def _options(cfg: dict):
+    from ..analysis.robustness import CardOptions, EdgeOptions
+    measures = tuple(cfg["measures"])
+    if "gsn_step_length" in measures and "gsn" not in measures:
+        measures += ("gsn",)                 # the two norms come from the same walks
+    return CardOptions(measures=measures, edge=EdgeOptions(rel_tol=cfg["rel_tol"], scan_points=cfg["scan_points"],
+                                                            recheck=cfg["recheck"], n_steps=cfg["n_steps"]))
+
+
+def add_robustness(cfg: dict, rows: list, map_at, check_interrupt=None) -> None:
+    """A study task's robustness measures (``robustness:`` of the study file, as a dict ``cfg``):
+    the card of every stable row with a fixed point, in ``row["robustness"]`` (the card's
+    to_dict(), or ``{"error": why}`` where the gait does not survive its own undisturbed walk).
+    ``map_at(slope_deg)`` gives the task's step map; the cards run in this process."""
+    from ..analysis.robustness import NotAStableGait, robustness_card
+    o = _options(cfg)
+    for r in rows:
+        if r.get("stable") is not True or r.get("fixed_point") is None:
+            continue
+        if check_interrupt is not None:
+            check_interrupt()
+        P = map_at(r["slope_deg"])
+        try:
+            card = robustness_card(lambda: P, r["fixed_point"], o, slope_deg=r["slope_deg"])
+        except NotAStableGait as e:
+            r["robustness"] = {"error": str(e)}
+            continue
+        d = card.to_dict()
+        d.pop("fixed_point", None)
+        r["robustness"] = d
+
+
+def robustness_values(row: dict) -> list:
+    """The ROBUSTNESS_COLUMNS numbers of a task row (None where not computed or unknown)."""
+    d = row.get("robustness") or {}
+    out = []
+    for k in ROBUSTNESS_COLUMNS:
+        v = d.get(k)
+        out.append(v.get("value") if isinstance(v, dict) else v)
+    return out

@@ -11,7 +11,7 @@ from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, Validatio
 
 from ..walker.params import ModelError, format_validation_error
 
-__all__ = ["StudyFile", "Boundaries", "Range", "Axis", "Grid2D", "Slopes", "Search", "Record", "parse_study",
+__all__ = ["StudyFile", "Robustness", "Boundaries", "Range", "Axis", "Grid2D", "Slopes", "Search", "Record", "parse_study",
            "axis_values", "slope_count", "slope_grid", "MAX_VALUES", "MAX_SLOPES"]
 
 #: at most this many values on one axis, and this many slopes per task
@@ -140,6 +140,22 @@ class Boundaries(_Strict):
         ["fold", "period_doubling", "neimark_sacker"]
 
 
+class Robustness(_Strict):
+    """Robustness measures at every stable gait point (issue 33,
+    :mod:`exuwalker.analysis.robustness`): ``measures`` (d_max, u_max [m], I_max, I_min [N s],
+    gsn [s/m] with gsn_step_length [m/m]); the edges located to ``rel_tol`` (relative bracket
+    length), with a scan of ``scan_points`` walks beyond each edge for survival islands (0:
+    none) and the bracket re-checked at a tighter integration tolerance (``recheck``); a walk
+    survives ``n_steps`` steps. The card is computed serially inside each task (the tasks run
+    in parallel)."""
+    measures: list[Literal["d_max", "u_max", "I_max", "I_min", "gsn", "gsn_step_length"]] = \
+        Field(min_length=1, max_length=6)
+    rel_tol: float = Field(default=0.005, gt=0, lt=1)
+    scan_points: int = Field(default=0, ge=0, le=50)
+    recheck: bool = True
+    n_steps: int = Field(default=50, ge=1, le=1000)
+
+
 class StudyFile(_Strict):
     name: str
     method: Literal["grid", "boundaries"] = "grid"
@@ -151,6 +167,7 @@ class StudyFile(_Strict):
     search: Search = Search()
     boundaries: Boundaries = Boundaries()
     record: Record = Record()
+    robustness: Optional[Robustness] = None
     output: str = "results/study"
 
 
@@ -231,6 +248,13 @@ def _inconsistent(spec: StudyFile, d: dict) -> str:
     dup = [t for i, t in enumerate(b.arclength_types) if t in b.arclength_types[:i]]
     if dup:
         return f"boundaries.arclength_types lists {dup[0]} twice, got {list(b.arclength_types)}"
+    r = spec.robustness
+    if r is not None:
+        dup = [m for i, m in enumerate(r.measures) if m in r.measures[:i]]
+        if dup:
+            return f"robustness.measures lists {dup[0]} twice, got {list(r.measures)}"
+        if not spec.record.fixed_point:
+            return "robustness: the measures start from each gait's fixed point: record.fixed_point must be true, got false"
     return ""
 
 

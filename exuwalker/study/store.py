@@ -264,7 +264,27 @@ def point_table(tasks, slopes, records: dict, seeds: Optional[dict] = None, prob
                     for r in p.get("extra_rows", []))
     k_max = max((len(m) for _, m in rows), default=0)
     header = POINT_COLUMNS + [f"multiplier_abs_{i + 1}" for i in range(k_max)]
-    return header, [base + mods + [None] * (k_max - len(mods)) for base, mods in rows]
+    rob = [_robustness_cells(base) for base, _ in rows]          # (drops the carried task rows)
+    table = [base + mods + [None] * (k_max - len(mods)) for base, mods in rows]
+    if any(rob):                              # a study with robustness measures
+        from .robustness import ROBUSTNESS_COLUMNS
+        header += list(ROBUSTNESS_COLUMNS)
+        table = [row + (cells or [None] * len(ROBUSTNESS_COLUMNS)) for row, cells in zip(table, rob)]
+    return header, table
+
+
+def _robustness_cells(base) -> list:
+    """The robustness numbers of a points.csv row (the task row rides along as the hidden last
+    item of its columns, see :func:`_point_row`), [] where none were computed."""
+    r = base.pop() if base and isinstance(base[-1], _TaskRow) else None
+    if r is None or not r.get("robustness"):
+        return []
+    from .robustness import robustness_values
+    return robustness_values(r)
+
+
+class _TaskRow(dict):
+    """A task row carried to point_table with its points.csv columns."""
 
 
 def _point_row(tid, status, pv, r):
@@ -274,7 +294,7 @@ def _point_row(tid, status, pv, r):
     return ([tid, status, *pv, r["slope_deg"], r["attempted"], r["converged"], r["stable"], r.get("stability"),
              r["max_abs_multiplier"], err.get("multipliers"), err.get("fixed_point"), r["period"], r["step_length"],
              r["speed"], (r.get("metrics") or {}).get("cot"), r.get("residual"), r.get("iterations"),
-             r.get("source"), r.get("reason", "")], mods)
+             r.get("source"), r.get("reason", ""), _TaskRow(r)], mods)
 
 
 def code_version() -> dict:

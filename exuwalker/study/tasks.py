@@ -203,7 +203,8 @@ class Study:
         return dict(task=task, base=self.base.to_dict(), base_dir=str(self.base.base_dir),
                     slopes=self.slopes, seed_every=max(1, int(round(seed_every / s.slopes.step_deg))),
                     search=s.search.model_dump(), record=s.record.model_dump(), method=s.method,
-                    boundaries=s.boundaries.model_dump())
+                    boundaries=s.boundaries.model_dump(),
+                    robustness=None if s.robustness is None else s.robustness.model_dump())
 
 
 def _referenced_files(base: WalkerParams) -> dict:
@@ -228,6 +229,8 @@ def content_digest(study: Study) -> str:
     if study.spec.method == "grid":          # (the digest of a grid study is what it was before)
         spec.pop("method")
         spec.pop("boundaries")
+    if spec.get("robustness") is None:       # (and of a study without robustness measures)
+        spec.pop("robustness", None)
     blob = json.dumps(dict(spec=spec, base=study.base.to_dict(), files=_referenced_files(study.base),
                            slopes=study.slopes, tasks=study.tasks), sort_keys=True, allow_nan=False)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]

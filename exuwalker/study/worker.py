@@ -30,7 +30,7 @@ from pathlib import Path
 
 from .boundary_tasks import _arc, _boundaries, _probe, _seed_pass
 from .process import check_interrupt
-from .scan import _scan
+from .scan import _map_at, _scan
 
 __all__ = ["run_task"]
 
@@ -47,7 +47,11 @@ def _compute(spec) -> dict:
     out = dict(rows=scan.rows, log=scan.log, anchor_converged=scan.anchor_ok)
     if spec.get("method") == "boundaries":
         out.update(_boundaries(spec, scan))
+    if spec.get("robustness"):                  # the measures at every stable gait point
+        from .robustness import add_robustness
+        add_robustness(spec["robustness"], out["rows"], _map_at(spec), check_interrupt)
     return out
+
 
 def run_task(spec) -> dict:
     """Run one task in this process. An Exception becomes ``status: failed`` with its reason
