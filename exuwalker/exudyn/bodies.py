@@ -124,6 +124,10 @@ class StepMap:
                  F1=m.foot_force(0, lam), F2=m.foot_force(1, lam), double=double)
         if self._has_margins:
             w.update(m.feet.margins(m, q, double))  # arc chains: contact passing to the next arc
+        if not self.rules.scuff_fails:           # the swing foot's x rate at its contact (a
+            rx, ry, _ = m.feet.contact_r(m, 1, q)  # touch-down behind the stance foot moving
+            i = m.shank_idx[1]                     # backward is a fall, see _classify)
+            w["swing_vx"] = float(v[i[0]]) - ry * float(v[i[2]])
         d = self._dist
         if d is not None:                        # a disturbed step: the floor under the swing foot
             w["gap"] = terrain_gap(gap2, w["ahead"], d)
@@ -355,6 +359,11 @@ class StepMap:
         if kind == "scuffing":
             raise StepFailure("scuffing", f"swing foot touched the ground {1e3 * w['ahead']:.1f} mm "
                                           "from the stance foot", t)
+        if kind is None and w["swing_vx"] < 0.0 and w["ahead"] <= 0.0:
+            # scuffing ignored, but the foot comes down behind the stance foot moving backward
+            # (issue 33): the walker falls back onto it
+            raise StepFailure("fall", f"heel strike {1e3 * -w['ahead']:.1f} mm behind the stance foot "
+                                      f"with the swing foot moving backward ({w['swing_vx']:.3f} m/s)", t)
         return kind
 
     def _project(self, q, v):

@@ -265,7 +265,7 @@ class TreeStepMap:
         if kind == "scuffing":
             raise StepFailure("scuffing", f"swing foot touched the ground {1e3 * w['ahead']:.1f} mm "
                                           "from the stance foot", t)
-        if kind is None and w["swing_vx"] < 0.0:
+        if kind is None and w["swing_vx"] < 0.0 and w["ahead"] <= 0.0:
             # scuffing ignored, but the foot comes down behind the stance foot moving backward
             # (issue 33): the walker falls back onto it
             raise StepFailure("fall", f"heel strike {1e3 * -w['ahead']:.1f} mm behind the stance foot "

@@ -144,3 +144,12 @@ def test_disturbance_bad_input():
     assert terrain_gap(0.01, 0.1, Disturbance(step_down=0.002)) == pytest.approx(0.012)
     assert terrain_gap(0.01, -0.1, Disturbance(trailing_floor=0.002)) == pytest.approx(0.008)
     assert issubclass(DisturbanceUnsupported, ValueError)
+
+
+def test_touchdown_behind_the_stance_foot_moving_backward_is_a_fall():
+    """Scuffing ignored (the compass gait): a swing foot coming down behind the stance foot
+    while it moves backward is a fall, not a graze (issue 33). On a 1 deg uphill slope the
+    compass gait's shipped state rocks back onto its swing foot."""
+    p = load_model(shipped_model("compass_gait")).replace(slope_deg=1.0)
+    r = make_step_map(p)(p.x0, record=False)
+    assert not r.ok and r.failure == "fall" and "behind the stance foot" in r.reason
