@@ -94,7 +94,8 @@ class _YamlInputError(yaml.YAMLError):
 
 class _SafeLoader(yaml.SafeLoader):
     """PyYAML's SafeLoader without aliases (no alias bombs), with duplicate keys refused (no
-    silent last-one-wins) and YAML 1.2 floats (``1e-9`` is a number)."""
+    silent last-one-wins), merge keys ``<<`` refused (without aliases they only hide which
+    value wins) and YAML 1.2 floats (``1e-9`` is a number)."""
 
     def compose_node(self, parent, index):
         if self.check_event(yaml.AliasEvent):
@@ -119,6 +120,10 @@ def _check_duplicate_keys(node, path) -> None:
         seen = {}
         for k, v in node.value:
             key = k.value if isinstance(k, yaml.ScalarNode) else None
+            if k.tag == "tag:yaml.org,2002:merge":
+                where = ".".join(path) or "the top level"
+                raise _YamlInputError(f"line {k.start_mark.line + 1}: YAML merge keys are not supported, got "
+                                      f"'<<' in {where} (write the keys out)")
             if key is not None:
                 if key in seen:
                     name = ".".join(path + [key])

@@ -281,8 +281,10 @@ def _fit_circle(P, rtol=1e-9):
 
 
 def load_points_csv(path, field="foot.file") -> np.ndarray:
-    """Read x, y columns (m) from a UTF-8 CSV file; lines starting with '#' and a header are
-    skipped; every value must be a finite number (FootError naming the line otherwise)."""
+    """Read x, y columns (m) from a UTF-8 CSV file (comma or semicolon separated): lines
+    starting with '#' and blank lines are skipped, the first other line may be a header;
+    every other line holds exactly two finite numbers. Any problem is a FootError naming
+    ``field``, the file and the line."""
     try:
         raw = Path(path).read_bytes()
     except OSError as err:
@@ -291,21 +293,30 @@ def load_points_csv(path, field="foot.file") -> np.ndarray:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as err:
         raise FootError(f"{field}: {path}: not UTF-8 text (byte 0x{raw[err.start]:02x} at offset {err.start})") from None
-    rows = []
+    rows, first = [], True
     for n, line in enumerate(text.splitlines(), 1):
         line = line.strip()
         if not line or line.startswith("#"):
             continue
-        parts = [s for s in line.replace(";", ",").split(",") if s.strip()]
+        parts = [s.strip() for s in line.replace(";", ",").split(",")]
+        if parts and parts[-1] == "":
+            parts = parts[:-1]                  # a trailing separator
         try:
-            xy = [float(parts[0]), float(parts[1])]
-        except (ValueError, IndexError):
-            if rows:
-                raise FootError(f"{field}: {path}: bad line {line!r}") from None
-            continue
+            xy = [float(v) for v in parts]
+        except ValueError:
+            if first:                           # a header line
+                first = False
+                continue
+            raise FootError(f"{field}: {path}: line {n} must be two numbers x, y [m], got {line!r}") from None
+        first = False
+        if len(xy) != 2:
+            raise FootError(f"{field}: {path}: line {n} has {len(xy)} column{'s' if len(xy) != 1 else ''}, "
+                            f"expected 2 (x, y in m), got {line!r}")
         if not all(math.isfinite(v) for v in xy):
             raise FootError(f"{field}: {path}: line {n} must be finite numbers, got {line!r}")
         rows.append(xy)
+    if not rows:
+        raise FootError(f"{field}: {path}: no points (one line 'x, y' [m] per point)")
     return np.array(rows)
 
 
@@ -335,7 +346,7 @@ def make_foot(p) -> Foot:
             path = Path(f.file)
             if not path.is_absolute():
                 path = p.base_dir / path
-            return PointsFoot(load_points_csv(path), field="foot.file")
+            return PointsFoot(load_points_csv(path), field=f"foot.file {path}")
         return PointsFoot(f.points)
     raise FootError(f"foot.type unknown: {f.type}")
 

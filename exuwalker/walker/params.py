@@ -145,7 +145,8 @@ class PointsFoot(_Strict):
     """Any convex foot curve through points [[x, y], ...] in the shank frame [m] (or a CSV)."""
     type: Literal["points"]
     file: Optional[str] = None
-    points: Optional[list[list[Annotated[Real, Field(ge=-100.0, le=100.0)]]]] = None
+    points: Optional[list[Annotated[list[Annotated[Real, Field(ge=-100.0, le=100.0)]],
+                                    Field(min_length=2, max_length=2)]]] = None
 
 
 class ArcFoot(_Strict):
@@ -208,8 +209,8 @@ class Solver(_Strict):
     bodies, generalized-alpha) or tree (point feet only: single stance in minimal coordinates
     on Exudyn's explicit adaptive DOPRI5 with relative and absolute tolerance tree_tolerance;
     see exuwalker.exudyn.tree)."""
-    step_size: Real = Field(default=1e-3, gt=0, le=0.1)
-    tolerance: Optional[Real] = Field(default=3e-5, gt=0, le=1.0)
+    step_size: Real = Field(default=1e-3, ge=1e-6, le=0.1)
+    tolerance: Optional[Real] = Field(default=3e-5, ge=1e-14, le=1.0)
     rho_inf: Real = Field(default=0.85, gt=0, le=1)
     newton_tolerance: Real = Field(default=1e-10, gt=0, le=1e-2)
     event_tolerance: Real = Field(default=1e-10, gt=0, le=1e-2)
@@ -221,8 +222,8 @@ class Solver(_Strict):
     foot_constraint: Literal["auto", "general", "arcs"] = "auto"
     foot_arcs: StrictInt = Field(default=16, ge=1, le=200)
     formulation: Literal["auto", "bodies", "tree"] = "auto"
-    tree_tolerance: Real = Field(default=1e-10, gt=0, le=1e-2)
-    restart_step_size: Real = Field(default=2e-5, gt=0, le=0.1)
+    tree_tolerance: Real = Field(default=1e-10, ge=1e-12, le=1e-2)
+    restart_step_size: Real = Field(default=2e-5, ge=1e-8, le=0.1)
     restart_window: Real = Field(default=1e-3, ge=0, le=10.0)
     jacobian_update: Literal["every_step", "every_iteration"] = "every_step"
 
@@ -381,6 +382,19 @@ _MSG = {"greater_than": "must be > {gt}", "greater_than_equal": "must be >= {ge}
         "too_long": "must have {max_length} items"}
 
 
+#: why the solver's bounds are where they are (appended to a bound error of these keys); the
+#: lower bounds are where a more accurate setting stops working (docs/model.md, "Valid values")
+_RANGE_NOTES = {
+    "solver.step_size": "valid 1e-06 .. 0.1 s: at 1e-8 s the nominal walker's first step ends in a spurious "
+                        "stance lift-off at 1 ms, and below 1e-6 s a walking step takes minutes",
+    "solver.restart_step_size": "valid 1e-08 .. 0.1 s: at 1e-10 s Exudyn's Newton iteration fails at the first "
+                                "restart, at 1e-9 s the restart windows take minutes per walking step",
+    "solver.tolerance": "valid 1e-14 .. 1, or null for fixed steps: measured down to 1e-14, where a walking "
+                        "step takes two minutes",
+    "solver.tree_tolerance": "valid 1e-12 .. 0.01: at 1e-14 DOPRI5 reaches its minimum step and goes on with a "
+                             "larger error than asked for",
+}
+
 _BOUNDS = ("greater_than", "greater_than_equal", "less_than", "less_than_equal")
 _UNITS = {"mass": "kg", "inertia": "kg m^2", "length": "m", "com": "m", "com_offset": "m", "radius": "m",
           "stiffness": "N m/rad", "damping": "N m s/rad", "gravity": "m/s^2", "hs_min_distance": "m",
@@ -422,6 +436,7 @@ def format_validation_error(err: ValidationError, units: bool = False) -> str:
         msg = str(ctx.get("error", e["msg"]))
     elif units and e["type"] in _BOUNDS and parts and _unit(str(parts[-1])):
         msg += " " + _unit(str(parts[-1]))
+    note = _RANGE_NOTES.get(loc) if e["type"] in _BOUNDS else None
     got = e.get("input")
     if e["type"] == "float_type" and isinstance(got, str) and _parses_as_float(got):
         msg += " (unquoted)"
@@ -435,7 +450,7 @@ def format_validation_error(err: ValidationError, units: bool = False) -> str:
         if typo is not None:
             where = ".".join(str(p) for p in parts[:-1])
             tail = f" ({where + ' has' if where else 'there is'} the unknown key {typo!r}: a typo?)"
-    return f"{loc or 'model'} {msg}{tail}"
+    return f"{loc or 'model'} {msg}{tail}" + (f" ({note})" if note else "")
 
 
 def _parses_as_float(s: str) -> bool:
@@ -455,7 +470,8 @@ def model_from_dict(d: dict, source: Optional[str] = None, base_dir: Optional[Pa
         spec = ModelFile.model_validate(d)
     except ValidationError as err:
         raise ModelError(format_validation_error(err, units=True)) from None
-    _check_geometry(spec)
+    from .checks import check_initial_state, check_segments, check_shank_and_foot
+    check_segments(spec)
     p = WalkerParams(spec, source=source, base_dir=base_dir)
     # foot geometry and initial state checks need the foot module (pure geometry)
     from .feet import rolling_foot, FootError
@@ -472,27 +488,10 @@ def model_from_dict(d: dict, source: Optional[str] = None, base_dir: Optional[Pa
                              f"{spec.foot.type}")
         if not p.knee_locked:
             raise ModelError("solver.formulation: tree needs locked knees (knee.locked: true), got knee.locked false")
+    check_shank_and_foot(p, foot)            # cross-field rules: exuwalker.walker.checks
     if p.x0 is not None:
-        from .kinematics import PENETRATION_TOL, swing_foot_gap
-        gap = swing_foot_gap(p, foot, p.x0[:4])
-        if gap < -PENETRATION_TOL:
-            raise ModelError(f"initial_state: swing foot (leg 2) is {-gap * 1e3:.3f} mm below the ground "
-                             f"(tolerance {PENETRATION_TOL * 1e3:g} mm)")
+        check_initial_state(p, foot, p.x0)
     return p
-
-
-def _check_geometry(spec: ModelFile) -> None:
-    if spec.thigh.com > spec.thigh.length:
-        raise ModelError(f"thigh.com must be <= thigh.length ({spec.thigh.length}), got {spec.thigh.com}")
-    if spec.shank.com > spec.shank.length:
-        raise ModelError(f"shank.com must be <= shank.length ({spec.shank.length}), got {spec.shank.com}")
-    for seg in ("thigh", "shank"):
-        b = getattr(spec, seg)
-        if b.inertia > b.mass * b.length ** 2:
-            raise ModelError(f"{seg}.inertia must be <= {seg}.mass * {seg}.length^2 "
-                             f"({b.mass * b.length ** 2:.6g} kg m^2), got {b.inertia:g}")
-    if spec.knee.locked is False and spec.knee.stiffness <= 0:
-        raise ModelError(f"knee.stiffness must be > 0 for a free knee, got {spec.knee.stiffness}")
 
 
 def shipped_models_dir() -> Path:
