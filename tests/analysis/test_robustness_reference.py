@@ -1,42 +1,44 @@
-"""exuwalker's compass gait (models/compass_gait.yaml through make_step_map, Exudyn) against the
-independent reference compass gait (exuwalker.reference.classical, closed-form equations;
-figures from benchmarks/robustness_reference.py, stored in
-benchmarks/results/robustness_reference.json and written out below).
+"""The compass gait's robustness card on the Exudyn step map against the independent classical
+reference walker (exuwalker.reference.classical: its own equations of motion and impact, RK4,
+its own implementation of the disturbances; nothing of the Exudyn model): the step-down,
+step-up and push edges and the gait sensitivity norm."""
+import dataclasses
 
-Tolerance: the card locates an edge to a bracket [lo, hi] of 0.5 % (its value is lo, the last
-surviving disturbance); the reference value is the midpoint of a 1e-4 relative bracket. The
-two models agree per step to ~1e-7 (the fixed point vs Drake's cycle: 7e-12 for the
-reference, ~1e-7 for the Exudyn tree map at its default tolerance), which moves an edge by
-far less than 0.1 %; so the reference must lie in [lo, hi] widened by 0.1 % of the edge."""
-from pathlib import Path
-
+import numpy as np
 import pytest
 
-from exuwalker.analysis.robustness import EdgeOptions, locate_edge
+from exuwalker.analysis.robustness import EdgeOptions, gait_sensitivity_norm, locate_edge
+from exuwalker.analysis.robustness.edges import default_first
 from exuwalker.analysis.shooting import find_fixed_point
 from exuwalker.exudyn import make_step_map
-from exuwalker.walker.params import load_model
-
-ROOT = Path(__file__).resolve().parents[2]
-
-#: benchmarks/results/robustness_reference.json (compass_gait), independent of the code tested
-REFERENCE = {"step_down": 0.014400, "push": 3.79521}
-WIDEN = 1e-3
+from exuwalker.reference.classical import CompassGaitWalker
+from exuwalker.walker.params import load_model, shipped_model
 
 
 @pytest.fixture(scope="module")
-def compass():
-    p = load_model(ROOT / "models" / "compass_gait.yaml")
+def maps():
+    p = load_model(shipped_model("compass_gait"))
+    W = CompassGaitWalker.from_model(p)
     P = make_step_map(p)
-    g = find_fixed_point(P, p.x0)
-    assert g.converged
-    return P, g.fixed_point
+    return p, P, find_fixed_point(P, p.x0).fixed_point, W, W.fixed_point(p.x0)
 
 
-@pytest.mark.parametrize("kind", ["step_down", "push"])
-def test_edge_matches_the_reference_compass_gait(compass, kind):
-    P, xs = compass
-    e = locate_edge(P, xs, kind, +1, EdgeOptions(recheck=False, scan_points=0))
-    lo, hi = e.bracket
-    ref = REFERENCE[kind]
-    assert lo * (1 - WIDEN) <= ref <= hi * (1 + WIDEN), (kind, lo, hi, ref)
+@pytest.mark.parametrize("kind, sign", [("step_down", 1), ("step_down", -1), ("push", 1), ("push", -1)])
+def test_edges_agree_with_the_reference_walker(maps, kind, sign):
+    p, P, xs, W, xw = maps
+    assert np.max(np.abs(xs - xw)) < 1e-8
+    f = default_first(p, kind)
+    o = EdgeOptions(first=f, max_value=0.5 if kind == "step_down" else 20 * f, scan_points=0, recheck=False)
+    a, b = locate_edge(P, xs, kind, sign, o), locate_edge(W, xw, kind, sign, o)
+    (alo, ahi), (blo, bhi) = sorted(map(abs, a.bracket)), sorted(map(abs, b.bracket))
+    # the brackets (0.5 % each) overlap: the two walkers fail at the same disturbance
+    assert alo <= bhi and blo <= ahi, (kind, sign, a.bracket, b.bracket)
+    assert a.failure == b.failure
+
+
+def test_gsn_agrees_with_the_reference_walker(maps):
+    p, P, xs, W, xw = maps
+    G, R = gait_sensitivity_norm(P, xs), gait_sensitivity_norm(W, xw)
+    assert G.gsn == pytest.approx(R.gsn, rel=1e-3)
+    assert G.gsn_step_length == pytest.approx(R.gsn_step_length, rel=1e-3)
+    assert np.allclose(G.terms_time[:6], R.terms_time[:6], rtol=1e-3, atol=1e-4)
