@@ -1,9 +1,16 @@
-"""Continuation of a gait branch over a parameter (paper Sec. IV): warm-started Newton solves
-along the values, with the loss of stability flagged (fold, period doubling, Neimark-Sacker),
-and the slope frame in which a gait is the same at every slope to first order.
+"""Continuation of a gait branch over a parameter (paper Sec. IV [1]_).
+
+Warm-started Newton solves along the values, with the loss of stability flagged (fold, period
+doubling, Neimark-Sacker), and the slope frame in which a gait is the same at every slope to
+first order.
 
 A step map is any callable ``P(x, record=False) -> StepResult``; continuation needs a factory
 ``value -> step map``.
+
+References
+----------
+.. [1] *Modeling, Validation, and Design Investigation of a Passive Biped Walker with Knees
+   and Biomimetic Feet*, Sec. IV.
 """
 from __future__ import annotations
 
@@ -22,7 +29,19 @@ __all__ = ["BranchPoint", "continue_branch", "SlopeFrameMap"]
 
 @dataclass
 class BranchPoint:
-    """One point of a continuation: parameter ``value``, the gait found there, and flags."""
+    """One point of a continuation: parameter ``value``, the gait found there, and flags.
+
+    Attributes
+    ----------
+    value : float
+        The parameter value (e.g. a slope [rad]).
+    gait : GaitResult
+        The gait found at ``value`` (``converged=False`` at the branch's end).
+    bifurcation : str
+        "" (none), "period_doubling", "fold", "neimark_sacker" (max ``|lambda|`` crossed 1
+        between the last point with multipliers and this one), "stability_unknown" (the
+        multipliers could not be computed) or "end" (no gait found).
+    """
     value: float
     gait: GaitResult
     bifurcation: str = ""       # "", "period_doubling", "fold", "neimark_sacker", "end"
@@ -30,16 +49,40 @@ class BranchPoint:
 
 def continue_branch(make_map: Callable[[float], Callable], x0, values: Sequence[float],
                     tol: float = 1e-9, on_point=None, **solve_options) -> list[BranchPoint]:
-    """Follow a gait branch over parameter ``values`` (e.g. slopes), warm-starting each Newton
-    solve from a linear extrapolation of the last two fixed points (the first two from x0
-    and the first fixed point) and reusing the last Jacobian. Flags loss of stability: a real
-    multiplier crossing -1 (period doubling), +1 (fold) or a complex pair leaving the unit
-    circle (Neimark-Sacker); a point whose multipliers could not be computed is flagged
-    "stability_unknown"; ends at the first value where no gait is found (flag "end").
-    ``solve_options`` go to :func:`find_fixed_point` (e.g. ``k=2``, ``stability_eps``).
-    For slope continuation wrap the step maps in :class:`SlopeFrameMap`, so that the state
-    (angles from the slope normal) keeps the feet on the new ground.
-    ``on_point(BranchPoint)`` is called as points arrive."""
+    """Follow a gait branch over parameter ``values`` (e.g. slopes).
+
+    Each Newton solve is warm-started from a linear extrapolation of the last two fixed points
+    (the first two from x0 and the first fixed point) and reuses the last Jacobian; where
+    that solve fails after two points, it is repeated once from the last fixed point without
+    the Jacobian. Flags loss of stability: a real multiplier crossing -1 (period doubling), +1
+    (fold) or a complex pair leaving the unit circle (Neimark-Sacker); a point whose
+    multipliers could not be computed is flagged "stability_unknown"; ends at the first value
+    where no gait is found (flag "end"). For slope continuation wrap the step maps in
+    :class:`SlopeFrameMap`, so that the state (angles from the slope normal) keeps the feet on
+    the new ground.
+
+    Parameters
+    ----------
+    make_map : callable
+        ``value -> step map`` (a callable ``P(x, record=False) -> StepResult``).
+    x0 : array_like
+        Initial guess of the fixed point at ``values[0]`` (the step map's section state, eq.
+        6 [rad, rad/s]).
+    values : sequence of float
+        The parameter values, in the order followed.
+    tol : float, optional
+        Newton's tolerance on ``|P(x) - x|`` (2-norm, rad and rad/s).
+    on_point : callable, optional
+        ``on_point(BranchPoint)`` is called as points arrive.
+    **solve_options
+        Go to :func:`~exuwalker.analysis.shooting.find_fixed_point` (e.g. ``k=2``,
+        ``stability_eps``).
+
+    Returns
+    -------
+    list of BranchPoint
+        One per value followed, the last flagged "end" where the branch ended.
+    """
     out: list[BranchPoint] = []
     solved: list[np.ndarray] = []
     J = None
@@ -96,18 +139,41 @@ def _classify(lam_a, lam_b) -> str:
 
 
 class SlopeFrameMap:
-    """The step map ``P`` seen in slope-normal coordinates: the absolute leg angles of eq. (6)
-    (``theta1``, ``theta2``, indices ``angle_index``) measured from the slope normal instead
-    of the vertical, z = x - slope * e, with ``slope`` = ``P.p.slope`` [rad] (negative
-    downhill). Rotating the walker and the ground together leaves the gait unchanged, so a
-    fixed point z* of this map is the same gait at every slope to first order; that makes it
-    the natural predictor for continuation in slope. Without it, the fixed point at one slope
-    is not even an admissible state at a steeper one: the trailing foot sits ~L sin(2 theta)
-    d(slope) below the new ground (0.8 mm for Garcia's walker from 0.009 to 0.011 rad, above
-    the step map's 0.1 mm tolerance), so ``continue_branch`` on the bare map stops at once.
+    """The step map ``P`` seen in slope-normal coordinates.
 
-    Conjugation by a translation: the multipliers equal those of ``P``, the metrics are the
-    same. ``to_world(z)`` / ``to_slope(x)`` convert fixed points. ``p`` is ``P.p``."""
+    The absolute leg angles of eq. (6) (``theta1``, ``theta2``, indices ``angle_index``) are
+    measured from the slope normal instead of the vertical, ``z = x - slope * e``, with
+    ``slope`` = ``P.p.slope`` [rad] (negative downhill). Rotating the walker and the ground
+    together leaves the gait unchanged, so a fixed point ``z*`` of this map is the same gait at
+    every slope to first order; that makes it the natural predictor for continuation in
+    slope. Conjugation by a translation: the multipliers equal those of ``P``, the metrics are
+    the same. ``to_world(z)`` / ``to_slope(x)`` convert fixed points.
+
+    Parameters
+    ----------
+    P : callable
+        The step map in eq. (6)'s coordinates, ``P(x, record=False) -> StepResult``.
+    slope : float, optional
+        The slope [rad] (negative downhill); default ``P.p.slope``.
+    angle_index : tuple of int, optional
+        Indices of theta1 and theta2 in the section state.
+
+    Attributes
+    ----------
+    P : callable
+        The wrapped step map.
+    p : WalkerParams or None
+        ``P.p``.
+    slope : float
+        The slope [rad].
+
+    Notes
+    -----
+    Without this frame, the fixed point at one slope is not even an admissible state at a
+    steeper one: the trailing foot sits ``~L sin(2 theta) d(slope)`` below the new ground
+    (0.8 mm for Garcia's walker from 0.009 to 0.011 rad, above the step map's 0.1 mm
+    tolerance), so ``continue_branch`` on the bare map stops at once.
+    """
 
     def __init__(self, P, slope: Optional[float] = None, angle_index=(0, 2)):
         self.P = P
@@ -117,10 +183,34 @@ class SlopeFrameMap:
         self._e[list(angle_index)] = 1.0
 
     def to_world(self, z):
+        """The section state in eq. (6)'s coordinates, ``x = z + slope * e``.
+
+        Parameters
+        ----------
+        z : array_like
+            A state in slope-normal coordinates [rad, rad/s].
+
+        Returns
+        -------
+        numpy.ndarray
+            The state with theta1, theta2 measured from the vertical [rad].
+        """
         z = np.asarray(z, float)
         return z + self.slope * self._e[:len(z)]
 
     def to_slope(self, x):
+        """The section state in slope-normal coordinates, ``z = x - slope * e``.
+
+        Parameters
+        ----------
+        x : array_like
+            A state in eq. (6)'s coordinates [rad, rad/s].
+
+        Returns
+        -------
+        numpy.ndarray
+            The state with theta1, theta2 measured from the slope normal [rad].
+        """
         x = np.asarray(x, float)
         return x - self.slope * self._e[:len(x)]
 

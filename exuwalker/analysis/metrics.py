@@ -1,5 +1,13 @@
-"""The metrics of a gait's step (paper Sec. IV): period, step length, speed, cost of transport,
-the friction the contacts need, the swing foot's clearance, the knee strike's time."""
+"""The metrics of a gait's step (paper Sec. IV [1]_).
+
+Period, step length, speed, cost of transport, the friction the contacts need, the swing
+foot's clearance, the knee strike's time.
+
+References
+----------
+.. [1] *Modeling, Validation, and Design Investigation of a Passive Biped Walker with Knees
+   and Biomimetic Feet*, Sec. IV, eq. (7).
+"""
 from __future__ import annotations
 
 import math
@@ -13,13 +21,34 @@ __all__ = ["gait_metrics"]
 
 
 def gait_metrics(P, r: StepResult) -> dict:
-    """Metrics of one step of a gait: period [s], step_length [m], speed [m/s], cot (eq. 7,
-    sin|alpha|), cot_energy (energy lost / (weight x distance)), knee_strike_time [s],
-    double_stance_time [s], min_clearance [m] (the smallest swing-foot gap in single stance from
-    lift-off to the knee strike: the ``clearance`` monitor,
-    :data:`~exuwalker.walker.guards.MONITORS`, also without a recorded trajectory),
-    knee_collapse_margin_deg (the smallest stance-knee angle above the collapse limit),
-    friction_needed (peak |F_t|/F_n of the stance foot), impact_energy_loss [J]."""
+    """Metrics of one step of a gait.
+
+    Parameters
+    ----------
+    P : callable
+        The step map that took the step; its model ``P.p`` (if any) gives the slope, masses and
+        gravity.
+    r : StepResult
+        The step (its events and monitors; its trajectory when recorded).
+
+    Returns
+    -------
+    dict
+        Keys period [s], step_length [m], speed [m/s];
+        cot (eq. 7, ``sin|alpha|``; with a model);
+        knee_strike_time [s] (NaN without a knee strike);
+        double_stance_time [s] (the toe-off's time, 0 without one);
+        min_clearance [m] (the smallest swing-foot gap in single stance from lift-off to the
+        knee strike: the ``clearance`` monitor, :data:`~exuwalker.walker.guards.MONITORS`, also
+        without a recorded trajectory; NaN if never observed);
+        knee_collapse_margin_deg [deg] (the smallest stance-knee angle above the collapse
+        limit);
+        impact_energy_loss [J] (at the heel strike).
+        With a recorded trajectory also: cot_energy (energy lost / (weight x distance); with
+        a model);
+        friction_needed (peak ``|F_t| / F_n`` of the stance foot); min_normal_force [N] (the
+        stance foot's smallest normal force after the first sample).
+    """
     p = getattr(P, "p", None)
     d = dict(period=r.period, step_length=r.step_length, speed=r.speed)
     if p is not None:

@@ -1,14 +1,19 @@
 """Periodic gaits on any step map (paper Sec. II-D, eqs. 6-7).
 
 Poincare section: just after heel strike, legs relabelled so that leg 1 is the new stance leg;
-the section state is x of eq. (6). A period-one gait is a fixed point x* = P(x*), found by
-Newton shooting on F(x) = P(x) - x with a finite-difference Jacobian (then Broyden updates);
-its stability follows from the eigenvalues (Floquet multipliers) of DP(x*): stable iff every
-non-trivial |lambda| < 1 (the trivial ones, ~0, come from the impact constraints on the
+the section state is x of eq. (6) [1]_. A period-one gait is a fixed point ``x* = P(x*)``, found by
+Newton shooting on ``F(x) = P(x) - x`` with a finite-difference Jacobian (then Broyden updates);
+its stability follows from the eigenvalues (Floquet multipliers) of ``DP(x*)``: stable iff every
+non-trivial ``|lambda| < 1`` (the trivial ones, ~0, come from the impact constraints on the
 post-impact state). Period-k gaits use P^k.
 
 A step map is any callable ``P(x, record=False) -> StepResult``; this module never knows what
 a thigh is. Continuation is :mod:`exuwalker.analysis.continuation`.
+
+References
+----------
+.. [1] *Modeling, Validation, and Design Investigation of a Passive Biped Walker with Knees
+   and Biomimetic Feet*, Sec. II-D, eqs. (6)-(7).
 """
 from __future__ import annotations
 
@@ -32,18 +37,22 @@ __all__ = ["GaitResult", "ShootingOptions", "find_fixed_point", "multipliers", "
 class GaitResult:
     """A periodic gait (or why none was found).
 
+    The result of :func:`find_fixed_point` (and :func:`shoot`, :func:`find_period_two`): the
+    fixed point ``x*`` of P^k, its multipliers and stability verdict, the gait's metrics and,
+    when no gait was found, the reason.
+
     Attributes
     ----------
     converged : bool
         Newton converged to a fixed point of P^k.
     fixed_point : numpy.ndarray or None
-        x* (eq. 6: theta1, psi1, theta2, psi2 [rad], their rates [rad/s]).
+        ``x*`` (eq. 6: theta1, psi1, theta2, psi2 [rad], their rates [rad/s]).
     multipliers : numpy.ndarray or None
         Eigenvalues of DP^k(x*), sorted by modulus (largest first).
     stable : bool or None
-        All |lambda| < 1; None when unknown or uncertain (see ``stability``).
+        All ``|lambda| < 1``; None when unknown or uncertain (see ``stability``).
     stability : str
-        ``stable``, ``unstable``, ``uncertain`` (max |lambda| within its estimated error
+        ``stable``, ``unstable``, ``uncertain`` (max ``|lambda|`` within its estimated error
         of 1), ``unknown`` (multipliers not computed) or ``no_gait``.
     metrics : dict
         Gait metrics (:func:`gait_metrics`): period [s], step_length [m], speed [m/s], cot,
@@ -51,7 +60,7 @@ class GaitResult:
     error_estimate : dict or None
         Estimated errors of the step map, the fixed point and the leading multiplier.
     residual : float
-        |P^k(x*) - x*|.
+        ``|P^k(x*) - x*|`` (2-norm, rad and rad/s).
     iterations : int
         Newton iterations.
     reason : str
@@ -59,9 +68,9 @@ class GaitResult:
     period_k : int
         Steps per period.
     step : StepResult or None
-        The step from x* (its events, and its trajectory when recorded).
+        The step from ``x*`` (its events, and its trajectory when recorded).
     jacobian : numpy.ndarray or None
-        DP^k(x*).
+        ``DP^k(x*)``.
     model : WalkerParams or None
         The model of the gait (set by :func:`exuwalker.find_gait`).
     """
@@ -97,13 +106,17 @@ class GaitResult:
 
     @property
     def cot(self) -> float:
-        """Cost of transport of the passive gait, sin|slope| (NaN without a gait)."""
+        """Cost of transport of the passive gait, ``sin|slope|`` (NaN without a gait)."""
         return self.metrics.get("cot", float("nan"))
 
     def judge(self):
-        """Set ``stability`` of a converged gait (stable, unstable, uncertain: max |lambda|
-        within its error estimate of 1, unknown) and ``stable`` (True, False, None unless
-        stable/unstable). A gait that was not found keeps ``stability`` "no_gait"."""
+        """Set ``stability`` and ``stable`` of a converged gait from its multipliers.
+
+        ``stability`` becomes "stable", "unstable", "uncertain" (max ``|lambda|`` within its
+        error estimate ``error_estimate["multipliers"]`` of 1) or "unknown" (no multipliers, or
+        a non-finite error estimate); ``stable`` becomes True, False, or None unless stable or
+        unstable. A gait that was not found keeps ``stability`` "no_gait".
+        """
         if self.multipliers is None:
             self.stability, self.stable = "unknown", None
             return
@@ -119,10 +132,26 @@ class GaitResult:
 
     @property
     def max_multiplier(self) -> float:
+        """Largest modulus of the multipliers, max ``|lambda|`` (NaN without multipliers)."""
         return float(np.max(np.abs(self.multipliers))) if self.multipliers is not None else float("nan")
 
     def to_dict(self, slope_deg=None) -> dict:
-        """The gait as plain JSON values (``slope_deg`` [deg]: default the model's slope)."""
+        """The gait as plain JSON values.
+
+        Parameters
+        ----------
+        slope_deg : float or None, optional
+            Slope [deg] written as ``slope_deg``; None: the model's slope (None without a
+            model).
+
+        Returns
+        -------
+        dict
+            Keys converged, stable, stability, error_estimate, fixed_point, multipliers
+            (``[re, im]`` pairs), max_abs_multiplier, period [s], step_length [m], speed [m/s],
+            cot, slope_deg [deg], reason, residual, iterations, period_k, metrics and the events
+            of the step from ``x*``.
+        """
         if slope_deg is None and self.model is not None:
             slope_deg = math.degrees(self.model.slope)
         m = self.metrics
@@ -257,7 +286,18 @@ def checked_jacobian(P, x, k, fx, eps, central=False, first=None, tangent=False)
 
 
 def multipliers(J) -> np.ndarray:
-    """Eigenvalues of the step map's Jacobian, sorted by decreasing modulus."""
+    """Eigenvalues of the step map's Jacobian, sorted by decreasing modulus.
+
+    Parameters
+    ----------
+    J : array_like, shape (n, n)
+        The Jacobian ``DP^k(x*)`` of the step map at the fixed point.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        The multipliers (complex), largest modulus first.
+    """
     lam = np.linalg.eigvals(J)
     return lam[np.argsort(-np.abs(lam))]
 
@@ -310,18 +350,22 @@ EIGENPAIR_TOL = 0.02
 class ShootingOptions:
     """Options of a Newton shooting solve for P^k(x) = x (:func:`find_fixed_point`, :func:`shoot`).
 
+    A frozen dataclass: derive variants with :func:`dataclasses.replace`, or pass the fields
+    as keyword overrides to :func:`find_fixed_point`.
+
     Attributes
     ----------
     k : int
         Steps per period (1: a period-one gait).
     tol : float
-        Convergence: |P^k(x) - x| < tol (2-norm of the section state, rad and rad/s).
+        Convergence: ``|P^k(x) - x| < tol`` (2-norm of the section state, rad and rad/s).
     max_iter : int
         Newton iterations at most.
     eps : float
         Relative finite-difference step of Newton's Jacobian.
     stability : {"central", "forward", "tangent", False}
-        How the multipliers' Jacobian is computed (True means "central"; False: no multipliers).
+        How the multipliers' Jacobian is computed (True means "central"; False: no
+        multipliers); see :func:`shoot`.
     stability_eps : float
         Relative finite-difference step of the multipliers' Jacobian.
     record : bool
@@ -329,7 +373,7 @@ class ShootingOptions:
     error_estimate : bool
         Estimate the errors of the fixed point and the leading multiplier (maps with ``finer``).
     stall_tol : float or None
-        A Newton iteration that stops decreasing |P(x) - x| below it counts as converged
+        A Newton iteration that stops decreasing ``|P(x) - x|`` below it counts as converged
         (the map's noise floor); None: only ``tol`` counts.
     """
     k: int = 1
@@ -345,20 +389,51 @@ class ShootingOptions:
 
 def find_fixed_point(P, x0, options: Optional[ShootingOptions] = None, *, jacobian0=None,
                      predictor: bool = False, **overrides) -> GaitResult:
-    """Newton shooting for P^k(x) = x (see :func:`shoot`) with ``options`` (a
-    :class:`ShootingOptions`; keyword ``overrides`` replace its fields, e.g. ``tol=1e-7``);
-    ``jacobian0`` a warm-start Jacobian of P^k. On an error-controlled step map
-    (one with ``frozen_at(x)``, whose step schedule depends on x and would make it jump where
-    a step is just accepted or rejected), the solve runs on a frozen step schedule: first the
-    one chosen at x0 (converged to ``FIRST_STAGE_TOL_FACTOR * tol`` only), then the one chosen
-    at the found point, to ``tol``, from which the final fixed point, multipliers and error
-    estimates are computed. With ``stability="forward"`` stage two starts from the
-    forward-difference Jacobian at its start point (the multipliers' own, reused if Newton
-    moves x by at most ``STABILITY_REUSE_STEP``): stage one's Broyden estimate took ~3
-    iterations there, this one takes one. ``stability="tangent"`` does the same with the
-    tangent Jacobian. ``predictor`` (with ``stability=False``): stage one only, a guess for a
-    later solve (a continuation substep), not a gait to report: its residual is below
-    ``FIRST_STAGE_TOL_FACTOR * tol`` on the schedule chosen at x0."""
+    """Newton shooting for P^k(x) = x, on a frozen step schedule where the map has one.
+
+    On an error-controlled step map (one with ``frozen_at(x)``, whose step schedule depends on
+    x and would make it jump where a step is just accepted or rejected), the solve runs on a
+    frozen step schedule in two stages (see Notes); on any other map it is one :func:`shoot`.
+
+    Parameters
+    ----------
+    P : callable
+        The step map, ``P(x, record=False) -> StepResult``, with optional capabilities
+        (``frozen_at``, ``tangent_jacobian``, ``finer``: :mod:`exuwalker.hybrid.stepmap`).
+    x0 : array_like
+        Initial guess of the section state (eq. 6: theta1, psi1, theta2, psi2 [rad], their
+        rates [rad/s]).
+    options : ShootingOptions, optional
+        The solve's options (default ``ShootingOptions()``).
+    jacobian0 : numpy.ndarray, optional
+        A warm-start Jacobian of P^k (recomputed when it stops giving descent).
+    predictor : bool, optional
+        With ``stability=False``: stage one only, a guess for a later solve (a continuation
+        substep), not a gait to report: its residual is below ``FIRST_STAGE_TOL_FACTOR * tol``
+        on the schedule chosen at x0.
+    **overrides
+        Replace fields of ``options``, e.g. ``tol=1e-7``.
+
+    Returns
+    -------
+    GaitResult
+        The gait, or ``converged=False`` and the reason (a failing step never raises).
+
+    Raises
+    ------
+    ValueError
+        ``predictor=True`` with ``stability`` other than False.
+
+    Notes
+    -----
+    The two stages on a frozen schedule: first the one chosen at x0 (converged to
+    ``FIRST_STAGE_TOL_FACTOR * tol`` only), then the one chosen at the found point, to
+    ``tol``, from which the final fixed point, multipliers and error estimates are computed.
+    With ``stability="forward"`` stage two starts from the forward-difference Jacobian at its
+    start point (the multipliers' own, reused if Newton moves x by at most
+    ``STABILITY_REUSE_STEP``): stage one's Broyden estimate took ~3 iterations there, this one
+    takes one. ``stability="tangent"`` does the same with the tangent Jacobian.
+    """
     o = dataclasses.replace(options or ShootingOptions(), **overrides)
     k, stability = o.k, o.stability
     if predictor and stability is not False:
@@ -395,37 +470,63 @@ def find_fixed_point(P, x0, options: Optional[ShootingOptions] = None, *, jacobi
 
 def shoot(P, x0, options: ShootingOptions = ShootingOptions(), *, jacobian0=None, first=None,
           stability_first: bool = False, newton_tangent: Optional[bool] = None) -> GaitResult:
-    """Newton shooting for P^k(x) = x from the guess x0 with ``options`` (:class:`ShootingOptions`:
-    k, tol, max_iter, eps, stability, stability_eps, record, error_estimate, stall_tol, as
-    described below; the function is long because its branches share the Newton state: the
-    iterate, the last step computed, the Broyden matrix and its refresh count).
-    ``first``: the StepResult P(x0) if
-    already computed, e.g. by ``frozen_at``, whose controlled step differs from the frozen
-    replay by ~1e-12). The Jacobian is computed by finite
-    differences at the start (or taken from ``jacobian0``), updated by Broyden's rank-one
-    formula, and recomputed when it stops giving descent (at most ``MAX_JACOBIAN_REFRESHES``
-    times; for k = 1 only where every trial step succeeded). Never raises for a failing step: returns
-    a GaitResult with ``converged=False`` and the reason. The multipliers come from a central-
-    difference Jacobian with the relative step ``stability_eps``: large against the map's
-    tiny jumps when an event crosses a point of the fixed time grid (~1e-10 for the nominal
-    walker, ~1e-7 for Garcia's at h = 0.01), small against its curvature. ``stability``:
-    "central" (2n steps, default; True means the same), "forward" (n steps, error ~1e-3 in
-    the multipliers), "tangent" (as "forward", the Jacobian from the step map's tangent where
-    it has one, :func:`tangent_jacobian`: ~4 walking steps instead of 8) or False (no multipliers; ``jacobian`` is then the last Broyden
-    estimate). A warm-start ``jacobian0`` is recomputed when it stops giving descent.
+    """Newton shooting for P^k(x) = x from the guess x0, on the step map as it is.
+
+    The Jacobian is computed by finite differences at the start (or taken from
+    ``jacobian0``), updated by Broyden's rank-one formula, and recomputed when it stops giving
+    descent (at most ``MAX_JACOBIAN_REFRESHES`` times; for k = 1 only where every trial step
+    succeeded). The function is long because its branches share the Newton state: the
+    iterate, the last step computed, the Broyden matrix and its refresh count.
+
+    Parameters
+    ----------
+    P : callable
+        The step map, ``P(x, record=False) -> StepResult``.
+    x0 : array_like
+        Initial guess of the section state (eq. 6: theta1, psi1, theta2, psi2 [rad], their
+        rates [rad/s]).
+    options : ShootingOptions, optional
+        k, tol, max_iter, eps, stability, stability_eps, record, error_estimate, stall_tol, as
+        described in Notes.
+    jacobian0 : numpy.ndarray, optional
+        A warm-start Jacobian of P^k, recomputed when it stops giving descent.
+    first : StepResult, optional
+        The StepResult P(x0) if already computed, e.g. by ``frozen_at``, whose controlled step
+        differs from the frozen replay by ~1e-12.
+    stability_first : bool, optional
+        With ``stability="forward"``: the multipliers' Jacobian is computed at x0 and drives
+        Newton (``jacobian0`` only if a perturbed step fails); it is the multipliers' if Newton
+        moves x by at most ``STABILITY_REUSE_STEP``, else it is computed again at the fixed
+        point. With ``stability="tangent"`` that Jacobian is ``first.info["tangent_jacobian"]``
+        where the step at x0 carried the tangent (``frozen_at(x, tangent=True)``).
+    newton_tangent : bool or None, optional
+        Newton's own Jacobians from the tangent (None, the default: when
+        ``stability="tangent"``).
+
+    Returns
+    -------
+    GaitResult
+        The gait; never raises for a failing step: returns a GaitResult with
+        ``converged=False`` and the reason.
+
+    Notes
+    -----
+    The multipliers come from a central-difference Jacobian with the relative step
+    ``stability_eps``: large against the map's tiny jumps when an event crosses a point of the
+    fixed time grid (~1e-10 for the nominal walker, ~1e-7 for Garcia's at h = 0.01), small
+    against its curvature. ``stability``: "central" (2n steps, default; True means the same),
+    "forward" (n steps, error ~1e-3 in the multipliers), "tangent" (as "forward", the Jacobian
+    from the step map's tangent where it has one, :func:`tangent_jacobian`: ~4 walking steps
+    instead of 8) or False (no multipliers; ``jacobian`` is then the last Broyden estimate).
+
     ``record=False`` skips the trajectory of the final step (metrics without forces).
     ``error_estimate``: with the multipliers, estimate the errors of the fixed point and the
     leading multiplier (:func:`estimate_errors`, step maps with a ``finer`` map) and judge a
     multiplier within its error of the unit circle "uncertain" (:meth:`GaitResult.judge`).
-    ``stall_tol``: a Newton iteration that stops decreasing |P(x) - x| below it (but above
+    ``stall_tol``: a Newton iteration that stops decreasing ``|P(x) - x|`` below it (but above
     ``tol``: the map's non-smoothness on a frozen schedule, ~1e-7, sets a floor) counts as
-    converged, with the stall in ``reason``; None: only ``tol`` counts. ``stability_first``
-    (with ``stability="forward"``): the multipliers' Jacobian is computed at x0 and drives
-    Newton (``jacobian0`` only if a perturbed step fails); it is the multipliers' if Newton moves x by at most
-    ``STABILITY_REUSE_STEP``, else it is computed again at the fixed point. With
-    ``stability="tangent"`` that Jacobian is ``first.info["tangent_jacobian"]`` where the
-    step at x0 carried the tangent (``frozen_at(x, tangent=True)``). ``newton_tangent``:
-    Newton's own Jacobians from the tangent (default: when ``stability="tangent"``)."""
+    converged, with the stall in ``reason``; None: only ``tol`` counts.
+    """
     o = options
     k, tol, max_iter, eps, stability = o.k, o.tol, o.max_iter, o.eps, o.stability
     stability_eps, record, error_estimate, stall_tol = o.stability_eps, o.record, o.error_estimate, o.stall_tol
@@ -574,17 +675,44 @@ class _Iterated:
 
 
 def estimate_errors(P, x, r: StepResult, J, eps: float = 1e-4) -> dict:
-    """Error estimates of a gait found on step map P at x (P(x) = r, DP(x) = J), against P's
-    finer map (``P.finer() -> (Pf, factor)``: error of P ~ factor |Pf - P|):
+    """Error estimates of a gait found on step map P at x, against P's finer map.
 
-    - ``step``: max |error| of P(x) [rad, rad/s];
-    - ``fixed_point``: max |x*_true - x*| = |(I - J)^-1 dP| [rad, rad/s], dP the map error at x;
-    - ``multipliers``: |d lambda| of the leading multiplier from first-order eigenvalue
-      perturbation, w^H dJ v / w^H v with dJ v the directional difference of the map error
-      along the (real, imaginary parts of the) leading eigenvector v (2-3 extra finer steps),
-      at a relative step ``eps`` 1e-4 (measured: 1e-3 is 60x too pessimistic with free caps,
-      whose perturbed steps change their cap events; 3e-5..1e-4 agree).
-    NaN where a finer step failed (then the verdict is "unknown")."""
+    The finer map ``P.finer() -> (Pf, factor)`` gives the error of P as
+    ``factor * |Pf - P|``. Where Pf has ``frozen_at``, its directional differences are taken
+    on the schedule frozen at x (a smooth finer map).
+
+    Parameters
+    ----------
+    P : callable
+        The step map, with a ``finer`` capability.
+    x : array_like
+        The fixed point found on P (eq. 6 [rad, rad/s]).
+    r : StepResult
+        P(x).
+    J : numpy.ndarray, shape (n, n)
+        DP(x).
+    eps : float, optional
+        Relative step of the directional differences along the leading eigenvector (default
+        1e-4; measured: 1e-3 is 60x too pessimistic with free caps, whose perturbed steps
+        change their cap events; 3e-5..1e-4 agree).
+
+    Returns
+    -------
+    dict
+        ``step``: max ``|error|`` of P(x) [rad, rad/s];
+        ``fixed_point``: max ``|x*_true - x*| = |(I - J)^-1 dP|`` [rad, rad/s], dP the map
+        error at x;
+        ``multipliers``: ``|d lambda|`` of the leading multiplier from first-order eigenvalue
+        perturbation (see Notes).
+        NaN where a finer step failed (then the verdict is "unknown"); a failed finer step at
+        x also sets ``reason``.
+
+    Notes
+    -----
+    The multiplier's error is ``w^H dJ v / w^H v`` with ``dJ v`` the directional difference
+    of the map error along the (real, imaginary parts of the) leading eigenvector v (2-3
+    extra finer steps), at the relative step ``eps``.
+    """
     Pf, factor = P.finer()
     freeze = capability(Pf, "frozen_at")
     if freeze is None:
@@ -632,16 +760,43 @@ def _estimate(P, Pf, factor, x, r, J, eps, rf):
 def find_period_two(P, x_star, multipliers_=None, jacobian_=None, delta: float = 1e-2,
                     tol: float = 1e-9, max_iter: int = 40, min_separation: float = 1e-6,
                     **kw) -> GaitResult:
-    """A period-two gait born in a period doubling of the period-one gait ``x_star``: Newton
-    on P^2(x) = x from x_star displaced by +- ``delta`` (relative to |x_star|) along the
-    eigenvector of the multiplier nearest -1 (of ``jacobian_`` = DP(x*), computed if not
-    given), the direction in which the new orbit opens (its two points sit at x* +- a v, with
-    a ~ sqrt(parameter distance past the bifurcation)). A converged solution with
-    |P(x) - x| < ``min_separation`` is the period-one gait again and is rejected (reason
-    "converged back to the period-one gait"). Returns the GaitResult of the k = 2 solve, with
-    ``metrics["separation"]`` = |P(x) - x|, ``metrics["period"]`` the sum of both steps [s]
-    (the other metrics are those of the first step), ``metrics["step_length_2"]`` the second
-    step's length."""
+    """A period-two gait born in a period doubling of the period-one gait ``x_star``.
+
+    Newton on P^2(x) = x from ``x_star`` displaced by +- ``delta`` (relative to
+    ``|x_star|``) along the eigenvector of the multiplier nearest -1 of DP(x*), the direction
+    in which the new orbit opens (its two points sit at ``x* +- a v``, with
+    ``a ~ sqrt(parameter distance past the bifurcation)``). The + side is tried first.
+
+    Parameters
+    ----------
+    P : callable
+        The step map, ``P(x, record=False) -> StepResult``.
+    x_star : array_like
+        The period-one fixed point (eq. 6 [rad, rad/s]).
+    multipliers_ : array_like, optional
+        Not used (the multiplier nearest -1 is taken from the eigenvalues of DP(x*)).
+    jacobian_ : numpy.ndarray, optional
+        DP(x*); computed if not given (central differences at the relative step
+        ``kw["stability_eps"]``, default 1e-5).
+    delta : float, optional
+        Displacement along the eigenvector, relative to ``max(1, |x_star|)`` (2-norm).
+    tol : float, optional
+        Newton's convergence tolerance on ``|P^2(x) - x|`` (2-norm, rad and rad/s).
+    max_iter : int, optional
+        Newton iterations at most.
+    min_separation : float, optional
+        A converged solution with ``|P(x) - x| < min_separation`` is the period-one gait again
+        and is rejected (reason "converged back to the period-one gait").
+    **kw
+        Further options of :func:`find_fixed_point` (fields of :class:`ShootingOptions`).
+
+    Returns
+    -------
+    GaitResult
+        The GaitResult of the k = 2 solve, with ``metrics["separation"]`` = ``|P(x) - x|``,
+        ``metrics["period"]`` the sum of both steps [s] (the other metrics are those of the
+        first step), ``metrics["step_length_2"]`` the second step's length [m].
+    """
     x_star = np.asarray(x_star, float)
     J = jacobian_
     if J is None:
