@@ -3,13 +3,13 @@
 A boundary is the zero set of a boundary function B(p, s) of the periodic gait x*(p, s) at
 parameter value p and slope s [deg]:
 
-* stability boundaries (``fold``, ``period_doubling``, ``neimark_sacker``): B = max|lambda| - 1
-  of the multipliers of x* (negative on the stable side);
-* constraint boundaries (``scuffing``, ``knee_collapse``): B = the constraint monitor of x*
+* stability boundaries (``fold``, ``period_doubling``, ``neimark_sacker``): ``B = max|lambda| - 1``
+  of the multipliers of ``x*`` (negative on the stable side);
+* constraint boundaries (``scuffing``, ``knee_collapse``): B = the constraint monitor of ``x*``
   (swing-foot clearance [m], stance-knee margin [rad]; positive where the gait is admissible,
   and no gait at all beyond the zero: the step map fails there).
 
-The augmented system of the continuation is
+The augmented system of the continuation is::
 
     P(x; p, s) - x = 0,     B(x; p, s) = 0,     t . (u - u_pred) = 0,
 
@@ -39,10 +39,21 @@ __all__ = ["ArcPoint", "ArcTrace", "trace_arc"]
 
 @dataclass
 class ArcPoint:
-    """A point of the traced curve: parameter ``p`` (the caller's axis coordinate), ``slope``
-    [deg], boundary function ``value`` there (NaN at an extrapolated constraint zero), ``warm``
-    what the boundary function returned with it (warm start of the next solve), ``evals`` the
-    boundary-function evaluations its corrector took."""
+    """A point of the traced curve.
+
+    Attributes
+    ----------
+    p : float
+        The parameter (the caller's axis coordinate).
+    slope : float
+        The slope [deg].
+    value : float
+        The boundary function B there (NaN at an extrapolated constraint zero).
+    warm : object
+        What the boundary function returned with it (warm start of the next solve).
+    evals : int
+        The boundary-function evaluations its corrector took.
+    """
     p: float
     slope: float
     value: float = float("nan")
@@ -52,11 +63,25 @@ class ArcPoint:
 
 @dataclass
 class ArcTrace:
-    """A traced curve segment: ``points`` from the start point on; ``end`` how it ended:
-    ``reached`` (landed on the target parameter value, ``landing`` its slope [deg]),
-    ``turned`` (the curve turned back in p before reaching it: a turning point near the last
-    point), ``lost`` (no corrector converged, ``reason``), ``max_points``; ``evals`` the
-    boundary-function evaluations in all."""
+    """A traced curve segment.
+
+    Attributes
+    ----------
+    points : list of ArcPoint
+        The curve's points from the start point on.
+    end : str
+        How it ended: ``reached`` (landed on the target parameter value, ``landing`` its
+        slope), ``turned`` (the curve turned back in p before reaching it: a turning point
+        near the last point), ``lost`` (no corrector converged, or ``confirm`` refused a point:
+        ``reason``), ``max_points`` (``max_points`` points traced without reaching the
+        target).
+    landing : float or None
+        The slope [deg] of the point solved at the target parameter value (``reached`` only).
+    reason : str
+        Why the trace was ``lost``.
+    evals : int
+        The boundary-function evaluations in all.
+    """
     points: list = field(default_factory=list)
     end: str = ""
     landing: Optional[float] = None
@@ -71,16 +96,55 @@ BoundaryFn = Callable[[float, float, object], Optional[tuple]]
 def trace_arc(boundary: BoundaryFn, start: ArcPoint, target: tuple, dB_ds: float, tol: float,
               sigma_s: float = 1.0, inside: float = -1.0, n_sub: int = 2, max_points: int = 12,
               max_evals: int = 6, confirm: Optional[Callable[[ArcPoint], str]] = None) -> ArcTrace:
-    """Trace the boundary B = 0 from ``start`` (on it) toward ``target`` = (p1, s1) [axis
-    coordinate, deg], the same boundary located at the next parameter value; steps of about
-    1/``n_sub`` of the chord, adapted to the corrector's work. ``dB_ds`` [1/deg] the slope
-    derivative of B at the start (e.g. from the located bracket); ``tol`` [deg] the accuracy of
-    each point in slope; ``inside`` the sign of B on the admissible/stable side (-1 for
-    max|lambda| - 1, +1 for a constraint monitor). At the target value the last point is solved
-    at p = p1 (``landing``), to be compared with the located end there. ``confirm(point)``:
-    a check of each corrected point (e.g. that the gait there is stable, where B is a
-    constraint monitor evaluated without multipliers); a non-empty reason ends the trace
-    (``lost``) before the point."""
+    """Trace the boundary B = 0 from ``start`` (on it) toward ``target``.
+
+    Pseudo-arclength steps (see the module's description) of about 1/``n_sub`` of the chord,
+    adapted to the corrector's work: halved where the tangent turned by more than
+    ``MAX_TURN`` [rad] or the corrector took 5 evaluations or more, lengthened 1.5x after an
+    easy one (at most 2 evaluations, a turn below 0.3 ``MAX_TURN``); a corrector that fails
+    is retried with half the step while the step exceeds 0.15 of the chord (not when
+    landing). At the target value the last point is solved at p = p1 (``landing``),
+    to be compared with the located end there.
+
+    Parameters
+    ----------
+    boundary : callable
+        ``boundary(p, slope_deg, warm) -> (B, warm')``, or None where no gait exists.
+    start : ArcPoint
+        The first point, on the boundary.
+    target : tuple of float
+        ``(p1, s1)`` [axis coordinate, deg], the same boundary located at the next parameter
+        value.
+    dB_ds : float
+        The slope derivative of B at the start [1/deg] (e.g. from the located bracket).
+    tol : float
+        The accuracy of each point in slope [deg].
+    sigma_s : float, optional
+        Scale of the slope axis [deg] (the parameter axis is scaled by ``|p1 - p0|``).
+    inside : float, optional
+        The sign of B on the admissible/stable side (-1 for ``max|lambda| - 1``, +1 for a
+        constraint monitor).
+    n_sub : int, optional
+        The first step is 1/``n_sub`` of the chord.
+    max_points : int, optional
+        Corrected points at most (then the end is ``max_points``).
+    max_evals : int, optional
+        Boundary-function evaluations of one corrector at most.
+    confirm : callable, optional
+        ``confirm(point) -> str``: a check of each corrected point (e.g. that the gait there is
+        stable, where B is a constraint monitor evaluated without multipliers); a non-empty
+        reason ends the trace (``lost``) before the point.
+
+    Returns
+    -------
+    ArcTrace
+        The traced points and how the trace ended.
+
+    Raises
+    ------
+    ValueError
+        The target has the start's parameter value.
+    """
     p0, s0 = start.p, start.slope
     p1, s1 = target
     sigma_p = abs(p1 - p0)

@@ -1,36 +1,39 @@
 """Stability boundaries in the (parameter, slope) plane (``method: boundaries``).
 
-Per parameter value (one task, :func:`trace_value`), from the coarse slope scan of the grid
-algorithm (continuation along the slope grid and seeds, :mod:`.worker`):
+Per parameter value (one task, :func:`~exuwalker.analysis.boundary_trace.trace_value`), from
+the coarse slope scan of the grid algorithm (continuation along the slope grid and seeds,
+:mod:`exuwalker.study.scan`):
 
-1. **points**: every coarse gait is classified (:func:`point_of`): ``stable`` (max |lambda| < 1),
-   ``unstable``, ``unknown`` (converged, multipliers not computable) or ``no_gait`` with the
-   failure code of the step map (``scuffing``, ``knee_collapse``, ``slip``, ``fall``, ...) or
-   ``no_convergence`` (Newton found no fixed point while every step succeeded);
-2. **narrow windows**: along a run of unstable gaits, an interior minimum of max |lambda| that
-   comes within ``dip_margin`` of 1 (at a coarse point, or at the vertex of the parabola
+1. **points**: every coarse gait is classified (:func:`point_of`): ``stable``
+   (``max |lambda| < 1``), ``unstable``, ``unknown`` (converged, multipliers not computable)
+   or ``no_gait`` with the failure code of the step map (``scuffing``, ``knee_collapse``,
+   ``slip``, ``fall``, ...) or ``no_convergence`` (Newton found no fixed point while every
+   step succeeded);
+2. **narrow windows**: along a run of unstable gaits, an interior minimum of max ``|lambda|``
+   that comes within ``dip_margin`` of 1 (at a coarse point, or at the vertex of the parabola
    through it and its neighbours) is searched (golden section) for a stable gait the coarse
    grid stepped over;
 3. **location**: the two coarse points around each end of a stable run bracket a boundary;
-   the bracket is shrunk to ``slope_tol_deg`` by regula falsi (Illinois) on max |lambda| - 1
+   the bracket is shrunk to ``slope_tol_deg`` by regula falsi (Illinois) on ``max |lambda| - 1``
    where both ends have multipliers, by bisection otherwise, each new gait warm-started from
    the stable end (:func:`locate`);
 4. **type** of the boundary from the final bracket (:func:`crossing_type`): the stable end's
    neighbour is unstable with a real multiplier below -1 (``period_doubling``), above +1
    (``fold``) or a complex pair outside the unit circle (``neimark_sacker``); or there is no
-   gait beyond, because a constraint monitor of the step map (:data:`MONITORS`: swing-foot
+   gait beyond, because a constraint monitor of the step map
+   (:data:`~exuwalker.walker.guards.MONITORS`: swing-foot
    clearance, stance-knee margin) reaches zero there (``scuffing``, ``knee_collapse``: the
    secant through the two stable gaits nearest the end puts its zero inside the final bracket,
    or at most one bracket width beyond it; this comes first: the failure code beyond is that of
    a Newton iterate), because the step map fails (its failure code:
    ``scuffing``, ``knee_collapse``, ``slip``, ...; not where that constraint's monitor is
    still clear and falls too slowly to reach it: then the code is a Newton iterate's,
-   :func:`_iterates_failure`), because the branch turns back (``fold``:
+   ``_iterates_failure``), because the branch turns back (``fold``:
    Newton finds no fixed point and the stable end's leading multiplier is real and near +1) or
    because it ends otherwise (``branch_end``); ``slope_range``: the window reaches the end of
    the studied slopes;
 5. **narrow unstable gaps**: among all the stable gaits solved (coarse and located), an
-   interior maximum of max |lambda| that comes within ``PEAK_MARGIN`` of 1 is searched
+   interior maximum of max ``|lambda|`` that comes within ``PEAK_MARGIN`` of 1 is searched
    (golden section) for a gait that is not stable; one found splits its window, and 3.-4.
    run again through every gait solved (the ends already located are kept);
 6. **slivers at a branch's end**: beyond a window's end, over gaits that are not stable (at
@@ -39,7 +42,7 @@ algorithm (continuation along the slope grid and seeds, :mod:`.worker`):
    solved with multipliers; if it is stable, it and the failure beyond form a new stable
    run, traced by 3.-4. (seen: windows 0.01-0.05 deg wide at a grazing end past a
    Neimark-Sacker band); a failure beyond that Newton met from a distant warm start is
-   first solved again from the branch's last gait (:func:`_branch_resolve`).
+   first solved again from the branch's last gait (``boundary_trace._branch_resolve``).
 
 Where no gait lies beyond the bracket, regula falsi has nothing to work on there; the
 constraint monitors of the stable gaits do: a monitor that falls toward zero is extrapolated
@@ -47,16 +50,18 @@ by the secant through the two stable gaits nearest the end, and its zero (steppe
 0.45 tol, as in regula falsi) is the next slope tried; bisection where no monitor predicts a
 zero inside the bracket.
 
-Across values (:func:`assemble`), windows of neighbouring values are matched by overlap into
-regions; the lower and the upper ends of a region's windows are the boundary curves, split
-where the type changes. A window seen at one value and not at its neighbour is searched for
-there from the neighbour's gaits (the driver's seed pass, :func:`missing_windows`), so that a
-window the coarse grid steps over at one value is found from either side.
+Across values (:func:`~exuwalker.study.boundary_documents.assemble`), windows of neighbouring
+values are matched by overlap into regions; the lower and the upper ends of a region's windows
+are the boundary curves, split where the type changes. A window seen at one value and not at
+its neighbour is searched for there from the neighbour's gaits (the driver's seed pass,
+:func:`~exuwalker.study.boundary_documents.missing_windows`), so that a window the coarse grid
+steps over at one value is found from either side.
 
 At every value the slope is the free variable (natural-parameter location, predicted by the
 neighbours' windows); between the values the driver's arclength pass follows each stability
-and constraint curve by pseudo-arclength continuation (:mod:`.arclength`, :func:`arc_segments`)
-and checks that it lands on the end located at the next value (:func:`arc_agrees`).
+and constraint curve by pseudo-arclength continuation (:mod:`exuwalker.analysis.arclength`,
+:func:`~exuwalker.study.boundary_documents.arc_segments`) and checks that it lands on the end
+located at the next value (:func:`~exuwalker.study.boundary_documents.arc_agrees`).
 """
 from __future__ import annotations
 
@@ -83,14 +88,35 @@ _FAILURE = re.compile(r"^(?:initial guess: |the step from the converged x failed
 
 @dataclass
 class Point:
-    """A gait solve at one slope [deg]: ``cls`` stable/unstable/unknown/no_gait, ``lam`` max
-    |multiplier| (NaN unknown), ``lead`` the leading multiplier, ``failure`` the code of a
-    no_gait (step-map failure code or ``no_convergence``), ``reason``, ``presumed``: stable
-    only presumed (converged, multipliers not computed: see :func:`locate`), ``gait`` the
-    GaitResult (warm starts), ``row`` its table row, ``monitors`` the constraint monitors of
-    its step (finite values of :data:`~exuwalker.walker.guards.MONITORS`; empty without a
-    converged step), ``warm_distance`` [deg] how far from its warm start it was solved (inf:
-    a coarse point, or not known)."""
+    """A gait solve at one slope.
+
+    Attributes
+    ----------
+    slope : float
+        The slope [deg].
+    cls : str
+        ``stable``, ``unstable``, ``unknown`` or ``no_gait``.
+    lam : float
+        Max ``|multiplier|`` (NaN unknown).
+    lead : complex or None
+        The leading multiplier.
+    failure : str
+        The code of a no_gait (step-map failure code or ``no_convergence``); for ``unknown``
+        the step-map failure code in the reason, if any.
+    reason : str
+        The solve's reason (why no gait, or why stability is unknown).
+    presumed : bool
+        Stable only presumed (converged, multipliers not computed: see :func:`locate`).
+    gait : GaitResult or None
+        The GaitResult (warm starts).
+    row : dict or None
+        Its table row.
+    monitors : dict
+        The constraint monitors of its step (finite values of
+        :data:`~exuwalker.walker.guards.MONITORS` [m or rad]; empty without a converged step).
+    warm_distance : float
+        How far from its warm start it was solved [deg] (inf: a coarse point, or not known).
+    """
     slope: float
     cls: str
     lam: float = float("nan")
@@ -105,15 +131,30 @@ class Point:
 
     @property
     def stable(self) -> bool:
+        """Whether the point is a stable gait (``cls == "stable"``, presumed or not)."""
         return self.cls == "stable"
 
     @property
     def converged(self) -> bool:
+        """Whether a gait was found (``cls`` other than ``no_gait``)."""
         return self.cls != "no_gait"
 
 
 def failure_code(reason: str) -> str:
-    """The step map's failure code in a shooting failure's reason, else ``no_convergence``."""
+    """The step map's failure code in a shooting failure's reason, else ``no_convergence``.
+
+    Parameters
+    ----------
+    reason : str
+        A :class:`~exuwalker.analysis.shooting.GaitResult`'s reason (None or empty allowed).
+
+    Returns
+    -------
+    str
+        The code (e.g. ``scuffing``) after "initial guess: ", "the step from the converged x
+        failed: ", "Newton step failed (" or "stability unknown: a perturbed step failed (",
+        else ``no_convergence``.
+    """
     m = _FAILURE.match(reason or "")
     return m.group(1) if m else "no_convergence"
 
@@ -125,8 +166,27 @@ def _monitors_of(g) -> dict:
 
 
 def point_of(slope: float, g, with_stability: bool = True, row=None) -> Point:
-    """Classify a GaitResult at ``slope`` [deg]; without stability a converged gait is stable
-    by presumption (``presumed``)."""
+    """Classify a GaitResult at ``slope``.
+
+    Parameters
+    ----------
+    slope : float
+        The slope [deg].
+    g : GaitResult
+        The solve there.
+    with_stability : bool, optional
+        False: a converged gait is stable by presumption (``presumed``), whatever its
+        multipliers.
+    row : dict, optional
+        Its table row, kept in the Point.
+
+    Returns
+    -------
+    Point
+        ``no_gait`` (with the failure code) unless converged; else stable (presumed),
+        ``unknown`` (no multipliers), ``stable`` or ``unstable`` (max ``|lambda|`` below 1 or
+        not), with the step's finite constraint monitors.
+    """
     if not g.converged:
         return Point(slope, "no_gait", failure=failure_code(g.reason), reason=g.reason, gait=g, row=row)
     mon = _monitors_of(g)
@@ -186,9 +246,33 @@ def constraint_zero(inner: Optional[Point], inside: Point, outside: Point) -> Op
 
 
 def crossing_type(inside: Point, outside: Point, inner: Optional[Point] = None) -> str:
-    """The type of the boundary between a stable gait ``inside`` and ``outside`` (module doc);
-    ``inner``: the stable gait solved next to ``inside``, farther from the boundary (for the
-    constraint monitors' secant)."""
+    """The type of the boundary between a stable gait ``inside`` and ``outside``.
+
+    The rules are those of step 4 of the module's description. A constraint monitor decides
+    first where it can (``_constraint_end``: an unstable ``outside`` within ``FD_REACH`` of a
+    constraint, an ``inside`` touching one, or a monitor's secant zero at most one bracket
+    width beyond ``outside``); else the multipliers and the failure code decide.
+
+    Parameters
+    ----------
+    inside : Point
+        The stable end of the bracket.
+    outside : Point
+        The other end (not stable).
+    inner : Point, optional
+        The stable gait solved next to ``inside``, farther from the boundary (for the
+        constraint monitors' secant).
+
+    Returns
+    -------
+    str
+        One of :data:`BOUNDARY_TYPES` or a failure code of the step map.
+
+    Raises
+    ------
+    ValueError
+        Both ends of the bracket are stable.
+    """
     placed = _constraint_end(inside, outside, [inner])
     return placed[0] if placed is not None else _type_without_monitors(inside, outside, [inner])
 
@@ -248,24 +332,66 @@ Evaluate = Callable[..., Point]      # evaluate(slope_deg, warm: Point, full: bo
 def locate(evaluate: Evaluate, a: Point, b: Point, tol: float,
            max_evals: int = 40, inner: Optional[Point] = None,
            further: Optional[Point] = None) -> tuple[Point, Point, list[Point]]:
-    """Shrink the bracket (a stable, b not) to |b - a| <= tol [deg]. Regula falsi (Illinois) on
-    max |lambda| - 1 while both ends have multipliers; where b has no gait, the nearest zero of
-    a constraint monitor falling toward it (secant through ``inner``, a stable gait farther
-    from the boundary, and a; both move as stable gaits are found) if it lies inside the
-    bracket; bisection otherwise. A new gait is
-    warm-started from the stable end. Every point is solved with multipliers, also toward an
-    end without a gait: a converged gait is not presumed stable (it was, where the stable
-    end's max |lambda| was below 0.85, and the first design's l_bx = 0.04 m then had a window
-    across an unstable band: max |lambda| 0.60 at -2.5 deg, 1.41 at -1.8, below 1 again from
-    -1.65 to the scuffing end at -1.515; only the last point was checked). An outside end
-    without a gait that was solved from farther than twice the final bracket is solved again
-    from the final stable end (Newton from a distant warm start can fail where a gait exists:
-    seen 0.04 deg short of a grazing end, and a whole coarse step short of a steep end); if a
-    stable gait is found there, the bracket goes on to the outside end before it, or, if it
-    was the first, :class:`_OutsideStable` is raised. Each solve's guess comes from the gaits
-    of the branch around it (``behind``: the two stable gaits before ``a``, ``inner`` and then
-    ``further``, and ``b`` where it is a gait). Returns (inside, outside, every point
-    solved)."""
+    """Shrink the bracket (a stable, b not) to ``|b - a| <= tol``.
+
+    Regula falsi (Illinois) on ``max |lambda| - 1`` while both ends have multipliers (the zero
+    of the parabola through ``inner``, a and b where ``inner`` has multipliers); where b has no
+    gait, the nearest zero of a constraint monitor falling toward it (secant through
+    ``inner``, a stable gait farther from the boundary, and a; both move as stable gaits are
+    found) if it lies inside the bracket; bisection otherwise. A new gait is warm-started from
+    the stable end. Every point is solved with multipliers, also toward an end without a gait
+    (see Notes).
+
+    Parameters
+    ----------
+    evaluate : callable
+        ``evaluate(slope_deg, warm, full, source, behind=None) -> Point``: the gait solved at
+        a slope [deg] from the warm start ``warm`` (a Point), with multipliers if ``full``;
+        ``behind`` the gaits of the branch around it, for the guess.
+    a : Point
+        The stable end.
+    b : Point
+        The other end (not stable).
+    tol : float
+        The final bracket width [deg].
+    max_evals : int, optional
+        Gait solves at most.
+    inner : Point, optional
+        A stable gait farther from the boundary than ``a`` (the secants' second point).
+    further : Point, optional
+        The stable gait before ``inner``.
+
+    Returns
+    -------
+    inside : Point
+        The final stable end.
+    outside : Point
+        The final non-stable end.
+    solved : list of Point
+        Every point solved.
+
+    Raises
+    ------
+    ValueError
+        ``a`` is not stable or ``b`` is.
+    _OutsideStable
+        The re-solve of the outside end found a stable gait and there is no earlier outside
+        end to go on to (its ``point`` and the points ``solved`` so far).
+
+    Notes
+    -----
+    A converged gait is not presumed stable (it was, where the stable end's max ``|lambda|``
+    was below 0.85, and the first design's l_bx = 0.04 m then had a window across an unstable
+    band: max ``|lambda|`` 0.60 at -2.5 deg, 1.41 at -1.8, below 1 again from -1.65 to the
+    scuffing end at -1.515; only the last point was checked). An outside end without a gait
+    that was solved from farther than twice the final bracket is solved again from the final
+    stable end (Newton from a distant warm start can fail where a gait exists: seen 0.04 deg
+    short of a grazing end, and a whole coarse step short of a steep end); if a stable gait is
+    found there, the bracket goes on to the outside end before it, or, if it was the first,
+    ``_OutsideStable`` is raised. Each solve's guess comes from the gaits of the branch around
+    it (``behind``: the two stable gaits before ``a``, ``inner`` and then ``further``, and
+    ``b`` where it is a gait).
+    """
     solved = []
     outs = []                       # the earlier outside ends, the nearest last
     if not a.stable or b.stable:

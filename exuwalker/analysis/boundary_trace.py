@@ -1,7 +1,9 @@
-"""Tracing the stability windows of one parameter value along the slope (step 1-6 of
-:mod:`.boundaries`): :func:`trace_value` finds the stable runs among the coarse gaits, the
-narrow windows and gaps, and locates and types every end (:class:`End`, :class:`Window`).
-Pure logic on an ``evaluate(slope, warm, full)`` callback."""
+"""Tracing the stability windows of one parameter value along the slope.
+
+Steps 1-6 of :mod:`exuwalker.analysis.boundaries`: :func:`trace_value` finds the stable runs
+among the coarse gaits, the narrow windows and gaps, and locates and types every end
+(:class:`End`, :class:`Window`). Pure logic on an ``evaluate(slope, warm, full)`` callback.
+"""
 from __future__ import annotations
 
 import math
@@ -16,17 +18,42 @@ from .boundaries import Evaluate, Point, STABILITY_TYPES, _OutsideStable, _const
 
 @dataclass
 class End:
-    """One end of a stable window: located ``slope`` [deg] (middle of the final bracket, or see
-    ``monitor_zero``),
-    ``type``, ``bracket`` [inside, outside] slopes, ``lam_inside`` / ``lam_outside``, the
-    estimated integration ``error_deg`` of the slope (stability types, from the multiplier's
-    error estimate; None where not estimable), ``period_two`` (past a period doubling: the
-    stability of the period-two gait found there, or "none"), ``x_inside`` the fixed point at
-    the stable end (seeds of the neighbouring values), ``monitors_inside`` its constraint
-    monitors (``clearance`` [m], ``knee_margin`` [rad]); at a constraint end typed by its
-    monitor, ``monitor_zero`` [deg] the monitor's secant zero, and ``slope`` that zero
-    (clipped to the bracket; where the stable end already touches the constraint, the zero
-    before it, inside the window) instead of the bracket's middle."""
+    """One end of a stable window.
+
+    Attributes
+    ----------
+    slope : float
+        The located slope [deg]: the middle of the final bracket; at a constraint end typed
+        by its monitor, ``monitor_zero`` instead (clipped to the bracket; where the stable end
+        already touches the constraint, the zero before it, inside the window); across a band
+        past a period doubling where Newton fails, the zero of ``max|lambda| - 1`` on the
+        secant of the bracket's ends.
+    type : str
+        The boundary type (:data:`~exuwalker.analysis.boundaries.BOUNDARY_TYPES` or a failure
+        code of the step map).
+    bracket : list of float
+        ``[inside, outside]`` slopes [deg].
+    lam_inside, lam_outside : float
+        Max ``|lambda|`` at the bracket's ends.
+    error_deg : float or None
+        The estimated integration error of the slope [deg] (stability types, from the
+        multiplier's error estimate; None where not estimable).
+    multiplier_error : float or None
+        The estimated error of the stable end's leading multiplier (stability types, and
+        constraint ends whose stable end has max ``|lambda|`` > 0.9; None where not
+        estimated).
+    period_two : str or None
+        Past a period doubling: the stability of the period-two gait found there, or "none".
+    x_inside : list of float or None
+        The fixed point at the stable end (seeds of the neighbouring values) [rad, rad/s].
+    monitors_inside : dict or None
+        Its constraint monitors (``clearance`` [m], ``knee_margin`` [rad]).
+    monitor_zero : float or None
+        At a constraint end typed by its monitor, the monitor's secant zero [deg].
+    jacobian_inside : list of list of float or None
+        The step map's Jacobian at the stable end as nested lists (Newton's warm start at the
+        neighbouring values).
+    """
     slope: float
     type: str
     bracket: list
@@ -41,14 +68,35 @@ class End:
     jacobian_inside: Optional[list] = None
 
     def to_dict(self):
+        """The end as plain values.
+
+        Returns
+        -------
+        dict
+            Its attributes by name, non-finite floats as None.
+        """
         return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in self.__dict__.items()}
 
 
 def window_uncertain(w: dict) -> bool:
-    """Whether a window (dict) may not exist: it is no wider than its ends' brackets and
-    estimated slope errors together (seen once: a 0.008 deg window between two period
-    doublings, from a finite-difference Jacobian spoilt by a kneecap sitting on its cap angle,
-    |lambda| 0.84 with an estimated error of 1.4 between neighbours at 1.5)."""
+    """Whether a window may not exist.
+
+    It may not where it is no wider than its ends' half brackets and estimated slope errors
+    together (seen once: a 0.008 deg window between two period doublings, from a
+    finite-difference Jacobian spoilt by a kneecap sitting on its cap angle, ``|lambda|`` 0.84
+    with an estimated error of 1.4 between neighbours at 1.5). A window reaching the end of
+    the studied slopes (``slope_range``) is never uncertain.
+
+    Parameters
+    ----------
+    w : dict
+        A window as :meth:`Window.to_dict` writes it (``lo``, ``hi``: :meth:`End.to_dict`).
+
+    Returns
+    -------
+    bool
+        True where the window may not exist.
+    """
     lo, hi = w["lo"], w["hi"]
     if "slope_range" in (lo["type"], hi["type"]):
         return False
@@ -58,11 +106,24 @@ def window_uncertain(w: dict) -> bool:
 
 @dataclass
 class Window:
-    """A stable window [deg] between its two located ends (``uncertain``: window_uncertain)."""
+    """A stable window between its two located ends.
+
+    Attributes
+    ----------
+    lo, hi : End
+        The ends at the lower and the upper slope [deg].
+    """
     lo: End
     hi: End
 
     def to_dict(self):
+        """The window as plain values.
+
+        Returns
+        -------
+        dict
+            ``lo``, ``hi`` (:meth:`End.to_dict`) and ``uncertain`` (:func:`window_uncertain`).
+        """
         d = {"lo": self.lo.to_dict(), "hi": self.hi.to_dict()}
         d["uncertain"] = window_uncertain(d)
         return d
@@ -70,7 +131,17 @@ class Window:
 
 @dataclass
 class ValueTrace:
-    """The stable windows at one parameter value and every point solved on the way."""
+    """The stable windows at one parameter value and every point solved on the way.
+
+    Attributes
+    ----------
+    windows : list of Window
+        The stable windows, by slope.
+    points : list of Point
+        Every point solved beyond the coarse ones (narrow windows, location, searches).
+    notes : list of str
+        What the searches found, in words.
+    """
     windows: list = field(default_factory=list)
     points: list = field(default_factory=list)
     notes: list = field(default_factory=list)
@@ -101,13 +172,41 @@ PEAK_ABOVE_NOISE = 2e-3
 def trace_value(coarse: list[Point], evaluate: Evaluate, tol: float, dip_margin: float = 0.05,
                 estimate: Optional[Callable] = None, period_two: Optional[Callable] = None,
                 done: Optional[dict] = None, peak_margin: float = PEAK_MARGIN) -> ValueTrace:
-    """The stable windows at one parameter value from its coarse points (any order): narrow
-    windows in the dips of max |lambda|, then every window end located to ``tol`` [deg] and
-    typed. ``estimate(point) -> error_estimate dict`` (optional) gives the integration error
-    of the final stable end; ``period_two(point) -> str`` (optional) the stability of a
-    period-two gait past a period doubling ("stable", "unstable", "uncertain", "none");
-    ``done``: the ends located by earlier calls on the same value's points, by the slopes of
-    their coarse bracket (reused; updated); ``peak_margin``: see step 5 of the module doc."""
+    """The stable windows at one parameter value from its coarse points.
+
+    Narrow windows in the dips of max ``|lambda|``, then every window end located to ``tol``
+    and typed, then the narrow unstable gaps and the slivers at a branch's end (steps 2-6 of
+    :mod:`exuwalker.analysis.boundaries`), the windows traced again after each find.
+
+    Parameters
+    ----------
+    coarse : list of Point
+        The coarse points (any order).
+    evaluate : callable
+        ``evaluate(slope_deg, warm, full, source, behind=None) -> Point`` (see
+        :func:`~exuwalker.analysis.boundaries.locate`).
+    tol : float
+        The location accuracy of each end [deg].
+    dip_margin : float, optional
+        A dip of max ``|lambda|`` among unstable gaits (at the point or the vertex of its
+        parabola) below ``1 + dip_margin`` is searched for a narrow window.
+    estimate : callable, optional
+        ``estimate(point) -> error_estimate dict``: the integration error of the final stable
+        end.
+    period_two : callable, optional
+        ``period_two(point) -> str``: the stability of a period-two gait past a period
+        doubling ("stable", "unstable", "uncertain", "none").
+    done : dict, optional
+        The ends located by earlier calls on the same value's points, by the slopes of their
+        coarse bracket (reused; updated).
+    peak_margin : float, optional
+        See step 5 of the module doc of :mod:`exuwalker.analysis.boundaries`.
+
+    Returns
+    -------
+    ValueTrace
+        The windows, the points solved and the notes.
+    """
     out = ValueTrace()
     pts = _one_per_slope(coarse)
     # 2. narrow windows: interior minima of max |lambda| on runs of unstable gaits
