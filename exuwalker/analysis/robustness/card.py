@@ -28,8 +28,22 @@ MEASURES = tuple(EDGE_MEASURES) + ("gsn", "gsn_step_length")
 
 @dataclass(frozen=True)
 class CardOptions:
-    """``measures``: which of :data:`MEASURES` to compute (gsn and gsn_step_length come
-    together); ``edge`` and ``gsn`` the options of each."""
+    """Options of the robustness card.
+
+    Attributes
+    ----------
+    measures : tuple of str
+        Which of :data:`MEASURES` to compute (gsn and gsn_step_length come together).
+    edge : EdgeOptions
+        The options of the edges.
+    gsn : GSNOptions
+        The options of the gait sensitivity norm.
+
+    Raises
+    ------
+    ValueError
+        An unknown measure.
+    """
     measures: tuple = MEASURES
     edge: EdgeOptions = EdgeOptions()
     gsn: GSNOptions = GSNOptions()
@@ -42,9 +56,17 @@ class CardOptions:
 
 @dataclass(frozen=True)
 class MapFactory:
-    """A picklable, hashable recipe for a step map: ``build(*args)`` (a module-level function,
-    e.g. make_step_map) and its hashable ``args`` (e.g. the WalkerParams). Calling it returns
-    the step map, built once per process."""
+    """A picklable, hashable recipe for a step map.
+
+    Calling it returns the step map, built once per process.
+
+    Attributes
+    ----------
+    build : callable
+        ``build(*args)`` (a module-level function, e.g. make_step_map).
+    args : tuple
+        Its hashable ``args`` (e.g. the WalkerParams).
+    """
     build: Callable
     args: tuple = ()
 
@@ -69,10 +91,29 @@ def _card_task(make_map, x_star, options, name):
 
 @dataclass
 class RobustnessCard:
-    """The robustness measures of one gait: edges (:class:`~.edges.Edge`) ``d_max``, ``u_max``
-    (step up, as a positive height), ``I_max``, ``I_min``, and the ``gsn`` record; ``mfpt``
-    (rough terrain, :mod:`~exuwalker.analysis.rough_terrain`) and ``basin`` (a basin slice's
-    summary, :mod:`~exuwalker.analysis.basin`) optional; ``wall_s`` [s]."""
+    """The robustness measures of one gait.
+
+    Attributes
+    ----------
+    d_max, u_max, I_max, I_min : Edge or None
+        The edges (:class:`~exuwalker.analysis.robustness.edges.Edge`): step down [m], step
+        up [m] (reported as a positive height by :meth:`value` and :meth:`to_dict`; the
+        Edge's value is negative), push downhill and uphill [N s]; None if not computed.
+    gsn : GSN or None
+        The gait sensitivity norm record.
+    mfpt : dict or None
+        Optional: rough terrain (:mod:`~exuwalker.analysis.rough_terrain`).
+    basin : dict or None
+        Optional: a basin slice's summary (:mod:`~exuwalker.analysis.basin`).
+    slope_deg : float or None
+        The slope [deg], as recorded.
+    fixed_point : list of float or None
+        The fixed point (eq. 6 [rad, rad/s]).
+    wall_s : float
+        Wall time [s].
+    extra : dict
+        Further entries (not written by :meth:`to_dict`).
+    """
     d_max: Optional[Edge] = None
     u_max: Optional[Edge] = None
     I_max: Optional[Edge] = None
@@ -96,7 +137,19 @@ class RobustnessCard:
         return d
 
     def value(self, name: str) -> Optional[float]:
-        """A measure as a number (u_max positive; None if unknown or not computed)."""
+        """A measure as a number.
+
+        Parameters
+        ----------
+        name : str
+            One of :data:`MEASURES`.
+
+        Returns
+        -------
+        float or None
+            The measure (d_max, u_max [m], I_max, I_min [N s], gsn [s/m], gsn_step_length
+            [m/m]; u_max positive); None if unknown or not computed.
+        """
         if name in ("gsn", "gsn_step_length"):
             return None if self.gsn is None else getattr(self.gsn, name)
         e = getattr(self, name)
@@ -105,9 +158,16 @@ class RobustnessCard:
         return -e.value if name == "u_max" else e.value
 
     def to_dict(self) -> dict:
-        """The ``--json`` object of ``exuwalker robustness`` (issue 33): d_max, u_max, I_max,
-        I_min (each {value, bracket, islands_beyond, ...} or None), gsn [s/m],
-        gsn_step_length [m/m], gsn_detail, mfpt (or None)."""
+        """The ``--json`` object of ``exuwalker robustness`` (issue 33).
+
+        Returns
+        -------
+        dict
+            Keys d_max, u_max, I_max, I_min (each {value, bracket, islands_beyond, ...} or
+            None; u_max's value and bracket positive), gsn [s/m], gsn_step_length [m/m],
+            gsn_detail, mfpt (or None), basin (only if present), slope_deg [deg],
+            fixed_point, wall_s [s].
+        """
         return {"d_max": self._edge(self.d_max), "u_max": self._edge(self.u_max, positive=True),
                 "I_max": self._edge(self.I_max), "I_min": self._edge(self.I_min),
                 "gsn": self.value("gsn"), "gsn_step_length": self.value("gsn_step_length"),
@@ -121,22 +181,32 @@ def robustness_card(make_map: Callable, x_star, options: CardOptions = CardOptio
                     map_: Callable = map, slope_deg: Optional[float] = None) -> RobustnessCard:
     """The robustness card of the gait with fixed point ``x_star``.
 
+    The measures run as one task each (the GSN first) of one ``map_`` call (module
+    description).
+
     Parameters
     ----------
     make_map : callable
         ``make_map() -> step map`` (picklable, e.g. :class:`MapFactory`, when ``map_`` runs in
         other processes).
-    x_star : array
-        the fixed point (eq. 6) of a stable gait of that map.
-    options : CardOptions
-    map_ : callable
+    x_star : array_like
+        The fixed point (eq. 6 [rad, rad/s]) of a stable gait of that map.
+    options : CardOptions, optional
+        Which measures, and their options.
+    map_ : callable, optional
         ``map_(fn, *iterables)``, ordered like the builtin map (default: in this process).
     slope_deg : float, optional
-        recorded on the card.
+        The slope [deg], recorded on the card.
 
     Returns
     -------
     RobustnessCard
+        The measures computed, with the wall time.
+
+    Raises
+    ------
+    NotAStableGait
+        The undisturbed walk from ``x_star`` does not survive (from an edge's task).
     """
     import functools
     t0 = time.perf_counter()

@@ -24,8 +24,11 @@ __all__ = ["NotAStableGait", "EdgeOptions", "Edge", "locate_edge", "step_down_to
            "push_tolerance", "disturbance_of"]
 
 class NotAStableGait(ValueError):
-    """The undisturbed walk from the given fixed point does not survive: not a stable gait of
-    this step map (bad input to the robustness measures)."""
+    """The undisturbed walk from the given fixed point does not survive.
+
+    Not a stable gait of this step map (bad input to the robustness measures); a
+    ``ValueError``.
+    """
 
 
 #: the kinds of one-parameter disturbance and their units
@@ -36,14 +39,41 @@ KINDS = {"step_down": "m", "push": "N s"}
 class EdgeOptions:
     """How an edge is located.
 
-    ``first``: the first trial magnitude (None: a scale of the model, see
-    :func:`default_first`); ``grow``: factor between bracketing trials; ``max_value``: the
-    largest magnitude tried (None: 0.5 leg lengths for steps, 20 x the first for pushes);
-    ``rel_tol``: bracket length relative to its lower end (0.5 %); ``recheck``: re-check
-    the bracket on the finer map; ``scan_points`` and ``scan_factor``: the coarse scan beyond
-    the edge, at ``scan_points`` magnitudes from hi to ``scan_factor`` x hi (0: no scan);
-    ``n_steps``, ``tol``: the walks' survival rule (:func:`~.walks.disturbed_walk`);
-    ``push_duration`` [s]."""
+    A frozen dataclass; its values are checked on construction.
+
+    Attributes
+    ----------
+    first : float or None
+        The first trial magnitude [m or N s] (None: a scale of the model, see
+        :func:`default_first`).
+    grow : float
+        Factor between bracketing trials (> 1).
+    max_value : float or None
+        The largest magnitude tried [m or N s] (None: 0.5 leg lengths for steps, 20 x the
+        first for pushes).
+    rel_tol : float
+        Bracket length relative to its lower end (0.5 %; in (0, 1)).
+    recheck : bool
+        Re-check the bracket on the finer map.
+    scan_points : int
+        The coarse scan beyond the edge: ``scan_points`` magnitudes from hi to
+        ``scan_factor`` x hi (0: no scan).
+    scan_factor : float
+        See ``scan_points``.
+    n_steps : int
+        The walks' survival rule (:func:`~exuwalker.analysis.robustness.walks.disturbed_walk`):
+        steps after the disturbed one.
+    tol : float
+        The walks' survival rule: convergence [rad, rad/s].
+    push_duration : float
+        Duration of a push [s].
+
+    Raises
+    ------
+    ValueError
+        ``grow`` not > 1, ``rel_tol`` not in (0, 1), ``scan_points`` < 0 or ``first`` not
+        > 0, naming the field and value.
+    """
     first: Optional[float] = None
     grow: float = 2.0
     max_value: Optional[float] = None
@@ -68,11 +98,35 @@ class EdgeOptions:
 
 @dataclass
 class Edge:
-    """An edge of the surviving interval: ``value`` (the bracket's surviving end, signed;
-    None if unknown), ``bracket`` [lo, hi] (signed: lo survives, hi fails), ``islands_beyond``
-    (a walk of the scan beyond hi survived; None: not scanned), ``recheck`` (True: the finer map
-    agrees at both ends; False: it does not, see ``reason``; None: not re-checked), the
-    ``failure`` of the walk at hi, ``walks`` run, ``reason`` why unknown or flagged."""
+    """An edge of the surviving interval.
+
+    Magnitudes are in the kind's unit: [m] for ``step_down``, [N s] for ``push``.
+
+    Attributes
+    ----------
+    kind : str
+        "step_down" or "push".
+    sign : int
+        +1 (step down, push downhill) or -1 (step up, push uphill).
+    value : float or None
+        The bracket's surviving end, signed; None if unknown.
+    bracket : list or None
+        ``[lo, hi]``, signed: lo survives, hi fails (hi None where every magnitude tried
+        survived).
+    islands_beyond : bool or None
+        A walk of the scan beyond hi survived; None: not scanned (or some scan walks unknown).
+    recheck : bool or None
+        True: the finer map agrees at both ends; False: it does not, see ``reason``; None: not
+        re-checked.
+    failure : str or None
+        The failure of the walk at hi.
+    walks : int
+        Walks run.
+    reason : str
+        Why unknown or flagged.
+    scan : list of tuple
+        ``(value, survived)`` of the scan beyond hi, signed.
+    """
     kind: str
     sign: int
     value: Optional[float] = None
@@ -85,14 +139,41 @@ class Edge:
     scan: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
+        """The edge as plain values.
+
+        Returns
+        -------
+        dict
+            Keys value, bracket, islands_beyond, recheck, failure, walks, reason, unit ("m" or
+            "N s") and scan (``[value, survived]`` pairs).
+        """
         return dict(value=self.value, bracket=self.bracket, islands_beyond=self.islands_beyond,
                     recheck=self.recheck, failure=self.failure, walks=self.walks, reason=self.reason,
                     unit=KINDS[self.kind], scan=[[float(v), s] for v, s in self.scan])
 
 
 def disturbance_of(kind: str, value: float, push_duration: float = 0.1) -> Disturbance:
-    """The Disturbance of a signed magnitude: a step down (value > 0; < 0 a step up) or a
-    push impulse [N s]."""
+    """The Disturbance of a signed magnitude.
+
+    Parameters
+    ----------
+    kind : str
+        "step_down" or "push".
+    value : float
+        A step down [m] (value > 0; < 0 a step up) or a push impulse [N s].
+    push_duration : float, optional
+        Duration of a push [s].
+
+    Returns
+    -------
+    Disturbance
+        The disturbance of the first step.
+
+    Raises
+    ------
+    ValueError
+        An unknown ``kind``.
+    """
     if kind == "step_down":
         return Disturbance(step_down=float(value))
     if kind == "push":
@@ -119,27 +200,41 @@ def locate_edge(step_map, x_star, kind: str, sign: int, options: EdgeOptions = E
                 map_: Callable = map, scan_task: Optional[Callable] = None) -> Edge:
     """The edge of the surviving interval of ``kind`` in direction ``sign`` (+1, -1).
 
+    The walk at 0 is checked first; a trial magnitude grows geometrically from ``first``
+    until a walk fails, bisection then shrinks the bracket to ``rel_tol``, the bracket is
+    re-checked on the tighter map and the scan beyond hi run (module description).
+
     Parameters
     ----------
     step_map : callable
-        the model's step map (``P(x, record=False, disturbance=...)``), with ``p`` and, for the
+        The model's step map (``P(x, record=False, disturbance=...)``), with ``p`` and, for the
         re-check, ``finer()``.
-    x_star : array
-        the gait's fixed point.
+    x_star : array_like
+        The gait's fixed point (eq. 6 [rad, rad/s]).
     kind : str
         "step_down" or "push".
     sign : int
         +1: step down / push downhill; -1: step up / push uphill.
-    options : EdgeOptions
-    map_ : callable
+    options : EdgeOptions, optional
+        How the edge is located.
+    map_ : callable, optional
         ``map_(fn, items)`` (builtin map, or an executor's) for the scan.
-    scan_task : callable
+    scan_task : callable, optional
         ``scan_task(value) -> survived`` picklable, for a parallel ``map_`` (default: walks on
         ``step_map`` in this process).
 
     Returns
     -------
     Edge
+        The edge; unknown (``value`` None, ``reason``) where a walk was unknown or every
+        magnitude up to ``max_value`` survived.
+
+    Raises
+    ------
+    ValueError
+        ``sign`` is not +1 or -1.
+    NotAStableGait
+        The undisturbed walk from ``x_star`` does not survive.
     """
     if sign not in (1, -1):
         raise ValueError(f"sign must be +1 or -1, got {sign!r}")
@@ -194,8 +289,19 @@ def locate_edge(step_map, x_star, kind: str, sign: int, options: EdgeOptions = E
 
 
 def tighter_map(step_map):
-    """The step map at a tighter integration tolerance: ``step_map.finer()[0]`` (the error
-    estimates' map, 8x tighter) or ``step_map.tighter()``; None if it has neither."""
+    """The step map at a tighter integration tolerance.
+
+    Parameters
+    ----------
+    step_map : callable
+        A step map, possibly with ``finer()`` or ``tighter()``.
+
+    Returns
+    -------
+    callable or None
+        ``step_map.finer()[0]`` (the error estimates' map, 8x tighter) or
+        ``step_map.tighter()``; None if it has neither.
+    """
     finer = getattr(step_map, "finer", None)
     if finer is not None:
         return finer()[0]
@@ -219,17 +325,41 @@ def _recheck(e: Edge, step_map, x_star, kind, lo, hi, o):
 
 
 def step_down_tolerance(step_map, x_star, options: EdgeOptions = EdgeOptions(), map_=map, scan_task=None) -> Edge:
-    """d_max [m]: the edge of the surviving step-down interval starting at 0."""
+    """The step-down tolerance d_max [m]: the edge of the surviving step-down interval from 0.
+
+    :func:`locate_edge` with kind "step_down" and sign +1; the parameters are its.
+
+    Returns
+    -------
+    Edge
+        ``value`` = d_max [m].
+    """
     return locate_edge(step_map, x_star, "step_down", +1, options, map_, scan_task)
 
 
 def step_up_tolerance(step_map, x_star, options: EdgeOptions = EdgeOptions(), map_=map, scan_task=None) -> Edge:
-    """u_max [m] (reported as a positive height; ``value`` of the Edge is -u_max): the edge of
-    the surviving step-up interval starting at 0."""
+    """The step-up tolerance u_max [m]: the edge of the surviving step-up interval from 0.
+
+    :func:`locate_edge` with kind "step_down" and sign -1; the parameters are its.
+
+    Returns
+    -------
+    Edge
+        ``value`` = -u_max [m] (u_max is reported as a positive height).
+    """
     return locate_edge(step_map, x_star, "step_down", -1, options, map_, scan_task)
 
 
 def push_tolerance(step_map, x_star, options: EdgeOptions = EdgeOptions(), map_=map, scan_task=None):
-    """(I_max, I_min) [N s]: the edges of the surviving push interval containing 0."""
+    """The push tolerances (I_max, I_min) [N s]: the edges of the surviving push interval.
+
+    :func:`locate_edge` with kind "push", signs +1 and -1; the parameters are its.
+
+    Returns
+    -------
+    tuple of Edge
+        The edges toward I_max (downhill, +1) and I_min (uphill, -1) [N s] of the surviving
+        push interval containing 0.
+    """
     return (locate_edge(step_map, x_star, "push", +1, options, map_, scan_task),
             locate_edge(step_map, x_star, "push", -1, options, map_, scan_task))

@@ -1,4 +1,4 @@
-"""The gait sensitivity norm (Hobbelen & Wisse 2007) for a step-down disturbance (issue 33).
+"""The gait sensitivity norm (Hobbelen & Wisse 2007 [1]_) for a step-down disturbance (issue 33).
 
 Disturbance: a step down of e [m] at one heel strike (the one ending the first step from the
 fixed point). Indicators: the step times T_k [s] (k = 0: the step that ends at that heel strike)
@@ -16,6 +16,11 @@ Two routes, compared:
 
 Both run on the step schedule frozen at the fixed point (``frozen_at``: a smooth map; error
 control choosing other steps at nearby states would make T_k jump by more than e moves it).
+
+References
+----------
+.. [1] D. G. E. Hobbelen, M. Wisse (2007), *A disturbance rejection measure for limit cycle
+   walkers: the gait sensitivity norm*, IEEE Trans. Robotics 23(6).
 """
 from __future__ import annotations
 
@@ -34,11 +39,31 @@ __all__ = ["GSNOptions", "GSN", "gait_sensitivity_norm", "gsn_linearized", "gsn_
 
 @dataclass(frozen=True)
 class GSNOptions:
-    """``step`` [m] the difference step e (the check uses e and e / 2); ``term_tol`` the
-    squared term below which the sum stops (at two successive terms); ``max_steps`` the
-    longest sum; ``agree_rtol`` the relative agreement required between the two difference
-    steps and between the routes; ``jacobian_eps`` the relative step of the linearization's
-    Jacobian (times max(1, |x_j|)); ``e_step_linear`` [m] the step of dx_1/de there."""
+    """Options of the gait sensitivity norm.
+
+    A frozen dataclass; its values are checked on construction.
+
+    Attributes
+    ----------
+    step : float
+        The difference step e [m] (the check uses e and e / 2).
+    term_tol : float
+        The squared term below which the sum stops (at two successive terms).
+    max_steps : int
+        The longest sum (at least 2).
+    agree_rtol : float
+        The relative agreement required between the two difference steps and between the
+        routes.
+    jacobian_eps : float
+        The relative step of the linearization's Jacobian (times ``max(1, |x_j|)``).
+    e_step_linear : float
+        The step of dx_1/de there [m].
+
+    Raises
+    ------
+    ValueError
+        ``step`` or ``e_step_linear`` not > 0, ``max_steps`` < 2.
+    """
     step: float = 2e-4
     term_tol: float = 1e-8
     max_steps: int = 60
@@ -55,11 +80,31 @@ class GSNOptions:
 
 @dataclass
 class GSN:
-    """The gait sensitivity norm: ``gsn`` [s/m] (step times), ``gsn_step_length`` [m/m], by
-    central differences at ``step`` (``terms_time``/``terms_length``: dT_k/de, dL_k/de);
-    ``gsn_half``/``gsn_step_length_half`` at step / 2; ``linear``: the two steps agree within
-    ``agree_rtol``; ``gsn_linearized``/``gsn_step_length_linearized`` from DP and
-    ``routes_agree``; ``n_terms`` summed; ``reason`` if something is unknown."""
+    """The gait sensitivity norm by both routes.
+
+    Attributes
+    ----------
+    gsn : float or None
+        The norm with the step times as indicator [s/m], by central differences at ``step``.
+    gsn_step_length : float or None
+        The norm with the step lengths as indicator [m/m], likewise.
+    step : float
+        The difference step e [m].
+    gsn_half, gsn_step_length_half : float or None
+        The same at step / 2 [s/m, m/m].
+    linear : bool or None
+        The two steps agree within ``agree_rtol``.
+    gsn_linearized, gsn_step_length_linearized : float or None
+        The same from DP (the linearization) [s/m, m/m].
+    routes_agree : bool or None
+        The two routes agree within ``agree_rtol``.
+    n_terms : int
+        Terms summed.
+    terms_time, terms_length : list of float
+        dT_k/de [s/m] and dL_k/de [m/m] at ``step``.
+    reason : str
+        Why something is unknown (empty if nothing is).
+    """
     gsn: Optional[float] = None
     gsn_step_length: Optional[float] = None
     step: float = float("nan")
@@ -75,6 +120,13 @@ class GSN:
     reason: str = ""
 
     def to_dict(self) -> dict:
+        """The record as plain values.
+
+        Returns
+        -------
+        dict
+            Its attributes by name, floats as Python floats.
+        """
         return {k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in self.__dict__.items()}
 
 
@@ -96,7 +148,28 @@ def _frozen(step_map, x_star):
 
 
 def gsn_walk_task(step_map, x_star, e, n):
-    """(step times, step lengths, failure) of a walk of n steps with a step down e."""
+    """A walk of n steps with a step down e, for the central differences.
+
+    Parameters
+    ----------
+    step_map : callable
+        The step map (``P(x, record=False, disturbance=None)``).
+    x_star : array_like
+        The fixed point (eq. 6 [rad, rad/s]).
+    e : float
+        The step down [m] (< 0: a step up).
+    n : int
+        Steps walked (no early stop at convergence).
+
+    Returns
+    -------
+    step_times : list of float
+        The step times T_k [s].
+    step_lengths : list of float
+        The step lengths L_k [m].
+    failure : str or None
+        ``"failure: reason"`` where fewer than n steps were walked, else None.
+    """
     w = disturbed_walk(step_map, x_star, Disturbance(step_down=e), n_steps=n - 1, converge_early=False)
     bad = None if w.steps == n else f"{w.failure}: {w.reason}"
     return w.step_times, w.step_lengths, bad
@@ -104,10 +177,35 @@ def gsn_walk_task(step_map, x_star, e, n):
 
 def gsn_differences(step_map, x_star, o: GSNOptions = GSNOptions(), map_: Callable = map,
                     walk_task: Optional[Callable] = None, n: Optional[int] = None):
-    """Central differences at steps e and e / 2 over walks of ``n`` steps (default
-    ``o.max_steps``): ((terms_T, terms_L) at e, at e/2, reason). ``walk_task(e, n) ->
-    gsn_walk_task(...)`` picklable for a parallel ``map_`` (it must walk on the schedule frozen
-    at x_star); default: in this process."""
+    """Central differences at steps e and e / 2 over walks of ``n`` steps.
+
+    Four walks, with step downs +e, -e, +e/2 and -e/2 (e = ``o.step``).
+
+    Parameters
+    ----------
+    step_map : callable
+        The step map (``P(x, record=False, disturbance=None)``, with ``frozen_at``).
+    x_star : array_like
+        The fixed point (eq. 6 [rad, rad/s]).
+    o : GSNOptions, optional
+        The options.
+    map_ : callable, optional
+        ``map_(fn, *iterables)`` for ``walk_task``.
+    walk_task : callable, optional
+        ``walk_task(e, n) -> gsn_walk_task(...)`` picklable for a parallel ``map_`` (it must
+        walk on the schedule frozen at x_star); default: in this process.
+    n : int, optional
+        Steps per walk (default ``o.max_steps``).
+
+    Returns
+    -------
+    full : tuple of numpy.ndarray or None
+        (terms_T [s/m], terms_L [m/m]) at e.
+    half : tuple of numpy.ndarray or None
+        The same at e/2.
+    reason : str
+        Which walk failed (then ``full``, ``half`` are None); empty otherwise.
+    """
     n = o.max_steps if n is None else n
     steps = [o.step, -o.step, 0.5 * o.step, -0.5 * o.step]
     if walk_task is None:
@@ -128,8 +226,26 @@ def gsn_differences(step_map, x_star, o: GSNOptions = GSNOptions(), map_: Callab
 
 
 def gsn_linearized(step_map, x_star, o: GSNOptions = GSNOptions()):
-    """(terms_T, terms_L, reason) from the step map's linearization at the fixed point (see
-    the module docstring)."""
+    """The terms from the step map's linearization at the fixed point (module description).
+
+    Parameters
+    ----------
+    step_map : callable
+        The step map (``P(x, record=False, disturbance=None)``, with ``frozen_at``).
+    x_star : array_like
+        The fixed point (eq. 6 [rad, rad/s]).
+    o : GSNOptions, optional
+        The options (``jacobian_eps``, ``e_step_linear``, ``max_steps``).
+
+    Returns
+    -------
+    terms_T : numpy.ndarray or None
+        The terms dT_k/de [s/m], k = 0 .. ``max_steps`` - 1.
+    terms_L : numpy.ndarray or None
+        The terms dL_k/de [m/m].
+    reason : str
+        Which step of the linearization failed (then the terms are None); empty otherwise.
+    """
     x_star = np.asarray(x_star, float)
     n = len(x_star)
     with _frozen(step_map, x_star):
@@ -167,8 +283,28 @@ class _Failed(Exception):
 
 def gait_sensitivity_norm(step_map, x_star, options: GSNOptions = GSNOptions(), map_: Callable = map,
                           walk_task: Optional[Callable] = None) -> GSN:
-    """The gait sensitivity norm of the gait at ``x_star`` by both routes (see the module
-    docstring). ``map_``/``walk_task``: see :func:`gsn_differences`."""
+    """The gait sensitivity norm of the gait at ``x_star`` by both routes.
+
+    The linearization first; its sum's length plus 4 steps (at most ``max_steps``) sets the
+    walks' length for the central differences (module description).
+
+    Parameters
+    ----------
+    step_map : callable
+        The step map (``P(x, record=False, disturbance=None)``, with ``frozen_at``).
+    x_star : array_like
+        The fixed point (eq. 6 [rad, rad/s]).
+    options : GSNOptions, optional
+        The options.
+    map_, walk_task : callable, optional
+        See :func:`gsn_differences`.
+
+    Returns
+    -------
+    GSN
+        Both routes' norms; a failed walk or linearization step, or terms that do not fall
+        below ``term_tol`` within ``max_steps``, leave the values None with the ``reason``.
+    """
     o = options
     g = GSN(step=o.step)
     lT, lL, why_lin = gsn_linearized(step_map, x_star, o)

@@ -26,13 +26,28 @@ CONVERGED_TOL = 1e-4
 class DisturbedWalk:
     """Outcome of one disturbed walk.
 
-    ``survived``: True (converged to the fixed point), False (a failure of the model's rules,
-    or no convergence within the steps), None (unknown: the step map cannot model the
-    disturbance there, ``failure`` "unsupported"). ``steps``: steps completed (heel strikes).
-    ``failure``: the failing step's code (:data:`~exuwalker.hybrid.results.FAILURES`),
-    "not_converged" or "unsupported"; None if it survived. ``reason``: the real message.
-    ``step_times`` [s] and ``step_lengths`` [m] of the completed steps; ``distance``: the
-    infinity norm of the last section state from the fixed point; ``x_end`` that state."""
+    Attributes
+    ----------
+    survived : bool or None
+        True (converged to the fixed point), False (a failure of the model's rules, or no
+        convergence within the steps), None (unknown: the step map cannot model the
+        disturbance there, ``failure`` "unsupported").
+    steps : int
+        Steps completed (heel strikes).
+    failure : str or None
+        The failing step's code (:data:`~exuwalker.hybrid.results.FAILURES`),
+        "not_converged" or "unsupported"; None if it survived.
+    reason : str
+        The real message.
+    step_times : list of float
+        The periods of the completed steps [s].
+    step_lengths : list of float
+        The lengths of the completed steps [m].
+    distance : float
+        The infinity norm of the last section state from the fixed point [rad, rad/s].
+    x_end : numpy.ndarray or None
+        That state (eq. 6 [rad, rad/s]).
+    """
     survived: Optional[bool]
     steps: int
     failure: Optional[str] = None
@@ -43,6 +58,14 @@ class DisturbedWalk:
     x_end: Optional[np.ndarray] = None
 
     def to_dict(self) -> dict:
+        """The walk as plain values.
+
+        Returns
+        -------
+        dict
+            Keys survived, steps, failure, reason, step_times [s], step_lengths [m], distance
+            (``x_end`` left out).
+        """
         return dict(survived=self.survived, steps=self.steps, failure=self.failure, reason=self.reason,
                     step_times=[float(t) for t in self.step_times],
                     step_lengths=[float(s) for s in self.step_lengths],
@@ -50,8 +73,24 @@ class DisturbedWalk:
 
 
 def step_sequence(disturbances) -> list:
-    """The per-step disturbances: a single Disturbance (the first step), a sequence of them
-    (None entries: undisturbed steps) or None."""
+    """The per-step disturbances as a list.
+
+    Parameters
+    ----------
+    disturbances : Disturbance, sequence of Disturbance or None, or None
+        A single Disturbance (the first step), a sequence of them (None entries: undisturbed
+        steps) or None.
+
+    Returns
+    -------
+    list
+        One entry (Disturbance or None) per disturbed step; empty for None.
+
+    Raises
+    ------
+    TypeError
+        An entry of the sequence is neither a Disturbance nor None.
+    """
     if disturbances is None:
         return []
     if isinstance(disturbances, Disturbance):
@@ -65,28 +104,39 @@ def step_sequence(disturbances) -> list:
 
 def disturbed_walk(step_map, x_star, disturbances: Union[Disturbance, Sequence, None],
                    n_steps: int = 50, tol: float = CONVERGED_TOL, converge_early: bool = True) -> DisturbedWalk:
-    """Walk from the fixed point ``x_star`` with ``disturbances`` (see :func:`step_sequence`)
-    for at most ``n_steps`` steps after the last disturbed one.
+    """Walk from the fixed point ``x_star`` with ``disturbances``.
+
+    The disturbances are those of :func:`step_sequence`; the walk goes on for at most
+    ``n_steps`` steps after the last disturbed one (module description).
 
     Parameters
     ----------
     step_map : callable
         ``P(x, record=False, disturbance=None) -> StepResult`` of the gait's model.
-    x_star : array
-        the fixed point (eq. 6) [rad, rad/s].
-    disturbances : Disturbance, sequence of Disturbance/None, or None
-        the first step's disturbance, or one per step.
-    n_steps : int
-        steps after the disturbed ones before the walk counts as not converged.
-    tol : float
-        [rad, rad/s] convergence: infinity norm of x_k - x_star.
-    converge_early : bool
-        stop at the first step within ``tol`` (else walk all steps, e.g. for the gait
-        sensitivity norm's step times).
+    x_star : array_like
+        The fixed point (eq. 6) [rad, rad/s].
+    disturbances : Disturbance, sequence of Disturbance or None, or None
+        The first step's disturbance, or one per step.
+    n_steps : int, optional
+        Steps after the disturbed ones before the walk counts as not converged.
+    tol : float, optional
+        Convergence [rad, rad/s]: infinity norm of ``x_k - x_star``.
+    converge_early : bool, optional
+        Stop at the first step within ``tol`` after the disturbed ones (else walk all steps,
+        e.g. for the gait sensitivity norm's step times).
 
     Returns
     -------
     DisturbedWalk
+        The walk's outcome; a failing step or a disturbance the map cannot model ends it
+        (``failure``, ``reason`` naming the step).
+
+    Raises
+    ------
+    ValueError
+        ``n_steps`` < 1.
+    TypeError
+        A bad entry in ``disturbances`` (:func:`step_sequence`).
     """
     if n_steps < 1:
         raise ValueError(f"disturbed_walk: n_steps must be >= 1, got {n_steps}")
