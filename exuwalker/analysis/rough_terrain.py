@@ -45,6 +45,7 @@ import numpy as np
 
 from ..walker.params import ModelError, STATE_NAMES
 
+from ..hybrid.stepmap import capability
 from ..walker.disturbance import Disturbance
 
 __all__ = ["RoughTerrainOptions", "MFPTResult", "mfpt_monte_carlo", "mfpt_markov_chain", "check_sigma",
@@ -161,11 +162,10 @@ def _transition(task):
     """The end states of one grid node under every terrain value: (node, [(j, x_end or
     None, failure)])."""
     P, i, x, es = task
-    out = []
-    for j, e in enumerate(es):
-        r = P(x, record=False, disturbance=Disturbance(step_down=float(e)))
-        out.append((j, r.x_end if r.ok else None, None if r.ok else r.failure))
-    return i, out
+    fan = capability(P, "step_levels")
+    rs = fan(x, es) if fan is not None else \
+        [P(x, record=False, disturbance=Disturbance(step_down=float(e))) for e in es]
+    return i, [(j, r.x_end if r.ok else None, None if r.ok else r.failure) for j, r in enumerate(rs)]
 
 
 def _weights(grid, z):
@@ -194,7 +194,7 @@ def _weights(grid, z):
 
 def mfpt_markov_chain(P, x_star, sigma: float, coords: Sequence[str], ranges, resolution,
                       n_terrain: int = 45, complete: Optional[Callable] = None,
-                      directions=None, map: Callable = map) -> MFPTResult:
+                      directions=None, stretch: float = 0.0, map: Callable = map) -> MFPTResult:
     """Markov-chain MFPT (see the module docstring) on a grid over the section coordinates
     ``coords`` (names of STATE_NAMES), ``ranges`` ((lo, hi) per coordinate, offsets from
     x_star's value [rad, rad/s]), ``resolution`` (nodes per coordinate, >= 2);
@@ -203,7 +203,11 @@ def mfpt_markov_chain(P, x_star, sigma: float, coords: Sequence[str], ranges, re
     section directions through x_star instead (``coords`` then only name them), an end state
     mapped to them by least squares (e.g. theta1 - theta2 and theta1 + theta2, whose spreads
     differ by orders). Only the nodes the chain reaches from x* are walked, in waves: cost
-    (walked nodes) x n_terrain steps."""
+    (walked nodes) x n_terrain steps (a map with the ``step_levels`` capability walks all
+    terrain bins of a node in one integration). ``stretch`` c > 0 spaces the nodes of each
+    coordinate as sinh(c u) / sinh(c), u uniform on [-1, 1], scaled to lo (u < 0) and hi
+    (u > 0): fine near x*, coarse in the tails a walk visits before it fails (needs
+    lo < 0 < hi)."""
     sigma = check_sigma(sigma)
     x_star = np.asarray(x_star, float)
     if directions is None:
@@ -221,7 +225,15 @@ def mfpt_markov_chain(P, x_star, sigma: float, coords: Sequence[str], ranges, re
     for n in resolution:
         if int(n) < 2:
             raise ModelError(f"markov chain: resolution must be >= 2 nodes per coordinate, got {n}")
-    grid = [np.linspace(lo, hi, int(n)) for (lo, hi), n in zip(ranges, resolution)]
+    if stretch > 0:
+        if any(not lo < 0 < hi for lo, hi in ranges):
+            raise ModelError(f"markov chain: a stretched grid needs lo < 0 < hi, got {list(ranges)}")
+        grid = []
+        for (lo, hi), n in zip(ranges, resolution):
+            u = np.sinh(stretch * np.linspace(-1, 1, int(n))) / math.sinh(stretch)
+            grid.append(np.where(u < 0, -lo * u, hi * u))
+    else:
+        grid = [np.linspace(lo, hi, int(n)) for (lo, hi), n in zip(ranges, resolution)]
     shape = [len(g) for g in grid]
     n_nodes = int(np.prod(shape))
     es, pe = terrain_bins(sigma, n_terrain) if sigma > 0 else (np.zeros(1), np.ones(1))
@@ -282,7 +294,7 @@ def mfpt_markov_chain(P, x_star, sigma: float, coords: Sequence[str], ranges, re
     else:
         lam_err = None
     detail = {"coords": list(coords), "ranges": [list(map_float(r)) for r in ranges],
-              "resolution": [int(n) for n in resolution], "n_terrain": int(n_terrain), "tail_sigma": TAIL,
+              "resolution": [int(n) for n in resolution], "stretch": stretch, "n_terrain": int(n_terrain), "tail_sigma": TAIL,
               "lambda2": lam, "metastable_mean": (lam / (1 - lam)) if lam < 1 else float("inf"),
               "leak_at_x_star": float(sum(w * leak[c] for c, w in zip(*w0))),
               "ends_by_leaving_grid": ends_by_leak,

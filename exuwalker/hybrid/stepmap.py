@@ -53,7 +53,10 @@ class StepMapProtocol(Protocol):
 #: - ``tangent_jacobian(x)``: DP(x) from the linearized step (one walking step) or None;
 #: - ``finer()``: ``(P_fine, factor)``, the same map at a tolerance ``factor`` times smaller, for
 #:   error estimates.
-CAPABILITIES = ("frozen_at", "tangent_jacobian", "finer")
+#: - ``step_levels(x, levels)``: the steps from x ending at each heel-strike level
+#:   ``Disturbance(step_down=e)`` of ``levels``, a list of StepResults equal to one call per level
+#:   (one integration for all; the reference walkers; the rough-terrain Markov chain uses it).
+CAPABILITIES = ("frozen_at", "tangent_jacobian", "finer", "step_levels")
 
 
 def capability(P, name: str):

@@ -276,6 +276,68 @@ def _step(kind, par, y0, e, F, dur, h, t_max, hs_min, fall_frac):
     return _NO_HS, t, y, post, t_on
 
 
+@_compiled
+def _step_levels(kind, par, y0, es, h, t_max, hs_min, fall_frac):
+    """The unpushed step from y0 ended at each heel-strike level -es[j]: one integration,
+    the same events and rules as :func:`_step` for every level (status (n,), t (n,), y (n, 4)
+    at the event, post-impact rates (n, 2))."""
+    L = par[4] if kind == 0 else par[1]
+    n = len(es)
+    status = np.full(n, -1)
+    tt = np.zeros(n)
+    Y = np.zeros((n, 4))
+    post = np.zeros((n, 2))
+    y = y0.copy()
+    t = 0.0
+    armed = np.zeros(n, np.bool_)
+    for j in range(n):
+        armed[j] = _gap(L, y, es[j]) > LIFT_TOL
+    left = n
+    while t < t_max and left > 0:
+        z = _rk4(kind, par, y, h, 0.0)
+        for j in range(n):
+            if status[j] >= 0 or not armed[j]:
+                continue
+            e = es[j]
+            if _gap(L, y, e) > 0 and _gap(L, z, e) <= 0:
+                tau = _locate(kind, par, y, h, 0.0, 0, e, L)
+                ye = _rk4(kind, par, y, tau, 0.0)
+                ahead = L * (math.sin(ye[1]) - math.sin(ye[0]))
+                if ahead > hs_min:
+                    v0, v1, separates = _impact(kind, par, ye)
+                    status[j] = _OK if separates else _TRAILING
+                    post[j, 0], post[j, 1] = v0, v1
+                elif ahead < 0 and L * (math.cos(ye[1]) * ye[3] - math.cos(ye[0]) * ye[2]) < 0:
+                    status[j] = _FALL_BEHIND
+                else:
+                    continue
+                tt[j] = t + tau
+                Y[j] = ye
+                left -= 1
+        t += h
+        y = z
+        code = -1
+        if math.cos(y[0]) < fall_frac:
+            code = _FALL_LOW
+        elif -math.cos(y[0]) * y[2] < 0:
+            code = _FALL_BACK
+        else:
+            _, _, fn = _accel4(kind, par, y[0], y[1], y[2], y[3], 0.0)
+            if fn < 0:
+                code = _LIFTOFF
+        for j in range(n):
+            if status[j] < 0:
+                if code >= 0:
+                    status[j], tt[j], Y[j] = code, t, y
+                    left -= 1
+                elif _gap(L, y, es[j]) > LIFT_TOL:
+                    armed[j] = True
+    for j in range(n):
+        if status[j] < 0:
+            status[j], tt[j], Y[j] = _NO_HS, t, y
+    return status, tt, Y, post
+
+
 # ------------------------------------------------------------------------------ walkers
 class _Walker:
     """Common step-map protocol (see the module docstring)."""
@@ -311,6 +373,20 @@ class _Walker:
         status, t, ye, post, t_on = _step(self.kind, self.par, y0, float(d.step_down), float(F),
                                           float(d.push_duration), self.step_size, self.max_step_time,
                                           self.hs_min_distance, self.fall_height)
+        return self._result(x, y0, status, t, ye, post, t_on)
+
+    def step_levels(self, x, levels, record: bool = False) -> list:
+        """The undisturbed-but-for-the-floor steps from x ending at each heel-strike level:
+        ``[P(x, disturbance=Disturbance(step_down=e)) for e in levels]`` from one integration
+        (the step-map capability ``step_levels``; the rough-terrain Markov chain uses it)."""
+        x = np.asarray(x, float).copy()
+        y0 = self.to_phi(x)
+        es = np.asarray(levels, float)
+        status, tt, Y, post = _step_levels(self.kind, self.par, y0, es, self.step_size, self.max_step_time,
+                                           self.hs_min_distance, self.fall_height)
+        return [self._result(x, y0, int(status[j]), float(tt[j]), Y[j], post[j], -1.0) for j in range(len(es))]
+
+    def _result(self, x, y0, status, t, ye, post, t_on) -> StepResult:
         info = {"push_start": float(t_on) if t_on >= 0 else None}
         if status != _OK:
             return StepResult(x_start=x, ok=False, failure=_FAILURES[status], reason=self._reason(status, t, ye),

@@ -84,3 +84,17 @@ def test_push_starts_with_the_hip_over_the_stance_foot(compass):
 
 def r0_period(W, xs):
     return W(xs).period
+
+
+def test_step_levels_equal_one_call_per_level(compass):
+    W, xs, p = compass
+    x = xs.copy()
+    x[4] += 0.05
+    levels = [-0.15, -0.1, -0.004, 0.0, 0.003, 0.01, 0.03]
+    fan = W.step_levels(x, levels)
+    for e, r in zip(levels, fan):
+        one = W(x, disturbance=Disturbance(step_down=e))
+        assert r.ok == one.ok and r.failure == one.failure
+        if r.ok:
+            assert np.array_equal(r.x_end, one.x_end) and r.period == one.period
+    assert any(r.ok for r in fan) and not all(r.ok for r in fan)
