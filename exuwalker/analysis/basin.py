@@ -1,13 +1,18 @@
-"""Basin-of-attraction slice of a gait (Schwab & Wisse 2001).
+"""Basin-of-attraction slice of a gait (Schwab & Wisse 2001 [1]_).
 
 A grid over two section coordinates (names of :data:`~exuwalker.walker.params.STATE_NAMES`)
-through the fixed point x*, the other coordinates held at x*'s values. From each cell's state
-the walker walks undisturbed until a step fails (outcome ``"fail"`` with the failure code of
-the step map, e.g. ``fall``), until the section state is within ``tol`` (infinity norm) of x*
-(``"converged"``), or for ``max_steps`` steps (``"undecided"``: neither, reported as such);
-the steps taken are kept per cell. Cells run through a ``map``-like callable (e.g. a process
-pool's ``map``), in chunks of one grid row each; the step map must then be picklable (the
-reference walkers are) or be a :class:`FactoryStepMap` that builds it in the worker.
+through the fixed point ``x*``, the other coordinates held at the values of ``x*``. From each
+cell's state the walker walks undisturbed until a step fails (outcome ``"fail"`` with the
+failure code of the step map, e.g. ``fall``), until the section state is within ``tol``
+(infinity norm) of ``x*`` (``"converged"``), or for ``max_steps`` steps (``"undecided"``:
+neither, reported as such); the steps taken are kept per cell. Cells run through a
+``map``-like callable (e.g. a process pool's ``map``), in chunks of one grid row each; the step
+map must then be picklable (the reference walkers are) or be a :class:`FactoryStepMap` that
+builds it in the worker.
+
+References
+----------
+.. [1] A. L. Schwab, M. Wisse (2001), *Basin of attraction of the simplest walking model*.
 """
 from __future__ import annotations
 
@@ -26,9 +31,16 @@ OUTCOMES = ("converged", "fail", "undecided")
 
 
 class FactoryStepMap:
-    """A picklable step map from a picklable recipe ``make_map`` (``make_map()`` returns the
-    step map, e.g. :class:`~exuwalker.analysis.robustness.MapFactory`, which builds it once per
-    process); calls are forwarded to it."""
+    """A picklable step map from a picklable recipe ``make_map``.
+
+    Calls are forwarded to the step map ``make_map()`` returns.
+
+    Parameters
+    ----------
+    make_map : callable
+        ``make_map()`` returns the step map, e.g.
+        :class:`~exuwalker.analysis.robustness.MapFactory`, which builds it once per process.
+    """
 
     def __init__(self, make_map: Callable):
         self.make_map = make_map
@@ -39,10 +51,31 @@ class FactoryStepMap:
 
 @dataclass(frozen=True)
 class BasinOptions:
-    """A basin slice: ``coords`` two section coordinates (STATE_NAMES), ``ranges`` ((lo, hi)
-    for each, offsets from the fixed point's value [rad, rad/s]), ``resolution`` (cells per
-    coordinate), a cell converges within ``tol`` (infinity norm of the section state) in at
-    most ``max_steps`` steps."""
+    """Options of a basin slice.
+
+    A frozen dataclass; its values are checked on construction.
+
+    Attributes
+    ----------
+    coords : tuple of str
+        Two different section coordinates (names of
+        :data:`~exuwalker.walker.params.STATE_NAMES`).
+    ranges : tuple of tuple of float
+        ``(lo, hi)`` for each, offsets from the fixed point's value [rad, rad/s] (finite,
+        lo <= hi).
+    resolution : tuple of int
+        Cells per coordinate (integers >= 1; a single cell sits at the range's middle).
+    tol : float
+        A cell converges when its section state comes within ``tol`` of ``x*`` (infinity
+        norm [rad, rad/s]; > 0) ...
+    max_steps : int
+        ... in at most ``max_steps`` steps (an integer >= 1); else it is undecided.
+
+    Raises
+    ------
+    ModelError
+        A bad field, in one line naming the field and the value.
+    """
     coords: Tuple[str, str] = ("theta1_dot", "theta2_dot")
     ranges: Tuple[Tuple[float, float], Tuple[float, float]] = ((-0.3, 0.3), (-0.3, 0.3))
     resolution: Tuple[int, int] = (41, 41)
@@ -74,7 +107,18 @@ class BasinOptions:
             raise ModelError(f"basin: max_steps must be an integer >= 1, got {self.max_steps!r}")
 
     def axes(self, x_star) -> list:
-        """The cell values of both coordinates [rad, rad/s] (absolute, x* added)."""
+        """The cell values of both coordinates.
+
+        Parameters
+        ----------
+        x_star : array_like
+            The fixed point (eq. 6 [rad, rad/s]).
+
+        Returns
+        -------
+        list of numpy.ndarray
+            The values of both coordinates [rad, rad/s] (absolute, ``x*`` added).
+        """
         out = []
         for c, (lo, hi), n in zip(self.coords, self.ranges, self.resolution):
             v = np.linspace(lo, hi, n) if n > 1 else np.array([0.5 * (lo + hi)])
@@ -84,10 +128,27 @@ class BasinOptions:
 
 @dataclass
 class BasinResult:
-    """A basin slice: ``axes`` (the two coordinates' values, absolute [rad, rad/s]),
-    ``outcome`` (n0, n1) strings of OUTCOMES, ``failure`` (n0, n1) failure codes or "" ,
-    ``steps`` (n0, n1) steps taken (to the failing step, to convergence, or max_steps),
-    ``converged_fraction`` of the cells, ``x_star``, ``options``."""
+    """A basin slice.
+
+    Attributes
+    ----------
+    options : BasinOptions
+        The slice's options.
+    x_star : numpy.ndarray
+        The fixed point (eq. 6 [rad, rad/s]).
+    axes : list of numpy.ndarray
+        The two coordinates' values, absolute [rad, rad/s].
+    outcome : numpy.ndarray
+        (n0, n1) strings of :data:`OUTCOMES`.
+    failure : numpy.ndarray
+        (n0, n1) failure codes or "".
+    steps : numpy.ndarray
+        (n0, n1) steps taken (to the failing step, to convergence, or max_steps).
+    wall_s : float or None
+        Wall time [s].
+    info : dict
+        Further entries, written by :meth:`to_dict`.
+    """
     options: BasinOptions
     x_star: np.ndarray
     axes: list
@@ -99,15 +160,31 @@ class BasinResult:
 
     @property
     def converged_fraction(self) -> float:
+        """The fraction of the cells that converged."""
         return float(np.mean(self.outcome == "converged"))
 
     def counts(self) -> dict:
+        """Cells per outcome.
+
+        Returns
+        -------
+        dict
+            The count of each of :data:`OUTCOMES`, and ``fail:CODE`` per failure code.
+        """
         out = {o: int(np.sum(self.outcome == o)) for o in OUTCOMES}
         for code in sorted(set(self.failure[self.outcome == "fail"].tolist())):
             out[f"fail:{code}"] = int(np.sum(self.failure == code))
         return out
 
     def to_dict(self) -> dict:
+        """The slice as plain values.
+
+        Returns
+        -------
+        dict
+            Keys coords, ranges, resolution, tol, max_steps, x_star, axes, converged_fraction,
+            counts, outcome, failure, steps, wall_s [s] and the entries of ``info``.
+        """
         o = self.options
         return {"coords": list(o.coords), "ranges": [list(r) for r in o.ranges], "resolution": list(o.resolution),
                 "tol": o.tol, "max_steps": o.max_steps, "x_star": self.x_star.tolist(),
@@ -134,8 +211,28 @@ def _row(task):
 
 
 def basin_slice(P, x_star, options: BasinOptions = BasinOptions(), map: Callable = map) -> BasinResult:
-    """The basin slice of the step map ``P`` around its fixed point ``x_star`` (see the module
-    docstring); rows of cells through ``map``."""
+    """The basin slice of the step map ``P`` around its fixed point ``x_star``.
+
+    Each cell walks undisturbed from its state (module description); rows of cells run
+    through ``map``.
+
+    Parameters
+    ----------
+    P : callable
+        The step map, ``P(x, record=False) -> StepResult``; picklable (or a
+        :class:`FactoryStepMap`) where ``map`` runs in other processes.
+    x_star : array_like
+        The fixed point (eq. 6 [rad, rad/s]).
+    options : BasinOptions, optional
+        The grid and the walks' rule.
+    map : callable, optional
+        ``map(fn, tasks)``, ordered like the builtin map (e.g. a process pool's).
+
+    Returns
+    -------
+    BasinResult
+        The cells' outcomes, failure codes and steps, with the wall time.
+    """
     import time
     t0 = time.perf_counter()
     x_star = np.asarray(x_star, float)
@@ -158,10 +255,25 @@ def basin_slice(P, x_star, options: BasinOptions = BasinOptions(), map: Callable
 
 
 def basin_figure(result: BasinResult, title: Optional[str] = None, degrees: bool = True):
-    """Schwab & Wisse style figure of a basin slice: converged cells coloured by the steps
-    to convergence, failed cells by failure code (grey shades), undecided cells hatched, the
-    fixed point marked. Angles in degrees if ``degrees``. Returns the matplotlib Figure
-    (Agg; save it with ``fig.savefig`` or :func:`save_basin_figure`)."""
+    """Schwab & Wisse style figure of a basin slice.
+
+    Converged cells coloured by the steps to convergence, failed cells by failure code (grey
+    shades), undecided cells hatched, the fixed point marked.
+
+    Parameters
+    ----------
+    result : BasinResult
+        The slice.
+    title : str, optional
+        The title (default: the fraction of the cells that converge).
+    degrees : bool, optional
+        Angles in degrees [deg] (else [rad]); rates always in [rad/s].
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (Agg; save it with ``fig.savefig`` or :func:`save_basin_figure`).
+    """
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -213,6 +325,21 @@ def basin_figure(result: BasinResult, title: Optional[str] = None, degrees: bool
 
 
 def save_basin_figure(result: BasinResult, out_png, **kw):
-    """:func:`basin_figure` written atomically to ``out_png`` (returns the path)."""
+    """:func:`basin_figure` written atomically to ``out_png``.
+
+    Parameters
+    ----------
+    result : BasinResult
+        The slice.
+    out_png : str or os.PathLike
+        The PNG file (150 dpi); its folder is created.
+    **kw
+        ``title``, ``degrees`` of :func:`basin_figure`.
+
+    Returns
+    -------
+    pathlib.Path
+        The path written.
+    """
     from ..render import _save
     return _save(basin_figure(result, **kw), out_png, dpi=150)
