@@ -1,15 +1,15 @@
-"""Walking on rough terrain: the mean first-passage time (Byl & Tedrake 2009).
+"""Walking on rough terrain: the mean first-passage time (Byl & Tedrake 2009 [1]_).
 
 Terrain model (issue 33): the heel strike that ends step k happens at swing-foot height -e_k
 relative to the slope plane through the stance contact, e_k i.i.d. N(0, sigma^2) [m] (e_k > 0
 a step down), i.e. step k is taken with ``Disturbance(step_down=e_k)``; afterwards the ground
 is the ordinary slope through the new contact. The *mean first-passage time* (MFPT) is the
 mean number of completed heel strikes before the failing step (the failing step is not
-counted), starting at the fixed point x*.
+counted), starting at the fixed point ``x*``.
 
 Two estimates:
 
-* :func:`mfpt_monte_carlo`: ``n_walks`` walks from x*, walk i drawing its e_k from its own
+* :func:`mfpt_monte_carlo`: ``n_walks`` walks from ``x*``, walk i drawing its e_k from its own
   numpy Generator (``SeedSequence(seed).spawn(n_walks)[i]``, so the result does not depend on
   how the walks are scheduled); a walk that completes ``max_steps`` heel strikes without
   failing is *censored*: it counts as ``max_steps`` in the mean, which is then a lower bound
@@ -17,13 +17,13 @@ Two estimates:
   deviation / sqrt(n_walks).
 * :func:`mfpt_markov_chain`: where failures are too rare for Monte Carlo (small sigma), the
   section is discretized on a grid of chosen coordinates (the others from ``complete``, by
-  default held at x*'s values), the terrain on ``n_terrain`` bins of width 9 sigma / n_terrain
-  over +-4.5 sigma (bin probabilities from the normal CDF, each bin walked at its midpoint;
-  beyond +-4.5 sigma counts as a failure, 6.8e-6 per step); each step's end state is spread
-  over the grid nodes around it by multilinear interpolation weights; an end state outside the
-  grid is a failure (its probability is reported as ``leak``). With Q the transition matrix
-  among the grid nodes (rows sum to the survival probability) and w* the interpolation weights
-  of x*, the estimate is::
+  default held at the values of ``x*``), the terrain on ``n_terrain`` bins of width
+  9 sigma / n_terrain over +-4.5 sigma (bin probabilities from the normal CDF, each bin walked
+  at its midpoint; beyond +-4.5 sigma counts as a failure, 6.8e-6 per step); each step's end
+  state is spread over the grid nodes around it by multilinear interpolation weights; an end
+  state outside the grid is a failure (its probability is reported as ``leak``). With Q the
+  transition matrix among the grid nodes (rows sum to the survival probability) and ``w*`` the
+  interpolation weights of ``x*``, the estimate is::
 
       mean = w*^T N,   (I - Q) N = Q 1
 
@@ -34,6 +34,11 @@ Two estimates:
 Both run their walks or transitions through a ``map``-like callable (``map(fn, items)``,
 e.g. a process pool's ``map``); ``fn`` and the step map must then be picklable (the reference
 walkers are; for an Exudyn map pass a :class:`~exuwalker.analysis.basin.FactoryStepMap`).
+
+References
+----------
+.. [1] K. Byl, R. Tedrake (2009), *Metastable walking machines*, Int. J. Robotics Research
+   28(8).
 """
 from __future__ import annotations
 
@@ -56,7 +61,23 @@ TAIL = 4.5
 
 
 def check_sigma(sigma) -> float:
-    """sigma [m] as a float, or ModelError (one line) if it is not a finite number >= 0."""
+    """The terrain's standard deviation sigma [m] as a float, checked.
+
+    Parameters
+    ----------
+    sigma : object
+        The value given (a number [m]).
+
+    Returns
+    -------
+    float
+        The value of sigma [m].
+
+    Raises
+    ------
+    ModelError
+        In one line, if it is not a finite number >= 0.
+    """
     try:
         s = float(sigma)
     except (TypeError, ValueError):
@@ -68,9 +89,26 @@ def check_sigma(sigma) -> float:
 
 @dataclass(frozen=True)
 class RoughTerrainOptions:
-    """Monte Carlo of rough-terrain walks: ``sigma`` [m] the terrain's standard deviation,
-    ``n_walks`` walks of at most ``max_steps`` heel strikes each (the cap), ``seed`` of the
-    numpy SeedSequence."""
+    """Monte Carlo of rough-terrain walks.
+
+    A frozen dataclass; its values are checked on construction.
+
+    Attributes
+    ----------
+    sigma : float
+        The terrain's standard deviation [m] (finite, >= 0).
+    n_walks : int
+        Walks (an integer >= 1) ...
+    max_steps : int
+        ... of at most ``max_steps`` heel strikes each (the cap; an integer >= 1).
+    seed : int
+        The seed of the numpy SeedSequence.
+
+    Raises
+    ------
+    ModelError
+        A bad field, in one line naming the field and the value.
+    """
     sigma: float
     n_walks: int = 200
     max_steps: int = 1000
@@ -86,11 +124,32 @@ class RoughTerrainOptions:
 
 @dataclass
 class MFPTResult:
-    """Mean first-passage time on rough terrain: ``mean`` completed heel strikes before the
-    failing step, its ``stderr`` (Monte Carlo; None for the Markov chain), ``n_walks`` (0 for
-    the chain), ``censored`` walks that reached ``max_steps`` without failing (they count as
-    max_steps: then ``mean_is_lower_bound``), ``method`` ("monte_carlo" or "markov_chain"),
-    ``failures`` (code -> number of walks), ``detail`` (method-specific)."""
+    """Mean first-passage time on rough terrain.
+
+    Attributes
+    ----------
+    sigma : float
+        The terrain's standard deviation [m].
+    mean : float
+        Completed heel strikes before the failing step.
+    stderr : float or None
+        Its standard error (Monte Carlo; None for the Markov chain).
+    n_walks : int
+        Walks (0 for the chain).
+    censored : int
+        Walks that reached ``max_steps`` without failing (they count as max_steps: then
+        ``mean_is_lower_bound``).
+    method : str
+        "monte_carlo" or "markov_chain".
+    max_steps : int or None
+        The cap of the Monte Carlo walks (None for the chain).
+    failures : dict
+        Failure code -> number of walks (for the chain: of failing transitions).
+    detail : dict
+        Method-specific: the seed and every walk's heel strikes (Monte Carlo); the grid, the
+        terrain bins, lambda2 and the metastable mean, the leak and the nodes walked
+        (Markov chain).
+    """
     sigma: float
     mean: float
     stderr: Optional[float]
@@ -103,9 +162,18 @@ class MFPTResult:
 
     @property
     def mean_is_lower_bound(self) -> bool:
+        """Whether some walks were censored (then ``mean`` is a lower bound)."""
         return self.censored > 0
 
     def to_dict(self) -> dict:
+        """The result as plain values.
+
+        Returns
+        -------
+        dict
+            Keys sigma [m], mean, stderr, n_walks, censored, mean_is_lower_bound, method,
+            max_steps, failures and detail (only if not empty).
+        """
         return {"sigma": self.sigma, "mean": self.mean, "stderr": self.stderr, "n_walks": self.n_walks,
                 "censored": self.censored, "mean_is_lower_bound": self.mean_is_lower_bound,
                 "method": self.method, "max_steps": self.max_steps, "failures": dict(self.failures),
@@ -130,8 +198,28 @@ def _walk(task):
 
 
 def mfpt_monte_carlo(P, x_star, options: RoughTerrainOptions, map: Callable = map) -> MFPTResult:
-    """Monte Carlo MFPT of the step map ``P`` from its fixed point ``x_star`` (see the
-    module docstring); walks through ``map``."""
+    """Monte Carlo MFPT of the step map ``P`` from its fixed point ``x_star``.
+
+    Walks as in the module description, through ``map``.
+
+    Parameters
+    ----------
+    P : callable
+        The step map, ``P(x, record=False, disturbance=None) -> StepResult``; picklable where
+        ``map`` runs in other processes.
+    x_star : array_like
+        The fixed point (eq. 6 [rad, rad/s]).
+    options : RoughTerrainOptions
+        The walks: sigma [m], n_walks, max_steps, seed.
+    map : callable, optional
+        ``map(fn, items)``, ordered like the builtin map (e.g. a process pool's).
+
+    Returns
+    -------
+    MFPTResult
+        ``method`` "monte_carlo", with the standard error (the sample standard deviation /
+        sqrt(n_walks); NaN for one walk) and the censored walks.
+    """
     o = options
     seeds = np.random.SeedSequence(o.seed).spawn(o.n_walks)
     tasks = [(P, np.asarray(x_star, float), float(o.sigma), s, int(o.max_steps)) for s in seeds]
@@ -150,8 +238,22 @@ def mfpt_monte_carlo(P, x_star, options: RoughTerrainOptions, map: Callable = ma
 
 # ----------------------------------------------------------------------------- Markov chain
 def terrain_bins(sigma: float, n_terrain: int):
-    """Midpoints e_j [m] and probabilities p_j of ``n_terrain`` equal-width bins over
-    +-TAIL sigma of N(0, sigma^2) (sum p_j = 1 - 2 Phi(-TAIL))."""
+    """The terrain bins of the Markov chain.
+
+    Parameters
+    ----------
+    sigma : float
+        The terrain's standard deviation [m].
+    n_terrain : int
+        Equal-width bins over +-``TAIL`` sigma of N(0, sigma^2).
+
+    Returns
+    -------
+    e : numpy.ndarray
+        The bins' midpoints e_j [m].
+    p : numpy.ndarray
+        Their probabilities p_j (``sum p_j = 1 - 2 Phi(-TAIL)``).
+    """
     from scipy.stats import norm
     edges = np.linspace(-TAIL, TAIL, n_terrain + 1)
     p = np.diff(norm.cdf(edges))
@@ -195,19 +297,60 @@ def _weights(grid, z):
 def mfpt_markov_chain(P, x_star, sigma: float, coords: Sequence[str], ranges, resolution,
                       n_terrain: int = 45, complete: Optional[Callable] = None,
                       directions=None, stretch: float = 0.0, map: Callable = map) -> MFPTResult:
-    """Markov-chain MFPT (see the module docstring) on a grid over the section coordinates
-    ``coords`` (names of STATE_NAMES), ``ranges`` ((lo, hi) per coordinate, offsets from
-    x_star's value [rad, rad/s]), ``resolution`` (nodes per coordinate, >= 2);
-    ``complete(x)`` returns the full section state of a node whose gridded entries are set
-    (default: the other entries held at x_star's). ``directions`` (d, 8): grid along these
-    section directions through x_star instead (``coords`` then only name them), an end state
-    mapped to them by least squares (e.g. theta1 - theta2 and theta1 + theta2, whose spreads
-    differ by orders). Only the nodes the chain reaches from x* are walked, in waves: cost
-    (walked nodes) x n_terrain steps (a map with the ``step_levels`` capability walks all
-    terrain bins of a node in one integration). ``stretch`` c > 0 spaces the nodes of each
-    coordinate as sinh(c u) / sinh(c), u uniform on [-1, 1], scaled to lo (u < 0) and hi
-    (u > 0): fine near x*, coarse in the tails a walk visits before it fails (needs
-    lo < 0 < hi)."""
+    """Markov-chain MFPT on a grid over section coordinates (module description).
+
+    Only the nodes the chain reaches from ``x*`` are walked, in waves: cost (walked nodes) x
+    n_terrain steps (a map with the ``step_levels`` capability walks all terrain bins of a
+    node in one integration).
+
+    Parameters
+    ----------
+    P : callable
+        The step map, ``P(x, record=False, disturbance=None) -> StepResult``; picklable where
+        ``map`` runs in other processes.
+    x_star : array_like
+        The fixed point (eq. 6 [rad, rad/s]).
+    sigma : float
+        The terrain's standard deviation [m] (checked by :func:`check_sigma`).
+    coords : sequence of str
+        The gridded section coordinates (names of
+        :data:`~exuwalker.walker.params.STATE_NAMES`; with ``directions`` they only name
+        them).
+    ranges : sequence of tuple of float
+        ``(lo, hi)`` per coordinate, offsets from the value of ``x_star`` [rad, rad/s] (they
+        must contain 0).
+    resolution : sequence of int
+        Nodes per coordinate (>= 2).
+    n_terrain : int, optional
+        Terrain bins (:func:`terrain_bins`).
+    complete : callable, optional
+        ``complete(x)`` returns the full section state of a node whose gridded entries are
+        set (default: the other entries held at those of ``x_star``).
+    directions : array_like, optional
+        (d, 8): grid along these section directions through ``x_star`` instead, an end state
+        mapped to them by least squares (e.g. theta1 - theta2 and theta1 + theta2, whose
+        spreads differ by orders).
+    stretch : float, optional
+        A value c > 0 spaces the nodes of each coordinate as ``sinh(c u) / sinh(c)``, u uniform on
+        [-1, 1], scaled to lo (u < 0) and hi (u > 0): fine near ``x*``, coarse in the tails a
+        walk visits before it fails (needs lo < 0 < hi). 0: uniform.
+    map : callable, optional
+        ``map(fn, items)``, ordered like the builtin map (e.g. a process pool's).
+
+    Returns
+    -------
+    MFPTResult
+        ``method`` "markov_chain"; ``detail`` with lambda2, the metastable mean, the leak at
+        ``x*`` and the expected ends by leaving the grid, the nodes walked, the waves and the
+        transitions (lambda2 NaN with ``lambda2_error`` where the eigenvalue solver failed).
+
+    Raises
+    ------
+    ModelError
+        A bad sigma, coordinate, ``directions`` shape, number of ranges or resolutions, a
+        resolution < 2, a stretched grid without lo < 0 < hi, or a grid that does not contain
+        the fixed point.
+    """
     sigma = check_sigma(sigma)
     x_star = np.asarray(x_star, float)
     if directions is None:
