@@ -213,10 +213,24 @@ FD_REACH = 1e-5
 
 
 def monitor_zero(inner: Optional[Point], a: Point, key: str) -> Optional[float]:
-    """The slope [deg] where constraint monitor ``key`` reaches zero, by the secant through
-    two gaits ``inner`` and ``a`` (``a`` nearer the boundary); None unless both have it, it is
-    positive at ``inner`` and falls from ``inner`` to ``a`` (at ``a`` it may be touching or
-    below: then the zero lies between them)."""
+    """The slope where constraint monitor ``key`` reaches zero, by the secant through two gaits.
+
+    Parameters
+    ----------
+    inner : Point or None
+        The gait farther from the boundary.
+    a : Point
+        The gait nearer the boundary.
+    key : str
+        A monitor's name (a key of :data:`~exuwalker.walker.guards.MONITORS`).
+
+    Returns
+    -------
+    float or None
+        The slope [deg]; None unless both have the monitor, it is positive (above ``TOUCH``)
+        at ``inner`` and falls from ``inner`` to ``a`` (at ``a`` it may be touching or below:
+        then the zero lies between them).
+    """
     if inner is None or inner.slope == a.slope:
         return None
     m0, m1 = inner.monitors.get(key), a.monitors.get(key)
@@ -226,13 +240,42 @@ def monitor_zero(inner: Optional[Point], a: Point, key: str) -> Optional[float]:
 
 
 def monitor_zeros(inner: Optional[Point], a: Point) -> list[float]:
-    """The slopes [deg] of :func:`monitor_zero` for every constraint monitor that has one."""
+    """The slopes of :func:`monitor_zero` for every constraint monitor that has one.
+
+    Parameters
+    ----------
+    inner : Point or None
+        The gait farther from the boundary.
+    a : Point
+        The gait nearer the boundary.
+
+    Returns
+    -------
+    list of float
+        The zeros [deg], in the order of :data:`~exuwalker.walker.guards.MONITORS`.
+    """
     return [z for z in (monitor_zero(inner, a, k) for k in MONITORS) if z is not None]
 
 
 def constraint_zero(inner: Optional[Point], inside: Point, outside: Point) -> Optional[tuple[str, float]]:
-    """(boundary type, slope [deg]) of the constraint monitor whose secant zero lies between
-    ``inside`` and at most one bracket width beyond ``outside`` (the nearest such), else None."""
+    """The constraint whose monitor's secant zero lies in or just beyond a bracket.
+
+    Parameters
+    ----------
+    inner : Point or None
+        The stable gait behind ``inside`` (the secant's second point).
+    inside : Point
+        The stable end of the bracket.
+    outside : Point
+        The other end.
+
+    Returns
+    -------
+    tuple or None
+        (boundary type, slope [deg]) of the constraint monitor whose secant zero lies between
+        ``inside`` and at most one bracket width beyond ``outside`` (the nearest such), else
+        None.
+    """
     width = outside.slope - inside.slope
     best = None
     for key, kind in MONITORS.items():

@@ -451,6 +451,18 @@ def mfpt_markov_chain(P, x_star, sigma: float, coords: Sequence[str], ranges, re
 
 
 def map_float(r):
+    """A (lo, hi) range as a pair of floats.
+
+    Parameters
+    ----------
+    r : sequence of float
+        ``(lo, hi)``.
+
+    Returns
+    -------
+    tuple of float
+        ``(float(lo), float(hi))``.
+    """
     return (float(r[0]), float(r[1]))
 
 

@@ -183,8 +183,30 @@ def _iterate(P, x, k, record=False):
 
 
 def jacobian(P, x, k=1, eps=1e-7, central=False, fx=None, failures=None):
-    """Finite-difference Jacobian of P^k at x (8 x 8); None if a perturbed step fails (its
-    StepResult is appended to the list ``failures`` if given)."""
+    """Finite-difference Jacobian of P^k at x.
+
+    Parameters
+    ----------
+    P : callable
+        The step map, ``P(x, record=False) -> StepResult``.
+    x : numpy.ndarray
+        The section state (eq. 6 [rad, rad/s]).
+    k : int, optional
+        Steps per period.
+    eps : float, optional
+        Relative difference step (times ``max(1, |x_j|)``).
+    central : bool, optional
+        Central differences (2n steps) instead of forward ones (n steps).
+    fx : numpy.ndarray, optional
+        P^k(x) if already computed (forward differences).
+    failures : list, optional
+        The StepResult of a perturbed step that fails is appended to it.
+
+    Returns
+    -------
+    numpy.ndarray or None
+        The (n, n) Jacobian (8 x 8); None if a perturbed step fails.
+    """
     n = len(x)
     J = np.empty((n, n))
 
@@ -216,10 +238,33 @@ def jacobian(P, x, k=1, eps=1e-7, central=False, fx=None, failures=None):
 
 
 def tangent_jacobian(P, x, k=1, eps=1e-7, fx=None, failures=None):
-    """DP^k at x from the step map's tangent (``P.tangent_jacobian``: one walking step with
-    its linearization, :mod:`exuwalker.exudyn.tangent`) where the map has one and k = 1 (call
-    it on a frozen schedule), else the forward-difference :func:`jacobian`; also where the
-    step takes a path the tangent does not cover."""
+    """DP^k at x from the step map's tangent where it has one, else by forward differences.
+
+    The tangent (``P.tangent_jacobian``: one walking step with its linearization,
+    :mod:`exuwalker.exudyn.tangent`) is used where the map has one and k = 1 (call it on a
+    frozen schedule); else, and where the step takes a path the tangent does not cover, the
+    forward-difference :func:`jacobian`.
+
+    Parameters
+    ----------
+    P : callable
+        The step map, optionally with the ``tangent_jacobian`` capability.
+    x : numpy.ndarray
+        The section state (eq. 6 [rad, rad/s]).
+    k : int, optional
+        Steps per period.
+    eps : float, optional
+        Relative difference step of the forward differences.
+    fx : numpy.ndarray, optional
+        P^k(x) if already computed.
+    failures : list, optional
+        A failing StepResult is appended to it.
+
+    Returns
+    -------
+    numpy.ndarray or None
+        DP^k(x); None if the step or a perturbed step fails (appended to ``failures``).
+    """
     tj = capability(P, "tangent_jacobian")
     if tj is not None and k == 1:
         r, DP, _ = tj(x)
@@ -233,12 +278,35 @@ def tangent_jacobian(P, x, k=1, eps=1e-7, fx=None, failures=None):
 
 
 def eigenpair_residual(P, x, k, J, fx, eps) -> Optional[float]:
-    """|P^k'(x) u - lambda u| for the leading eigenpair (lambda, u, |u| = 1) of the Jacobian
-    J, with P^k'(x) u by a forward difference along u (its real and imaginary parts: 1 or 2
-    steps) from fx = P^k(x), step eps * max(1, |x|_inf); None if a step fails. A Jacobian
-    column spoilt by a jump of the frozen map (seen: a ~1e-4 jump within a 1e-5 perturbation,
-    the leading multiplier 0.72 instead of 1.2) leaves a residual of order 1; a sound one, the
-    differencing error (~1e-3)."""
+    """The residual of the Jacobian's leading eigenpair against the step map.
+
+    ``|P^k'(x) u - lambda u|`` for the leading eigenpair (lambda, u, ``|u| = 1``) of the
+    Jacobian J, with ``P^k'(x) u`` by a forward difference along u (its real and imaginary
+    parts: 1 or 2 steps) from fx = P^k(x), step ``eps * max(1, |x|_inf)``. A Jacobian column
+    spoilt by a jump of the frozen map (seen: a ~1e-4 jump within a 1e-5 perturbation, the
+    leading multiplier 0.72 instead of 1.2) leaves a residual of order 1; a sound one, the
+    differencing error (~1e-3).
+
+    Parameters
+    ----------
+    P : callable
+        The step map.
+    x : numpy.ndarray
+        The section state (eq. 6 [rad, rad/s]).
+    k : int
+        Steps per period.
+    J : numpy.ndarray
+        The Jacobian of P^k at x.
+    fx : numpy.ndarray
+        P^k(x).
+    eps : float
+        Relative difference step.
+
+    Returns
+    -------
+    float or None
+        The residual (2-norm); None if a step fails.
+    """
     lam, V = np.linalg.eig(J)
     i = int(np.argmax(np.abs(lam)))
     u = V[:, i] / np.linalg.norm(V[:, i])
@@ -255,13 +323,40 @@ def eigenpair_residual(P, x, k, J, fx, eps) -> Optional[float]:
 
 
 def checked_jacobian(P, x, k, fx, eps, central=False, first=None, tangent=False):
-    """The multipliers' finite-difference Jacobian of P^k at x with its leading eigenpair
-    checked (:func:`eigenpair_residual` <= ``EIGENPAIR_TOL``): at ``eps`` (``first``: one
-    already computed there), else at ``eps * SMALLER_STABILITY_EPS`` (if at least
-    ``MIN_STABILITY_EPS``). Returns (J, note, "") or (None, "", reason why stability is
-    unknown); a note says when the smaller step was needed and why. ``tangent``: the first
-    Jacobian from the step map's tangent (:func:`tangent_jacobian`), the smaller-step retry
-    by forward differences."""
+    """The multipliers' finite-difference Jacobian of P^k at x with its leading eigenpair checked.
+
+    The check is :func:`eigenpair_residual` <= ``EIGENPAIR_TOL``; the Jacobian is computed at
+    ``eps``, else at ``eps * SMALLER_STABILITY_EPS`` (if at least ``MIN_STABILITY_EPS``).
+
+    Parameters
+    ----------
+    P : callable
+        The step map.
+    x : numpy.ndarray
+        The section state (eq. 6 [rad, rad/s]).
+    k : int
+        Steps per period.
+    fx : numpy.ndarray
+        P^k(x).
+    eps : float
+        Relative difference step.
+    central : bool, optional
+        Central differences instead of forward ones.
+    first : numpy.ndarray, optional
+        A Jacobian already computed at ``eps``.
+    tangent : bool, optional
+        The first Jacobian from the step map's tangent (:func:`tangent_jacobian`), the
+        smaller-step retry by forward differences.
+
+    Returns
+    -------
+    J : numpy.ndarray or None
+        The checked Jacobian, or None.
+    note : str
+        Says when the smaller step was needed and why (else empty).
+    reason : str
+        Why stability is unknown where J is None (else empty).
+    """
     tried, fails = [], []
     for e in (eps, eps * SMALLER_STABILITY_EPS):
         if e != eps and e < MIN_STABILITY_EPS:
@@ -486,8 +581,8 @@ def shoot(P, x0, options: ShootingOptions = ShootingOptions(), *, jacobian0=None
         Initial guess of the section state (eq. 6: theta1, psi1, theta2, psi2 [rad], their
         rates [rad/s]).
     options : ShootingOptions, optional
-        k, tol, max_iter, eps, stability, stability_eps, record, error_estimate, stall_tol, as
-        described in Notes.
+        The options k, tol, max_iter, eps, stability, stability_eps, record, error_estimate,
+        stall_tol, as described in Notes.
     jacobian0 : numpy.ndarray, optional
         A warm-start Jacobian of P^k, recomputed when it stops giving descent.
     first : StepResult, optional

@@ -182,8 +182,21 @@ def disturbance_of(kind: str, value: float, push_duration: float = 0.1) -> Distu
 
 
 def default_first(params, kind: str) -> float:
-    """The first trial magnitude: 1 % of the leg length [m] for steps; for pushes 2 % of the
-    walker's mass times sqrt(g L) [N s] (a velocity change of ~2 % of the pendulum speed)."""
+    """The first trial magnitude of an edge's bracketing.
+
+    Parameters
+    ----------
+    params : WalkerParams
+        The model (``leg_length`` L [m], masses [kg], ``g`` [m/s^2]).
+    kind : str
+        "step_down" or "push".
+
+    Returns
+    -------
+    float
+        1 % of the leg length [m] for steps; for pushes 2 % of the walker's mass times
+        ``sqrt(g L)`` [N s] (a velocity change of ~2 % of the pendulum speed).
+    """
     L = params.leg_length
     if kind == "step_down":
         return 0.01 * L
