@@ -342,7 +342,7 @@ def mfpt_markov_chain(P, x_star, sigma: float, coords: Sequence[str], ranges, re
     MFPTResult
         ``method`` "markov_chain"; ``detail`` with lambda2, the metastable mean, the leak at
         ``x*`` and the expected ends by leaving the grid, the nodes walked, the waves and the
-        transitions (lambda2 NaN with ``lambda2_error`` where the eigenvalue solver failed).
+        transitions (lambda2 NaN and the metastable mean None where ARPACK did not converge).
 
     Raises
     ------
@@ -354,116 +354,110 @@ def mfpt_markov_chain(P, x_star, sigma: float, coords: Sequence[str], ranges, re
     sigma = check_sigma(sigma)
     x_star = np.asarray(x_star, float)
     if directions is None:
-        idx = _coord_indices(coords)
-        V = np.eye(len(x_star))[idx]
+        V = np.eye(len(x_star))[_coord_indices(coords)]
     else:
         V = np.atleast_2d(np.asarray(directions, float))
         if V.shape != (len(coords), len(x_star)):
             raise ModelError(f"markov chain: directions must have shape ({len(coords)}, {len(x_star)}), got {V.shape}")
-        idx = list(range(len(coords)))
-    Vp = np.linalg.pinv(V.T)                 # z = Vp (x - x*)
-    if len(ranges) != len(idx) or len(resolution) != len(idx):
-        raise ModelError(f"markov chain: {len(idx)} coordinates need as many ranges and resolutions, got "
+    grid = _chain_grid(len(V), ranges, resolution, stretch)
+    es, pe = terrain_bins(sigma, n_terrain) if sigma > 0 else (np.zeros(1), np.ones(1))
+    w0 = _weights(grid, np.zeros(len(grid)))
+    if w0 is None:
+        raise ModelError("markov chain: the fixed point lies outside the grid (ranges must contain 0)")
+    ch = _explore(P, x_star, V, grid, complete, es, pe, w0, map)
+    mean, ends_by_leak, lam = _solve(ch, w0)
+    leak = ch["leak"]
+    detail = {"coords": list(coords), "ranges": [[float(lo), float(hi)] for lo, hi in ranges],
+              "resolution": [int(n) for n in resolution], "stretch": stretch, "n_terrain": int(n_terrain),
+              "tail_sigma": TAIL, "lambda2": lam, "metastable_mean": None if math.isnan(lam) else (lam / (1 - lam)) if lam < 1 else float("inf"),
+              "leak_at_x_star": float(sum(w * leak[c] for c, w in zip(*w0))), "ends_by_leaving_grid": ends_by_leak,
+              "max_leak": float(max(leak.values())), "nodes_walked": len(leak),
+              "nodes": int(np.prod([len(g) for g in grid])), "waves": ch["waves"],
+              "transitions": len(leak) * len(es), "formula": "mean = w*^T N, (I - Q) N = Q 1"}
+    return MFPTResult(sigma=sigma, mean=mean, stderr=None, n_walks=0, censored=0, method="markov_chain",
+                      failures=ch["failures"], detail=detail)
+
+
+def _chain_grid(d, ranges, resolution, stretch) -> list:
+    """The chain's node values per coordinate (offsets from x*), checked."""
+    if len(ranges) != d or len(resolution) != d:
+        raise ModelError(f"markov chain: {d} coordinates need as many ranges and resolutions, got "
                          f"{len(ranges)} and {len(resolution)}")
     for n in resolution:
         if int(n) < 2:
             raise ModelError(f"markov chain: resolution must be >= 2 nodes per coordinate, got {n}")
-    if stretch > 0:
-        if any(not lo < 0 < hi for lo, hi in ranges):
-            raise ModelError(f"markov chain: a stretched grid needs lo < 0 < hi, got {list(ranges)}")
-        grid = []
-        for (lo, hi), n in zip(ranges, resolution):
-            u = np.sinh(stretch * np.linspace(-1, 1, int(n))) / math.sinh(stretch)
-            grid.append(np.where(u < 0, -lo * u, hi * u))
-    else:
-        grid = [np.linspace(lo, hi, int(n)) for (lo, hi), n in zip(ranges, resolution)]
+    if not stretch > 0:
+        return [np.linspace(lo, hi, int(n)) for (lo, hi), n in zip(ranges, resolution)]
+    if any(not lo < 0 < hi for lo, hi in ranges):
+        raise ModelError(f"markov chain: a stretched grid needs lo < 0 < hi, got {list(ranges)}")
+    grid = []
+    for (lo, hi), n in zip(ranges, resolution):
+        u = np.sinh(stretch * np.linspace(-1, 1, int(n))) / math.sinh(stretch)
+        grid.append(np.where(u < 0, -lo * u, hi * u))
+    return grid
+
+
+def _explore(P, x_star, V, grid, complete, es, pe, w0, map) -> dict:
+    """The transitions of every node the chain reaches from x* (walked in waves through
+    ``map``): sparse entries (rows, cols, vals), per node the failure and leak probability."""
     shape = [len(g) for g in grid]
-    n_nodes = int(np.prod(shape))
-    es, pe = terrain_bins(sigma, n_terrain) if sigma > 0 else (np.zeros(1), np.ones(1))
-    from scipy import sparse
+    Vp = np.linalg.pinv(V.T)                 # z = Vp (x - x*)
 
     def node_state(flat):
         z = np.array([g[k] for g, k in zip(grid, np.unravel_index(flat, shape))])
         x = x_star + V.T @ z
         return complete(x) if complete else x
 
-    rows, cols, vals = [], [], []
-    fail, leak = {}, {}
-    failures: dict = {}
-    w0 = _weights(grid, np.zeros(len(grid)))
-    if w0 is None:
-        raise ModelError("markov chain: the fixed point lies outside the grid (ranges must contain 0)")
+    ch = {"rows": [], "cols": [], "vals": [], "fail": {}, "leak": {}, "failures": {}, "waves": 0}
     seen = set(w0[0])
     frontier = sorted(seen)
-    waves = 0
-    while frontier:                       # walk only the nodes the chain reaches from x*
-        waves += 1
+    while frontier:
+        ch["waves"] += 1
         new = []
         for i, out in map(_transition, [(P, i, node_state(i), es) for i in frontier]):
-            fail[i] = leak[i] = 0.0
+            ch["fail"][i] = ch["leak"][i] = 0.0
             for j, x_end, code in out:
                 if x_end is None:
-                    fail[i] += pe[j]
-                    failures[code] = failures.get(code, 0) + 1
+                    ch["fail"][i] += pe[j]
+                    ch["failures"][code] = ch["failures"].get(code, 0) + 1
                     continue
                 wts = _weights(grid, Vp @ (np.asarray(x_end) - x_star))
                 if wts is None:
-                    leak[i] += pe[j]
+                    ch["leak"][i] += pe[j]
                     continue
                 for c, w in zip(*wts):
-                    rows.append(i)
-                    cols.append(c)
-                    vals.append(pe[j] * w)
+                    ch["rows"].append(i)
+                    ch["cols"].append(c)
+                    ch["vals"].append(pe[j] * w)
                     if c not in seen:
                         seen.add(c)
                         new.append(c)
         frontier = sorted(new)
-    walked = {node: k for k, node in enumerate(sorted(fail))}      # the chain on the walked nodes
+    return ch
+
+
+def _solve(ch, w0):
+    """(mean from x*, probability of ending by leaving the grid, lambda2) of the chain."""
+    from scipy import sparse
+    from scipy.sparse.linalg import ArpackNoConvergence, eigs, spsolve
+    walked = {node: k for k, node in enumerate(sorted(ch["leak"]))}
     n = len(walked)
-    Q = sparse.csr_matrix((vals, ([walked[r] for r in rows], [walked[c] for c in cols])), shape=(n, n))
-    from scipy.sparse.linalg import spsolve, eigs
+    Q = sparse.csr_matrix((ch["vals"], ([walked[r] for r in ch["rows"]], [walked[c] for c in ch["cols"]])),
+                          shape=(n, n))
     A = sparse.identity(n, format="csc") - Q.tocsc()
     N = np.atleast_1d(spsolve(A, Q @ np.ones(n)))
-    mean = float(sum(w * N[walked[c]] for c, w in zip(*w0)))
     lv = np.zeros(n)
     for node, k in walked.items():
-        lv[k] = leak[node]
-    ends_by_leak = float(sum(w * np.atleast_1d(spsolve(A, lv))[walked[c]] for c, w in zip(*w0)))
+        lv[k] = ch["leak"][node]
+    Lk = np.atleast_1d(spsolve(A, lv))
+    mean = float(sum(w * N[walked[c]] for c, w in zip(*w0)))
+    ends_by_leak = float(sum(w * Lk[walked[c]] for c, w in zip(*w0)))
     try:
         lam = float(np.max(np.abs(np.linalg.eigvals(Q.toarray())))) if n <= 400 else \
             float(np.max(np.abs(eigs(Q, k=1, which="LM", return_eigenvectors=False))))
-    except Exception as err:         # ARPACK non-convergence: report unknown, keep the solve
-        lam, lam_err = float("nan"), str(err)
-    else:
-        lam_err = None
-    detail = {"coords": list(coords), "ranges": [list(map_float(r)) for r in ranges],
-              "resolution": [int(n) for n in resolution], "stretch": stretch, "n_terrain": int(n_terrain), "tail_sigma": TAIL,
-              "lambda2": lam, "metastable_mean": (lam / (1 - lam)) if lam < 1 else float("inf"),
-              "leak_at_x_star": float(sum(w * leak[c] for c, w in zip(*w0))),
-              "ends_by_leaving_grid": ends_by_leak,
-              "max_leak": float(max(leak.values())), "nodes_walked": len(fail), "nodes": n_nodes,
-              "waves": waves, "transitions": len(fail) * len(es), "formula":
-              "mean = w*^T N, (I - Q) N = Q 1"}
-    if lam_err:
-        detail["lambda2_error"] = lam_err
-    return MFPTResult(sigma=sigma, mean=mean, stderr=None, n_walks=0, censored=0, method="markov_chain",
-                      failures=failures, detail=detail)
-
-
-def map_float(r):
-    """A (lo, hi) range as a pair of floats.
-
-    Parameters
-    ----------
-    r : sequence of float
-        ``(lo, hi)``.
-
-    Returns
-    -------
-    tuple of float
-        ``(float(lo), float(hi))``.
-    """
-    return (float(r[0]), float(r[1]))
+    except ArpackNoConvergence:           # reported as unknown; the solve stands
+        lam = float("nan")
+    return mean, ends_by_leak, lam
 
 
 def _coord_indices(coords) -> list:
