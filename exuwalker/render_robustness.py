@@ -11,10 +11,9 @@ import numpy as np
 __all__ = ["robustness_maps", "best_designs", "MEASURE_LABELS"]
 
 #: colour-bar labels (units) of the measures; scale factors to the plotted unit
-MEASURE_LABELS = {"d_max": ("step-down tolerance d_max [mm]", 1e3), "u_max": ("step-up tolerance u_max [mm]", 1e3),
-                  "I_max": ("push tolerance I_max [N s]", 1.0), "I_min": ("push tolerance I_min [N s]", 1.0),
-                  "gsn": ("gait sensitivity norm (step time) [s/m]", 1.0),
-                  "gsn_step_length": ("gait sensitivity norm (step length) [m/m]", 1.0)}
+MEASURE_LABELS = {"d_max": ("step down d_max [mm]", 1e3), "u_max": ("step up u_max [mm]", 1e3),
+                  "I_max": ("push I_max [N s]", 1.0), "I_min": ("push I_min [N s]", 1.0),
+                  "gsn": ("GSN, step time [s/m]", 1.0), "gsn_step_length": ("GSN, step length [m/m]", 1.0)}
 
 #: measures for which smaller is more robust (the GSN: less sensitivity); I_min: more negative
 SMALLER_IS_BETTER = {"gsn", "gsn_step_length", "I_min"}
@@ -42,7 +41,7 @@ def robustness_maps(panels, measure: str, out_png, ncols: int = 4, title=None, d
     from .render import NOMINAL_COLOR, _edges, _label_panel, _log_axis, _panel_grid, _save
     label, scale = MEASURE_LABELS[measure]
     panels = [P for P in panels if "robustness" in P]
-    fig, axes, ncols, nrows = _panel_grid(len(panels), ncols, 2.8)
+    fig, axes, ncols, nrows = _panel_grid(len(panels), ncols, 3.2)
     allv = np.concatenate([np.ravel(P["robustness"][measure]) for P in panels]) * scale
     finite = allv[np.isfinite(allv)]
     vmin, vmax = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
@@ -68,7 +67,9 @@ def robustness_maps(panels, measure: str, out_png, ncols: int = 4, title=None, d
         if nv is not None and ns is not None:
             ax.plot([nv], [ns], "s", color=NOMINAL_COLOR, ms=6, mec="white", mew=0.8, zorder=5)
         _label_panel(ax, k, ncols, P.get("label", P.get("name", "")), P.get("name", ""))
-    if mesh is not None:
-        fig.colorbar(mesh, ax=list(np.ravel(axes)), shrink=0.8, label=label)
     fig.suptitle(title or f"{label}\n(star: the most robust design at each slope)", fontsize=9)
+    top = 1.0 - 0.45 / fig.get_figheight()         # room for the two-line title
+    fig.tight_layout(rect=(0, 0, 0.88, top))
+    if mesh is not None:
+        fig.colorbar(mesh, cax=fig.add_axes([0.9, 0.2, 0.015, top - 0.3]), label=label)
     return _save(fig, out_png, dpi=dpi)

@@ -9,5 +9,5 @@ sweeps:
   - {parameter: thigh.com,    values: [0.12, 0.1375, 0.155]}
 slopes: {start_deg: -2.4, stop_deg: -2.8, step_deg: 0.4}
 search: {substeps: 2}
-robustness: {measures: [d_max, gsn], rel_tol: 0.02, scan_points: 0, recheck: false}
+robustness: {measures: [d_max, gsn], rel_tol: 0.005, scan_points: 0, recheck: false}
 output: ../results/robustness_nominal
