@@ -125,3 +125,12 @@ def test_bad_input(compass):
         disturbed_walk(P, xs, None, n_steps=0)
     with pytest.raises(TypeError):
         disturbed_walk(P, xs, [0.01])
+
+
+def test_gsn_falls_back_to_a_smaller_step(compass):
+    """A difference step beyond d_max (20 mm against the compass gait's 14.4 mm): the walk
+    with +e fails, the norm is taken at e / 10 and says so in its step."""
+    _, P, xs = compass
+    G = gait_sensitivity_norm(P, xs, GSNOptions(step=0.02))
+    assert G.step == pytest.approx(0.002) and G.gsn is not None
+    assert G.gsn == pytest.approx(G.gsn_linearized, rel=0.05)

@@ -24,6 +24,7 @@ References
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from contextlib import nullcontext
 from dataclasses import dataclass, field
@@ -313,6 +314,12 @@ def gait_sensitivity_norm(step_map, x_star, options: GSNOptions = GSNOptions(), 
         n_lin = max(_norm(lT, o.term_tol)[1], _norm(lL, o.term_tol)[1])
         n = min(o.max_steps, n_lin + 4)
     full, half, why = gsn_differences(step_map, x_star, o, map_, walk_task, n)
+    if why and not why_lin:
+        # a gait that does not survive a step of e (d_max < e): once more at e / 10
+        o = dataclasses.replace(o, step=0.1 * o.step)
+        g.step = o.step
+        full, half, why2 = gsn_differences(step_map, x_star, o, map_, walk_task, n)
+        why = f"{why2} (and at {10 * o.step:g} m: {why})" if why2 else ""
     if why:
         g.reason = why
     else:
