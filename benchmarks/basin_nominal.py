@@ -9,10 +9,13 @@ theta2_dot) +-0.5 rad/s about the fixed point, cells in rows on a process pool o
 --walks rough-terrain walks (exuwalker.analysis.rough_terrain, cap 200 heel strikes) at
 --sigma [m]. Wall times, cells per second, steps walked; where --resolution is below 41 the
 41 x 41 time is extrapolated by the cell count (cells differ in cost: early failures are cheap,
-converging cells walk ~10-50 steps; the extrapolation assumes the same mix).
+converging cells walk ~10-50 steps; the extrapolation assumes the same mix). The load average
+is recorded: on a shared machine the wall times scale with it; the CPU time per step of the
+map (measured in this process) times the steps walked gives the time on idle cores.
 """
 import argparse
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -27,6 +30,15 @@ from exuwalker.cli import _gait  # noqa: E402
 from exuwalker.exudyn import make_step_map  # noqa: E402
 from exuwalker.io import write_json  # noqa: E402
 from exuwalker.walker.params import load_model  # noqa: E402
+
+
+def cpu_per_step(P, x, n=5):
+    """CPU seconds per step of P walking n steps from x in this process (the machine's load
+    does not enter, unlike the wall times)."""
+    t = time.process_time()
+    for _ in range(n):
+        x = P(x, record=False).x_end
+    return (time.process_time() - t) / n
 
 
 def pool_map(workers):
@@ -55,7 +67,8 @@ def main():
     P, g = _gait(p)
     assert g.converged, g.reason
     res = {"model": Path(a.model).name, "fixed_point": g.fixed_point.tolist(), "stability": g.stability,
-           "gait_s": time.perf_counter() - t0, "workers": a.workers}
+           "gait_s": time.perf_counter() - t0, "workers": a.workers, "cpus": os.cpu_count(),
+           "load_average_at_start": os.getloadavg(), "cpu_s_per_step": cpu_per_step(P, g.fixed_point)}
     P = FactoryStepMap(MapFactory(make_step_map, (p,)))
     map_, ex = pool_map(a.workers)
     try:
@@ -66,7 +79,9 @@ def main():
         wall = time.perf_counter() - t0
         res["basin"] = {**b.to_dict(), "wall_s": wall, "cells": n * n, "steps_walked": int(b.steps.sum()),
                         "s_per_cell": wall / (n * n),
-                        "extrapolated_41x41_s": wall * 41 * 41 / (n * n)}
+                        "extrapolated_41x41_s": wall * 41 * 41 / (n * n),
+                        # the same mix of cells on two otherwise idle cores: CPU per step x steps / 2
+                        "estimated_41x41_idle_2_cores_s": res["cpu_s_per_step"] * b.steps.sum() * 41 * 41 / (n * n) / 2}
         print(f"basin {n}x{n}: {wall:.1f} s on {a.workers} workers, converged {b.converged_fraction:.3f}, "
               f"{b.counts()}, {int(b.steps.sum())} steps; 41x41 extrapolated {wall * 41 * 41 / (n * n):.0f} s",
               flush=True)
@@ -85,6 +100,7 @@ def main():
     finally:
         if ex is not None:
             ex.close()
+    res["load_average_at_end"] = os.getloadavg()
     write_json(a.out, res)
     return 0
 
