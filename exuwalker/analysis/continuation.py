@@ -22,7 +22,8 @@ import numpy as np
 
 from ..hybrid.stepmap import capability
 from ..hybrid.results import StepResult
-from .shooting import GaitResult, _freeze_through, find_fixed_point
+from .error_estimates import _freeze_through
+from .shooting import GaitResult, find_fixed_point
 
 __all__ = ["BranchPoint", "continue_branch", "SlopeFrameMap"]
 

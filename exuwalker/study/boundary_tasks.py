@@ -64,7 +64,7 @@ def _predict(slope, warm, behind=None):
 
 def _estimator(map_at, spec):
     """estimate(point) -> error_estimate dict of a stable gait found by the evaluator."""
-    from ..analysis.shooting import estimate_errors
+    from ..analysis.error_estimates import estimate_errors
 
     def estimate(pt):
         check_interrupt()

@@ -11,7 +11,7 @@ import pytest
 
 from conftest import ROOT
 from exuwalker.analysis.metrics import gait_metrics
-from exuwalker.analysis.shooting import jacobian, multipliers
+from exuwalker.analysis.jacobians import jacobian, multipliers
 from exuwalker.walker.params import load_model
 from exuwalker.reference import ReferenceWalker
 

@@ -153,7 +153,7 @@ def test_a_jacobian_spoilt_by_a_jump_of_the_map_is_caught_and_differenced_again(
     forward difference of column 0 at 1e-5 (|lambda| comes out far from 1.2); the check of
     the leading eigenpair along its eigenvector catches it and the difference at 1e-6 (which
     does not reach the jump) gives 1.2; with the jump within 1e-7 stability is unknown."""
-    from exuwalker.analysis.shooting import checked_jacobian, eigenpair_residual, jacobian, multipliers
+    from exuwalker.analysis.jacobians import checked_jacobian, eigenpair_residual, jacobian, multipliers
     rng = np.random.default_rng(3)
     Q = np.linalg.qr(rng.normal(size=(8, 8)))[0]
     A = Q @ np.diag([1.2, 0.5, 0.4, 0.3, 0.2, 0.1, 0.05, 0.0]) @ Q.T
