@@ -47,7 +47,7 @@ is a fall. A fall is also the hip below ``fall_height`` L or moving backwards; a
 force < 0 is ``stance_liftoff``; no heel strike within ``max_step_time`` is
 ``no_heel_strike``. The push (``disturbance.push_impulse`` I over ``push_duration`` D): F =
 I / D along +x on the hip from the first instant its along-slope offset from the stance contact
-is 0 (phi1 = 0), for D or until the heel strike.
+is 0 (phi1 = 0; from the start if it is >= 0 there), for D or until the heel strike.
 
 Integration: classical fixed-step Runge-Kutta (RK4, compiled with numba), every event located
 by regula falsi (Illinois) on a partial RK4 step from the step before it, the push switched on
@@ -232,6 +232,8 @@ def _step(kind, par, y0, e, F, dur, h, t_max, hs_min, fall_frac):
     armed = _gap(L, y, e) > LIFT_TOL
     on, started = False, False
     t_on, t_off = -1.0, 0.0
+    if F != 0.0 and _hip_x(L, y) >= 0:        # the hip already over (or past) the contact
+        on, started, t_on, t_off = True, True, 0.0, dur
     post = np.zeros(2)
     while t < t_max:
         hh = h

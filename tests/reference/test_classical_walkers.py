@@ -98,3 +98,11 @@ def test_step_levels_equal_one_call_per_level(compass):
         if r.ok:
             assert np.array_equal(r.x_end, one.x_end) and r.period == one.period
     assert any(r.ok for r in fan) and not all(r.ok for r in fan)
+
+
+def test_push_from_the_start_when_the_hip_is_already_over_the_contact(compass):
+    W, xs, p = compass
+    x = xs.copy()
+    x[0], x[2] = W.slope - 0.01, W.slope + 0.01          # stance leg 0.01 rad past the normal
+    assert W(x, disturbance=Disturbance(push_impulse=1.0)).info["push_start"] == 0.0
+    assert W(x).info["push_start"] is None
