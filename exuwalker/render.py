@@ -797,5 +797,12 @@ def render_study(out, png=None, ncols: int = 4, dpi: int = 110) -> list[Path]:
         summary["robustness_best"] = {P["name"]: {meas: [dict(slope_deg=sl, value=v, measure=r)
                                                          for sl, v, r in best_designs(P, meas)]
                                                   for meas in measures} for P in m["panels"]}
+    for mp in m["maps"] if m["spec"].robustness is not None else []:     # 2-D sweeps
+        from .render_robustness import MEASURE_LABELS
+        for meas, Z in mp["robustness"].items():
+            label, scale = MEASURE_LABELS[meas]
+            files.append(map_2d(mp["x"], mp["y"], Z * scale, mp["xlabel"], mp["ylabel"],
+                                f"{label}, most robust slope", out / f"{mp['name']}_{meas}.png",
+                                xlog=mp["xlog"], ylog=mp["ylog"], mark=mp["mark"], dpi=dpi))
     files.append(write_json(out / "summary.json", summary))
     return files

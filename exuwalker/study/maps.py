@@ -129,6 +129,18 @@ def robustness_arrays(recs, n_slopes: int, measures) -> dict:
     return out
 
 
+def _best_over_slopes(a, measure):
+    """Per row of a (cells, slopes) array of a robustness measure: its most robust value over
+    the slopes (the smallest for the GSN and I_min, else the largest; NaN where none)."""
+    from ..render_robustness import SMALLER_IS_BETTER
+    a = np.asarray(a, float)
+    out = np.full(a.shape[0], np.nan)
+    have = ~np.all(np.isnan(a), axis=1)
+    if np.any(have):
+        out[have] = (np.nanmin if measure in SMALLER_IS_BETTER else np.nanmax)(a[have], axis=1)
+    return out
+
+
 def study_maps(out) -> dict:
     """Panels (for render.design_maps), 2-D maps (for render.map_2d) and a summary (stable
     windows per value: ``failed`` the task failed, ``missing`` it has not been computed) of a
@@ -178,6 +190,10 @@ def study_maps(out) -> dict:
                                  else "stable slope window width [deg]"),
                          xlog=xi["log"], ylog=yi["log"], mark=(xi["nominal"], yi["nominal"]),
                          name=f"map2d_{i:02d}_{g.x.parameter.replace('.', '_')}_{g.y.parameter.replace('.', '_')}"))
+        if spec.robustness is not None:         # the most robust slope's measure per cell
+            recs = [by_pos.get(("grid2d", i, (j, k))) for j in range(len(xs)) for k in range(len(ys))]
+            R = robustness_arrays(recs, len(slopes), spec.robustness.measures)
+            maps[-1]["robustness"] = {m: _best_over_slopes(a, m).reshape(len(xs), len(ys)) for m, a in R.items()}
     bnd = None
     if spec.method == "boundaries":
         f = out / "boundaries.json"

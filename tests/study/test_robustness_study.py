@@ -75,3 +75,29 @@ def test_bad_robustness_settings(tmp_path, capsys, robustness, extra, names):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and names in err[0], err
     assert not (tmp_path / "out" / "points.csv").exists()
+
+
+def test_grid2d_robustness_map(tmp_path):
+    f = tmp_path / "g.yaml"
+    f.write_text(f"""name: cg_grid
+model: {CG}
+sweeps: []
+grid2d:
+  - x: {{parameter: hip.mass, values: [10.0, 12.0]}}
+    y: {{parameter: thigh.mass, values: [2.5]}}
+slopes: {{start_deg: -3.0, stop_deg: -3.5, step_deg: 0.5}}
+search: {{substeps: 1}}
+robustness: {{measures: [d_max], rel_tol: 0.05, recheck: false}}
+output: {tmp_path / 'out'}
+""")
+    assert main(["study", str(f), "--workers", "1", "--no-progress"]) == 0
+    out = tmp_path / "out"
+    rows = list(csv.DictReader((out / "points.csv").open()))
+    assert len(rows) == 4 and all(float(r["d_max"]) > 0 for r in rows)
+    assert main(["render-study", str(out)]) == 0
+    (png,) = out.glob("map2d_00_*_d_max.png")
+    assert png.stat().st_size > 1000
+    from exuwalker.study.maps import study_maps
+    Z = study_maps(out)["maps"][0]["robustness"]["d_max"]
+    for j, mass in enumerate((10.0, 12.0)):
+        assert Z[j, 0] == max(float(r["d_max"]) for r in rows if float(r["value1"]) == mass)
