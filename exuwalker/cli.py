@@ -23,6 +23,7 @@ value and exit status 2, before any computation: ``exuwalker: <file>: <field> <p
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
@@ -93,7 +94,11 @@ class _Parser(argparse.ArgumentParser):
     """argparse with errors in one line (no usage block): ``exuwalker simulate: argument
     --steps: must be an integer >= 1, got '0'``."""
 
+    #: the last error's line (for --json's error object)
+    last_error = ""
+
     def error(self, message):
+        _Parser.last_error = f"{self.prog}: {message}"
         self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
 
 
@@ -119,6 +124,8 @@ def resolve_model(arg: str) -> Path:
     """A MODEL argument: an existing file, else the name of a shipped model (``nominal`` or
     ``nominal.yaml``); else a one-line ModelError."""
     from .api.models import resolve_model as _resolve
+    if not str(arg).strip():
+        raise ModelError(f"MODEL must name a model file or a shipped model (exuwalker models), got {str(arg)!r}")
     return _resolve(arg)
 
 
@@ -138,7 +145,10 @@ def _writable_ancestor(folder: Path, flag: str, arg) -> None:
 
 
 def out_dir(arg, flag: str = "--out") -> Path:
-    """An output folder argument, checked before any work: not an existing file, writable."""
+    """An output folder argument, checked before any work: not empty, not an existing file,
+    writable."""
+    if not str(arg).strip():
+        raise ModelError(f"{flag} must name a folder, got {str(arg)!r}")
     path = Path(arg)
     if path.exists() and not path.is_dir():
         raise ModelError(f"{flag} {arg}: exists and is not a folder")
@@ -149,6 +159,8 @@ def out_dir(arg, flag: str = "--out") -> Path:
 def out_file(arg, flag: str, types) -> Path:
     """An output file argument, checked before any work: a known file type (``types``, suffixes
     with the dot), not a folder, in a writable folder."""
+    if not str(arg).strip():
+        raise ModelError(f"{flag} must name a file ({', '.join(types)}), got {str(arg)!r}")
     path = Path(arg)
     if path.suffix.lower() not in types:
         raise ModelError(f"{flag} {arg}: unknown file type {path.suffix or '(no extension)'}; "
@@ -224,19 +236,25 @@ class TrajectoryWriter:
         """Append one step's samples (a results.Trajectory)."""
         gap = tr.gap if tr.gap is not None else np.zeros((len(tr.t), 2))
         rows = np.column_stack([tr.t, tr.q, tr.qd, tr.force, tr.contact_x, tr.energy])
-        np.savetxt(self._csv, rows, delimiter=",", fmt="%.10g")
-        self._csv.flush()
-        np.column_stack([rows, gap]).astype("<f8").tofile(self._bin)
-        self._bin.flush()
+        try:
+            np.savetxt(self._csv, rows, delimiter=",", fmt="%.10g")
+            self._csv.flush()
+            np.column_stack([rows, gap]).astype("<f8").tofile(self._bin)
+            self._bin.flush()
+        except OSError as err:              # disk full, file-size limit: name the file written
+            raise OSError(err.errno, err.strerror, str(self.folder / "trajectory.csv")) from err
         self.rows += len(rows)
 
     def finish(self) -> list:
         """Publish trajectory.csv and trajectory.npz; returns their paths."""
         from .io import save_npz
-        for f in (self._csv, self._bin):
-            f.flush()
-            os.fsync(f.fileno())
-            f.close()
+        try:
+            for f in (self._csv, self._bin):
+                f.flush()
+                os.fsync(f.fileno())
+                f.close()
+        except OSError as err:
+            raise OSError(err.errno, err.strerror, str(self.folder / "trajectory.csv")) from err
         csv_path, npz_path = self.folder / "trajectory.csv", self.folder / "trajectory.npz"
         n = len(TRAJECTORY_COLUMNS) + 2
         a = (np.memmap(self._bin_tmp, dtype="<f8", mode="r", shape=(self.rows, n)) if self.rows
@@ -251,7 +269,8 @@ class TrajectoryWriter:
 
     def discard(self) -> None:
         for f, tmp in ((self._csv, self._csv_tmp), (self._bin, self._bin_tmp)):
-            f.close()
+            with contextlib.suppress(OSError):      # closing flushes: it fails again on a full disk
+                f.close()
             if os.path.exists(tmp):
                 os.unlink(tmp)
 
@@ -262,7 +281,8 @@ def cmd_simulate(args):
     from .io import write_json
     p = _load(args)
     x0 = _need_x0(p)
-    folder = out_dir(args.out) if args.out else None
+    folder = out_dir(args.out) if args.out is not None else None
+    created = folder is not None and not folder.exists()     # removed again if it stays empty
     P = make_step_map(p)
     log = sys.stderr if args.json else sys.stdout        # --json: stdout holds the JSON only
     print(f"{p.name}: formulation {formulation_line(p)}", file=log, flush=True)
@@ -289,11 +309,19 @@ def cmd_simulate(args):
         if writer is not None:
             files = writer.finish()
             writer = None
+            published = list(files)                          # removed again if what follows fails
             files.append(write_json(folder / "simulation.json", out))
+            published = []
             out["files"] = [str(f) for f in files]
     except BaseException:
         if writer is not None:
             writer.discard()
+        for f in locals().get("published") or ():         # nothing partial: all three files or none
+            with contextlib.suppress(OSError):
+                os.unlink(f)
+        if created:
+            with contextlib.suppress(OSError):
+                folder.rmdir()                              # only if empty
         raise
     if args.json:
         print(json.dumps(out, indent=2))
@@ -310,7 +338,11 @@ def _gait(p):
     from .analysis.shooting import find_fixed_point
     x0 = _need_x0(p)
     P = make_step_map(p)
-    return P, find_fixed_point(P, x0)
+    g = find_fixed_point(P, x0)
+    if g.converged and g.jacobian is not None:
+        from .analysis.shooting import noise_floor
+        g.noise_floor = noise_floor(P, g.fixed_point, g.jacobian, g.period_k)
+    return P, g
 
 
 def formulation_line(p) -> str:
@@ -331,7 +363,8 @@ def print_gait(g, p):
     if e:
         print(f"estimated error: fixed point {e['fixed_point']:.1e} (rad, rad/s), "
               f"leading multiplier {e['multipliers']:.1e} (step map {e['step']:.1e})")
-    if g.fixed_point is not None:
+    print(_residual_line(g))
+    if g.converged and g.fixed_point is not None:      # a failed solve's last iterate is no fixed point
         print("fixed point x* (eq. 6, rad, rad/s):")
         for n, v in zip(STATE_NAMES, g.fixed_point):
             print(f"  {n:11s} {v: .9f}")
@@ -349,13 +382,32 @@ def print_gait(g, p):
         print("events: " + _fmt_events(g.step.events))
 
 
+def _residual_line(g) -> str:
+    """|P(x) - x| against the rule (exuwalker.analysis.shooting.ACCEPT_TOL) and the noise floor."""
+    from .analysis.shooting import ACCEPT_TOL, ShootingOptions
+    floor = ("" if g.noise_floor is None else f"; the step map's noise floor there {g.noise_floor:.1e}")
+    if g.residual != g.residual:
+        return f"residual |P(x)-x|: none (no Newton iteration: {g.reason or 'no gait'})"
+    return (f"residual |P(x)-x| = {g.residual:.2e} after {g.iterations} iterations (converged below tol "
+            f"{ShootingOptions().tol:g}, or where Newton stalls below {ACCEPT_TOL:g}){floor}")
+
+
+def _gait_json(g, p) -> dict:
+    """The gait as JSON; without a gait ``fixed_point`` is null and Newton's last iterate is
+    ``last_iterate``."""
+    d = g.to_dict(slope_deg=math.degrees(p.slope))
+    if not g.converged:
+        d["last_iterate"], d["fixed_point"] = d.get("fixed_point"), None
+    return d
+
+
 def cmd_gait(args):
     p = _load(args)
     t0 = time.perf_counter()
     P, g = _gait(p)
     wall = time.perf_counter() - t0
     if args.json:
-        d = g.to_dict(slope_deg=math.degrees(p.slope))
+        d = _gait_json(g, p)
         d["formulation"] = formulation_line(p)
         d["wall_time_s"] = wall
         print(json.dumps(d, indent=2))
@@ -401,12 +453,12 @@ def render_outputs(p, x_star, frames=None, phase=None, gif=None, steps=10):
 
 
 def cmd_render(args):
-    if not (args.frames or args.phase or args.gif):
+    if args.frames is None and args.phase is None and args.gif is None:
         raise ModelError("render: give --frames FILE, --phase FILE or --gif FILE")
     p = _load(args)
-    frames = out_file(args.frames, "--frames", FIGURE_TYPES) if args.frames else None
-    phase = out_file(args.phase, "--phase", FIGURE_TYPES) if args.phase else None
-    gif = out_file(args.gif, "--gif", ANIMATION_TYPES) if args.gif else None
+    frames = out_file(args.frames, "--frames", FIGURE_TYPES) if args.frames is not None else None
+    phase = out_file(args.phase, "--phase", FIGURE_TYPES) if args.phase is not None else None
+    gif = out_file(args.gif, "--gif", ANIMATION_TYPES) if args.gif is not None else None
     x0 = _need_x0(p)
     if not args.no_solve:
         _, g = _gait(p)
@@ -448,7 +500,7 @@ def cmd_validate(args):
                                  "formulation has no compliant contact)")
     p = _load(args)
     _need_x0(p)
-    folder = out_dir(args.out) if args.out else None
+    folder = out_dir(args.out) if args.out is not None else None
     if args.against != "reference":
         from .engines.mujoco_walker import mujoco_available
         if not mujoco_available():
@@ -523,6 +575,10 @@ def cmd_study(args):
         raise ModelError(f"--workers must be >= 1, got {args.workers}")
     if args.out is not None and not args.out.strip():
         raise ModelError(f"--out must name a folder, got {args.out!r}")
+    if args.scheduler is not None and not args.scheduler.strip():
+        raise ModelError(f"--scheduler must be a Dask scheduler address (host:port) or 'local', got {args.scheduler!r}")
+    if not str(args.study).strip():
+        raise ModelError(f"STUDY must name a study file or a shipped study (exuwalker studies), got {args.study!r}")
     st = load_study(args.study)
     out = Path(args.out) if args.out is not None else st.output
     n = args.workers
@@ -552,7 +608,9 @@ def cmd_study(args):
 
 def cmd_render_study(args):
     from .render import render_study
-    png = out_file(args.png, "--png", FIGURE_TYPES) if args.png else None
+    if not str(args.out_dir).strip():
+        raise ModelError(f"OUT_DIR must name a study results folder, got {args.out_dir!r}")
+    png = out_file(args.png, "--png", FIGURE_TYPES) if args.png is not None else None
     for f in render_study(args.out_dir, png=png):
         print(f"wrote {f}")
     return 0
@@ -665,22 +723,18 @@ def main(argv=None):
     try:
         args = ap.parse_args(argv)
     except SystemExit as e:                  # argparse: --help, or a one-line error (exit 2)
+        from .cli_exit import json_requested
+        if e.code and json_requested(sys.argv[1:] if argv is None else argv):
+            print(json.dumps({"error": _Parser.last_error or "invalid arguments", "exit_status": e.code}))
         return e.code
     if args.cmd is None:                     # no command: what there is to run
         sys.stderr.write(ap.format_help())
         return 2
-    # a Ctrl-C is a KeyboardInterrupt everywhere; inside Exudyn's solver, which can swallow it,
-    # exuwalker.exudyn.system.solve_steps records the signal and raises it after Exudyn returns
-    try:
-        return args.func(args)
-    except ModelError as err:
-        print(f"exuwalker: {err}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("exuwalker: interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:
-        return 0
+    # a Ctrl-C is a KeyboardInterrupt everywhere (SIGTERM takes the same path, exit 143); inside
+    # Exudyn's solver, which can swallow it, exuwalker.exudyn.system.solve_steps records the
+    # signal and raises it after Exudyn returns. Exit statuses: exuwalker.cli_exit
+    from .cli_exit import run_guarded
+    return run_guarded(args.func, args, bool(getattr(args, "json", False)), ModelError)
 
 
 if __name__ == "__main__":

@@ -26,11 +26,13 @@ def _atomic(path, write, suffix=""):
             os.fsync(f.fileno())
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as err:
         try:
             os.unlink(tmp)
         except OSError:
             pass
+        if isinstance(err, OSError) and not err.filename:     # name the file (disk full, size limit)
+            raise OSError(err.errno, err.strerror, str(path)) from err
         raise
     return path
 

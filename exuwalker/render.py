@@ -92,9 +92,11 @@ def _save(fig, out, writer=None, suffix=None, close=True, **kw):
         else:
             writer(tmp)
         _publish(tmp, out)
-    except BaseException:
+    except BaseException as err:
         if os.path.exists(tmp):
             os.unlink(tmp)
+        if isinstance(err, OSError) and not err.filename:     # disk full, size limit: name the file
+            raise OSError(err.errno, err.strerror, str(out)) from err
         raise
     finally:
         if close:

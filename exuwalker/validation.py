@@ -95,7 +95,11 @@ def validate_model(p, n_steps: int = 10, out_dir=None, perturb: float = 0.05, x0
         png = validation_overlay(A.t, A.q, B.t, B.q, labels=("Exudyn", "reference (scipy)"),
                                  out_png=out / "fig6_validation.png")
         rep["figure"] = str(png)
-        write_json(out / "validation.json", rep)
+        try:
+            write_json(out / "validation.json", rep)
+        except BaseException:
+            Path(png).unlink(missing_ok=True)          # nothing partial: the figure and its report or neither
+            raise
     return rep
 
 
@@ -159,7 +163,11 @@ def validate_against_engine(p, engine: str = "mujoco", n_steps: int = 10, out_di
                                  labels=("reference (rigid)", "MuJoCo (compliant)"),
                                  out_png=out / "fig6_independent_engine.png")
         rep["figure"] = str(png)
-        write_json(out / "validation_engine.json", rep)
+        try:
+            write_json(out / "validation_engine.json", rep)
+        except BaseException:
+            Path(png).unlink(missing_ok=True)          # nothing partial: the figure and its report or neither
+            raise
     return rep
 
 

@@ -31,7 +31,17 @@ from .jacobians import _iterate, checked_jacobian, jacobian, multipliers, tangen
 from .metrics import gait_metrics
 
 __all__ = ["GaitResult", "ShootingOptions", "find_fixed_point", "multipliers", "estimate_errors",
-           "find_period_two"]
+           "find_period_two", "noise_floor", "ACCEPT_TOL"]
+
+
+#: the one convergence rule of every gait solve (CLI, API, studies): Newton aims at ``tol``
+#: and a solve that stops decreasing |P^k(x) - x| (or runs out of iterations) below ACCEPT_TOL
+#: is a gait too, with the stall in its reason. Measured floors of the frozen error-controlled
+#: maps lie at 1e-12 .. 3e-7 (machine and design dependent: a hidden free-cap model stalled at
+#: 2.3e-9 on one machine and converged to 4e-12 on another); ACCEPT_TOL is ten times below the
+#: fixed points' integration error (~1e-5 at the default solver.tolerance), so that the verdict
+#: does not depend on where the floor lies on a machine
+ACCEPT_TOL = 1e-6
 
 
 @dataclass
@@ -74,6 +84,8 @@ class GaitResult:
         ``DP^k(x*)``.
     model : WalkerParams or None
         The model of the gait (set by :func:`exuwalker.find_gait`).
+    noise_floor : float or None
+        The step map's noise floor at ``x*`` (:func:`noise_floor`), where measured.
     """
     converged: bool
     fixed_point: Optional[np.ndarray] = None
@@ -89,6 +101,7 @@ class GaitResult:
     error_estimate: Optional[dict] = None
     stability: str = "no_gait"
     model: Optional[object] = field(default=None, repr=False, compare=False)
+    noise_floor: Optional[float] = None
 
     @property
     def period(self) -> float:
@@ -165,7 +178,8 @@ class GaitResult:
              "max_abs_multiplier": _plain(self.max_multiplier),
              "period": m.get("period"), "step_length": m.get("step_length"), "speed": m.get("speed"),
              "cot": m.get("cot"), "slope_deg": slope_deg, "reason": self.reason,
-             "residual": _plain(self.residual), "iterations": self.iterations, "period_k": self.period_k,
+             "residual": _plain(self.residual), "noise_floor": _plain(self.noise_floor),
+             "iterations": self.iterations, "period_k": self.period_k,
              "metrics": {k: _plain(v) for k, v in m.items()},
              "events": [e.to_dict() for e in self.step.events] if self.step is not None else []}
         return d
@@ -228,8 +242,10 @@ class ShootingOptions:
     error_estimate : bool
         Estimate the errors of the fixed point and the leading multiplier (maps with ``finer``).
     stall_tol : float or None
-        A Newton iteration that stops decreasing ``|P(x) - x|`` below it counts as converged
-        (the map's noise floor); None: only ``tol`` counts.
+        A Newton iteration that stops decreasing ``|P(x) - x|`` below it, or runs out of
+        iterations there, counts as converged (the map's noise floor), with the stall in the
+        reason; default :data:`ACCEPT_TOL`, the one rule of the CLI, the API and the studies;
+        None: only ``tol`` counts.
     """
     k: int = 1
     tol: float = 1e-9
@@ -239,7 +255,7 @@ class ShootingOptions:
     stability_eps: float = 1e-5
     record: bool = True
     error_estimate: bool = True
-    stall_tol: Optional[float] = None
+    stall_tol: Optional[float] = ACCEPT_TOL
 
 
 def find_fixed_point(P, x0, options: Optional[ShootingOptions] = None, *, jacobian0=None,
@@ -321,6 +337,29 @@ def find_fixed_point(P, x0, options: Optional[ShootingOptions] = None, *, jacobi
         return g
     with frozen(g.fixed_point, True) as r1:
         return stage_two(g.fixed_point, g.jacobian, r1)
+
+
+def noise_floor(P, x, J, k: int = 1, size: float = 1e-7, n: int = 2, seed: int = 0) -> Optional[float]:
+    """The step map's noise floor at ``x``: the largest departure from linearity,
+    ``|P^k(x + d) - P^k(x) - J d|`` (2-norm, rad and rad/s), over ``n`` random perturbations
+    ``d`` of norm ``size`` (seeded). The smooth map's curvature adds ~|P''| size^2 (~1e-14)
+    and a forward-difference ``J`` its error times ``size`` (~1e-10): floors below ~1e-10
+    read as ~1e-10. A residual |P(x) - x| below the floor cannot be asked for; the verdict's
+    rule (:data:`ACCEPT_TOL`) lies far above it. None if a perturbed step fails."""
+    x = np.asarray(x, float)
+    fx, _ = _iterate(P, x, k)
+    if fx is None:
+        return None
+    rng = np.random.default_rng(seed)
+    worst = 0.0
+    for _ in range(n):
+        d = rng.standard_normal(len(x))
+        d *= size / np.linalg.norm(d)
+        fd, _ = _iterate(P, x + d, k)
+        if fd is None:
+            return None
+        worst = max(worst, float(np.linalg.norm(fd - fx - np.asarray(J) @ d)))
+    return worst
 
 
 def shoot(P, x0, options: ShootingOptions = ShootingOptions(), *, jacobian0=None, first=None,
@@ -527,7 +566,10 @@ def find_period_two(P, x_star, multipliers_=None, jacobian_=None, delta: float =
         A converged solution with ``|P(x) - x| < min_separation`` is the period-one gait again
         and is rejected (reason "converged back to the period-one gait").
     **kw
-        Further options of :func:`find_fixed_point` (fields of :class:`ShootingOptions`).
+        Further options of :func:`find_fixed_point` (fields of :class:`ShootingOptions`);
+        ``stall_tol`` defaults to None here (the studies' rule for P^2: converged only below
+        ``tol``, measured P^2 residuals of Garcia's period-two gait 1e-9 where a stall rule
+        would stop at 1.8e-7).
 
     Returns
     -------
@@ -536,6 +578,7 @@ def find_period_two(P, x_star, multipliers_=None, jacobian_=None, delta: float =
         ``metrics["period"]`` the sum of both steps [s] (the other metrics are those of the
         first step), ``metrics["step_length_2"]`` the second step's length [m].
     """
+    kw.setdefault("stall_tol", None)
     x_star = np.asarray(x_star, float)
     J = jacobian_
     if J is None:

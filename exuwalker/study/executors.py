@@ -89,8 +89,10 @@ class SerialExecutor:
 
 # ----------------------------------------------------------------------------- process pool
 def _die_with_parent(parent_pid: int) -> None:
-    """Worker initializer: ignore SIGINT (the driver handles Ctrl-C), die when the driver dies."""
+    """Worker initializer: ignore SIGINT and SIGTERM (the driver handles both and kills the
+    workers), die when the driver dies."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     if sys.platform.startswith("linux"):
         with contextlib.suppress(OSError, AttributeError):
             import ctypes
@@ -124,16 +126,18 @@ def _alive(pid: int) -> bool:
 
 
 def _start_forkserver_sigint_blocked():
-    """Start the forkserver with SIGINT blocked (the mask is inherited through exec): a
-    Ctrl-C while it imports the model code stays pending there and is discarded when it
-    ignores SIGINT, instead of printing a traceback. In the driver the signal stays pending
+    """Start the forkserver with SIGINT and SIGTERM blocked (the mask is inherited through
+    exec, and by the workers it forks): a Ctrl-C while it imports the model code stays pending
+    there and is discarded when it ignores SIGINT, instead of printing a traceback; a SIGTERM
+    to the whole process group (``kill -- -PGID``, a session manager) does not kill the server
+    or the workers under the driver, which stops them as after a Ctrl-C. In the driver the signal stays pending
     only for the moment of the spawn and is delivered right after."""
     from multiprocessing import forkserver, resource_tracker
     if threading.current_thread() is not threading.main_thread():
         forkserver.ensure_running()
         return
     resource_tracker.ensure_running()   # first: it unblocks SIGINT after its own start (and ignores it)
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
     try:
         forkserver.ensure_running()
     finally:
@@ -231,13 +235,24 @@ class DaskExecutor:
     timeout) or ``"local"`` for a LocalCluster of ``workers`` processes."""
 
     def __init__(self, scheduler: str, workers=None):
-        from dask.distributed import Client, LocalCluster
+        try:
+            from dask.distributed import Client, LocalCluster
+        except ImportError as err:
+            raise ModelError(f"--scheduler {scheduler}: needs the optional extra 'cluster' (Dask): "
+                             f"pip install 'exuwalker[cluster]' ({err})") from None
         self.cluster = None
         if scheduler == "local":
-            self.cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
-                                        processes=True, dashboard_address=None)
-            self.client = Client(self.cluster)
-            self.client.register_plugin(_ignore_sigint_plugin())   # Ctrl-C is the driver's to handle
+            # the cluster starts as a whole (an interrupt half-way left its nannies starting
+            # and printed their tracebacks at exit); a Ctrl-C or SIGTERM stops right after
+            self.client = None
+            with _sigint_deferred() as hit:
+                self.cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
+                                            processes=True, dashboard_address=None)
+                self.client = Client(self.cluster)
+                self.client.register_plugin(_ignore_sigint_plugin())   # Ctrl-C is the driver's to handle
+            if hit:
+                self.close()
+                raise KeyboardInterrupt
             return
         try:
             with _quiet("distributed"):

@@ -9,6 +9,7 @@ from typing import Annotated, Any, Literal, Optional, Union
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError, model_validator
 
+from ..analysis.shooting import ACCEPT_TOL
 from ..walker.params import ModelError, format_validation_error
 
 __all__ = ["StudyFile", "Robustness", "Boundaries", "Range", "Axis", "Grid2D", "Slopes", "Search", "Record", "parse_study",
@@ -98,7 +99,7 @@ class Search(_Strict):
     3.2e-7 for l_bx = 0.03 m), and calling those gaits "no gait" split windows in two."""
     substeps: int = Field(default=4, ge=1, le=50)
     tol: float = Field(default=1e-7, gt=0)
-    stall_tol: float = Field(default=1e-6, gt=0)
+    stall_tol: float = Field(default=ACCEPT_TOL, gt=0)      # the CLI's and the API's rule too
     max_iter: int = Field(default=25, ge=1, le=1000)
     seed_max_iter: int = Field(default=12, ge=1, le=1000)
     stability: Literal["central", "forward", "tangent"] = "forward"   # multipliers' Jacobian (gait.shoot)

@@ -128,7 +128,8 @@ def test_newton_that_stalls_on_the_maps_noise_floor():
                           speed=0.1)
     x0 = np.full(8, 0.31)
     J = 0.5 * np.eye(8)                 # the smooth part's Jacobian (differences would see the noise)
-    strict = find_fixed_point(P, x0, tol=1e-7, stability=False, record=False, max_iter=15, jacobian0=J)
+    strict = find_fixed_point(P, x0, tol=1e-7, stability=False, record=False, max_iter=15, jacobian0=J,
+                              stall_tol=None)
     assert not strict.converged
     g = find_fixed_point(P, x0, tol=1e-7, stability=False, record=False, max_iter=15, jacobian0=J, stall_tol=1e-6)
     assert g.converged and "Newton stalled" in g.reason

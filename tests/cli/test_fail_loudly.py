@@ -36,10 +36,14 @@ def test_fixed_point_is_converged_only_below_the_asked_tolerance():
     0.5 * 0.25 |e0| = 1e-8: above the asked 1e-9, so not converged (it used to be accepted up
     to 1e-7)."""
     e0 = 8e-8 / np.sqrt(8) * np.ones(8)
-    g = find_fixed_point(_Contraction(), X_STAR + e0, tol=1e-9, max_iter=1, jacobian0=0.9 * np.eye(8))
+    g = find_fixed_point(_Contraction(), X_STAR + e0, tol=1e-9, max_iter=1, jacobian0=0.9 * np.eye(8),
+                         stall_tol=None)
     assert not g.converged and g.residual == pytest.approx(1e-8, rel=1e-6)
     assert "no convergence to 1e-09 after 1 iterations" in g.reason
     assert g.stable is None
+    # the default rule (ACCEPT_TOL, the studies' and the CLI's) accepts it and says so
+    g = find_fixed_point(_Contraction(), X_STAR + e0, tol=1e-9, max_iter=1, jacobian0=0.9 * np.eye(8))
+    assert g.converged and "accepted below 1e-06" in g.reason
     g = find_fixed_point(_Contraction(), X_STAR + e0, tol=1e-9)
     assert g.converged and g.residual < 1e-9
     assert g.stable is True and np.allclose(np.abs(g.multipliers), 0.5, atol=1e-6)
