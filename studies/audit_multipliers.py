@@ -1,8 +1,9 @@
 """Re-check the multipliers at the stable end of every located window of a finished
-``method: boundaries`` study with today's checked Jacobian (gait.checked_jacobian: the
-leading eigenpair verified along its eigenvector, differenced again at 1e-6 if it fails).
+``method: boundaries`` study with the checked forward-difference Jacobian (``ew.find_gait(...,
+stability="forward")``: the leading eigenpair verified along its eigenvector, differenced again
+at 1e-6 if it fails). Uses only the public API and runs from any folder.
 
-    python studies/audit_multipliers.py studies/fig7_nominal_boundaries.yaml results/fig7_nominal_boundaries \
+    python studies/audit_multipliers.py fig7_nominal_boundaries results/fig7_nominal_boundaries \
         [--types period_doubling,neimark_sacker,fold] [--sweeps hip.mass,...] [--json out.json]
 
 For each end of the chosen types (default: the stability boundaries), the gait stored as the
@@ -21,63 +22,68 @@ an end is. Costs ~10 walking steps per end, ~60 more per trend.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
+import math
 import sys
 from pathlib import Path
 
 import numpy as np
 
+import exuwalker as ew
 
-def audit(study_file: Path, folder: Path, types: set, sweeps=None) -> dict:
-    from exuwalker.analysis.shooting import checked_jacobian, multipliers
-    from exuwalker.study import load_study, worker
-    from exuwalker.study import process
-    from exuwalker.study import scan
-    study = load_study(study_file)
+
+def _model_at(study, changes, slope_deg):
+    """The study's base model with a task's changes, at ``slope_deg``."""
+    return ew.load_model(study.base, {**changes, "slope_deg": float(slope_deg)})
+
+
+def _lam(model, x, tol, eps=1e-5):
+    """(max|lambda| by checked forward differences at step ``eps`` or None, the note) of the
+    gait at x: re-solved from x on its own step schedule (a converged gait: no iteration)."""
+    g = ew.find_gait(model, x0=x, tol=tol, stability="forward", stability_eps=eps, record=False,
+                     error_estimate=False)
+    if not g.converged or g.multipliers is None:
+        return None, g.reason or g.stability
+    return float(abs(g.multipliers[0])), g.reason
+
+
+def audit(study_ref, folder: Path, types: set, sweeps=None) -> dict:
+    study = ew.load_study(study_ref)
+    tol = study.spec.search.tol
+    slope_tol = study.spec.boundaries.slope_tol_deg
     doc = json.loads((folder / "boundaries.json").read_text())
-    specs = {}
-    for t in study.tasks:
-        if len(t["pos"]) == 1:
-            specs[(t["index"], t["pos"][0])] = study.task_spec(t)
+    changes_of = {(t["index"], t["pos"][0]): t["changes"] for t in study.tasks if len(t["pos"]) == 1}
     rows, bad = [], []
     for sw in doc["sweeps"]:
         if sweeps and sw["parameter"] not in sweeps:
             continue
         for j, ws in enumerate(sw["windows"]):
-            spec = specs.get((sw["index"], j))
-            if spec is None:
+            changes = changes_of.get((sw["index"], j))
+            if changes is None:
                 continue
-            map_at = scan._map_at(spec)
             for w in ws:
                 for side in ("lo", "hi"):
                     e = w[side]
                     if e["type"] not in types or e.get("x_inside") is None or e.get("lam_inside") is None:
                         continue
                     s_in, x = float(e["bracket"][0]), np.asarray(e["x_inside"], float)
-                    process.check_interrupt()
-                    P = map_at(s_in)
-                    # on the step schedule chosen at x (an error-controlled map), else as it is
-                    freeze = getattr(P, "frozen_at", None)
-                    with (freeze(x) if freeze is not None else contextlib.nullcontext(P(x, record=False))) as r:
-                        J, note, unknown = checked_jacobian(P, x, 1, r.x_end, 1e-5) if r.ok else (None, "", r.reason)
-                    lam = None if J is None else float(abs(multipliers(J)[0]))
+                    lam, note = _lam(_model_at(study, changes, s_in), x, tol)
                     row = dict(parameter=sw["parameter"], value=sw["values"][j], side=side, type=e["type"],
                                slope=e["slope"], inside_slope=s_in, lam_stored=e["lam_inside"], lam_checked=lam,
-                               note=note or unknown)
+                               note=note)
                     rows.append(row)
                     if lam is None or lam >= 1.0 or abs(lam - e["lam_inside"]) > TREND_IF:
-                        row.update(trend_crossing(map_at, spec["search"]["tol"], x, s_in, e))
+                        row.update(trend_crossing(lambda s: _model_at(study, changes, s), tol, x, s_in, e))
                         off = row["trend_offset_deg"]
-                        if off is None or off > study.spec.boundaries.slope_tol_deg:
+                        if off is None or off > slope_tol:
                             bad.append(row)
     diffs = [abs(r["lam_checked"] - r["lam_stored"]) for r in rows if r["lam_checked"] is not None]
     trends = [r for r in rows if "trend_offset_deg" in r]
     return dict(ends=len(rows), not_stable_now=sum(r["lam_checked"] is None or r["lam_checked"] >= 1.0 for r in rows),
                 max_abs_difference=max(diffs) if diffs else None,
                 differences_above_0_02=sum(d > TREND_IF for d in diffs), checked_by_trend=len(trends),
-                trend_within_tol=sum(r["trend_offset_deg"] is not None
-                                     and r["trend_offset_deg"] <= study.spec.boundaries.slope_tol_deg for r in trends),
+                trend_within_tol=sum(r["trend_offset_deg"] is not None and r["trend_offset_deg"] <= slope_tol
+                                     for r in trends),
                 bad=bad, rows=rows)
 
 
@@ -90,33 +96,30 @@ TREND_EPS = (1e-5, 3e-6)
 REPRODUCIBLE = 2e-3
 
 
-def trend_crossing(map_at, tol, x_in, s_in, end) -> dict:
+def _turned(x, d_deg):
+    """The state with both thigh angles turned with the ground by ``d_deg`` (the pose relative
+    to the slope, and so the foot contacts, stay the same)."""
+    x = np.array(x, float)
+    x[[0, 2]] += math.radians(d_deg)
+    return x
+
+
+def trend_crossing(model_at, tol, x_in, s_in, end) -> dict:
     """Where max|lambda| crosses 1 near a window end, by the line through the gaits at the
     end + TREND_OFFSETS [deg] whose multipliers are reproducible (module doc). Returns
     trend_crossing [deg] (None if fewer than two such gaits, or none on a side),
     trend_offset_deg |end - crossing|, trend_samples [[slope, max|lambda|], ...] and
     trend_rejected [slope, ...]."""
-    from exuwalker.analysis.shooting import checked_jacobian, find_fixed_point, multipliers
-    from exuwalker.study import worker
-    from exuwalker.study import process
-    from exuwalker.study import scan
     s_end, samples, rejected = float(end["slope"]), [], []
     for d in TREND_OFFSETS:
         s = s_end + d
-        process.check_interrupt()
-        P = map_at(s)
-        g = find_fixed_point(P, scan._shift(x_in, s - s_in), tol=tol, max_iter=12, stability=False,
-                             record=False, error_estimate=False)
+        m = model_at(s)
+        g = ew.find_gait(m, x0=_turned(x_in, s - s_in), tol=tol, max_iter=12, stability=False, record=False,
+                         error_estimate=False)
         if not g.converged:
             rejected.append(s)
             continue
-        lams = []
-        freeze = getattr(P, "frozen_at", None)
-        with (freeze(g.fixed_point) if freeze is not None else
-              contextlib.nullcontext(P(g.fixed_point, record=False))) as r:
-            for eps in TREND_EPS:
-                J, _, _ = checked_jacobian(P, g.fixed_point, 1, r.x_end, eps) if r.ok else (None, "", "")
-                lams.append(None if J is None else float(abs(multipliers(J)[0])))
+        lams = [_lam(m, g.fixed_point, tol, eps)[0] for eps in TREND_EPS]
         if None in lams or abs(lams[0] - lams[1]) > REPRODUCIBLE:
             rejected.append(s)
         else:
@@ -133,7 +136,7 @@ def trend_crossing(map_at, tol, x_in, s_in, end) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("study", type=Path, help="the study file the results were computed from")
+    ap.add_argument("study", help="the study file (or shipped study) the results were computed from")
     ap.add_argument("results", type=Path, help="its results folder (boundaries.json)")
     ap.add_argument("--types", default="period_doubling,neimark_sacker,fold")
     ap.add_argument("--sweeps", default="", help="comma-separated parameters (default: every sweep)")

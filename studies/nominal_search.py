@@ -4,7 +4,7 @@ parameter space that gave ``models/nominal.yaml`` (docs/nominal.md).
 Start: the first design's parameters (models/nominal_stop.yaml) with free caps, at -2.6 deg. Its
 free-cap gait is stable but needs friction 1.04 (the kneecap catches the hyperextending new
 stance knee within 1 ms of heel strike). The search follows that gait by continuation
-(:func:`exuwalker.analysis.continuation.continue_branch`, warm-started Newton shooting), one parameter at a time:
+(``ew.continue_gait``, warm-started Newton shooting), one parameter at a time:
 
 1. ``shank.com_offset`` (l_bx) 0 -> 0.035 m in steps of 2.5 mm (friction need and |lambda| fall,
    but the knee strike moves toward heel strike);
@@ -19,7 +19,7 @@ stance knee within 1 ms of heel strike). The search follows that gait by continu
    damping 4 / 5 N m s/rad and l_a 0.13 / 0.145 m, each from the final fixed point, to show the
    design is not on a knife edge.
 
-Every gait is computed with the reference formulation (exuwalker/reference, scipy DOP853 at
+Every gait is computed with the reference formulation (``formulation="reference"``: scipy DOP853 at
 rtol 1e-10, events located exactly): it is far more accurate than the Exudyn step map on
 its default error control (``solver.tolerance`` 3e-5, which places the nominal's fixed point to
 ~1e-5, docs/nominal.md). Newton tolerance 1e-6 (the
@@ -41,7 +41,7 @@ the shipped ``models/nominal.yaml`` is this search's result (``--write models/no
     nice -n 15 python studies/nominal_search.py --write models/nominal.yaml
 
 Runtime (one core, shared machine, nice 15): 15 min in full (measured 895 s), about 12 min
-with --quick.
+with --quick. Uses only the public API (``import exuwalker as ew``) and runs from any folder.
 """
 from __future__ import annotations
 
@@ -53,30 +53,37 @@ from pathlib import Path
 
 import numpy as np
 
-from exuwalker.analysis.continuation import continue_branch
-from exuwalker.analysis.shooting import find_fixed_point
-from exuwalker.io import write_json
-from exuwalker.walker.params import STATE_NAMES, load_model
-from exuwalker.reference import ReferenceWalker
-from exuwalker.hybrid.results import _plain
+import exuwalker as ew
 
-ROOT = Path(__file__).resolve().parent.parent
+#: the section state of eq. (6)
+STATE_NAMES = ("theta1", "psi1", "theta2", "psi2", "theta1_dot", "psi1_dot", "theta2_dot", "psi2_dot")
+
+
+def _plain(v):
+    """A JSON value: numpy scalars and arrays as Python's, NaN and inf as None."""
+    if isinstance(v, np.ndarray):
+        return [_plain(x) for x in v.tolist()]
+    if isinstance(v, (list, tuple)):
+        return [_plain(x) for x in v]
+    if isinstance(v, (float, np.floating)):
+        return float(v) if math.isfinite(v) else None
+    if isinstance(v, np.integer):
+        return int(v)
+    return v
+
+
+def write_json(path: Path, obj) -> None:
+    """Write ``obj`` as JSON atomically (a temporary file, then renamed)."""
+    import json
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(obj, indent=1))
+    tmp.replace(path)
 
 #: Newton and multiplier settings for the reference step map (see the module docstring)
 SOLVE = dict(tol=1e-6, eps=1e-5, stability="central", stability_eps=1e-4)
 
 FINAL = {"shank.com_offset": 0.03, "knee.stiffness": 750.0, "thigh.com": 0.1375}
-
-
-class ReferenceMap:
-    """The reference formulation as a step map ``P(x, record)`` with the parameters ``p``."""
-
-    def __init__(self, p):
-        self.p = p
-        self.walker = ReferenceWalker(p)
-
-    def __call__(self, x, record=False):
-        return self.walker.step(x, record=record)
 
 
 def knee_extremes(p, r):
@@ -123,8 +130,7 @@ def follow(base, key, values, x0, rows):
         d = row(key, bp.value, base.replace(**{key: bp.value}), bp.gait)
         rows.append(d)
         print_row(d)
-    pts = continue_branch(lambda v: ReferenceMap(base.replace(**{key: v})), x0, values, on_point=on_point,
-                          **SOLVE)
+    pts = ew.continue_gait(base, key, values, x0=x0, on_point=on_point, formulation="reference", **SOLVE)
     good = [bp for bp in pts if bp.gait.converged]
     if len(good) < len(values):
         raise SystemExit(f"branch ended at {key} = {pts[-1].value}: {pts[-1].gait.reason}")
@@ -136,11 +142,9 @@ def off_orbit_walk(p, x_star, n=10, factor=1.05):
     the angles only, and each step's time from knee strike to heel strike."""
     x = np.array(x_star, float)
     x[4] *= factor
-    R = ReferenceWalker(p)
     dev = [float(np.abs(x - x_star).max())]
     ev = {"angles": [float(np.abs(x - x_star)[:4].max())], "ks_margin": []}
-    for _ in range(n):
-        r = R.step(x)
+    for r in ew.simulate(p, steps=n, x0=x, record=False, formulation="reference").steps:
         if not r.ok:
             return dev, f"{r.failure}: {r.reason}", ev
         x = r.x_end
@@ -154,9 +158,8 @@ def exudyn_gait(p, x, h=None):
     """Fixed point and metrics of the Exudyn model from the guess x: on the model's default
     error-controlled step map (h None), or with fixed steps of h [s] (error control off; a
     ``solver.step_size`` alone would only cap the error-controlled steps)."""
-    from exuwalker.exudyn import make_step_map
     ph = p if h is None else p.replace(**{"solver.step_size": h, "solver.tolerance": None})
-    return find_fixed_point(make_step_map(ph), x)
+    return ew.find_gait(ph, x0=x)
 
 
 def write_model(path, p, x_star, note, default_note="docs/nominal.md compares its fixed point with this one"):
@@ -187,20 +190,20 @@ initial_state:   # {note}
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--model", default=str(ROOT / "models" / "nominal_stop.yaml"), help="start model")
+    ap.add_argument("--model", default="nominal_stop", help="start model (default: the shipped nominal_stop)")
     ap.add_argument("--quick", action="store_true", help="skip the neighbourhood scans")
     ap.add_argument("--no-verify", action="store_true", help="skip the Exudyn check and the off-orbit walk")
     ap.add_argument("--out", default="out/nominal_search")
     ap.add_argument("--write", help="write the final model file here, e.g. models/nominal.yaml (needs the Exudyn check)")
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
-    start = load_model(a.model, **{"knee.cap_in_impact": "free"})
+    start = ew.load_model(a.model, **{"knee.cap_in_impact": "free"})
     x_start = np.array(start.x0, float)
     base = start.replace(x0=None)
     rows: list = []
     print(HEADER)
     print("-- 0. start: the nominal parameters with free caps (guess: the stop-cap gait)")
-    g = find_fixed_point(ReferenceMap(base), x_start, **SOLVE)
+    g = ew.find_gait(base, x0=x_start, formulation="reference", **SOLVE)
     d = row("start", 0.0, base, g)
     rows.append(d)
     print_row(d)

@@ -2,10 +2,9 @@
 stable period-one gait).
 
 From the stable gait of MODEL (default models/nominal_stop.yaml) at its slope, the branch is followed
-with :func:`exuwalker.analysis.continuation.continue_branch` toward steeper and toward shallower slopes in steps
-of ``--step`` degrees, in slope-normal coordinates (:class:`exuwalker.analysis.continuation.SlopeFrameMap`: the
-leg angles of eq. (6) measured from the slope normal, so that each fixed point is a good guess
-at the next slope). In each direction the branch is followed until it ends (no gait found,
+with ``ew.continue_gait(model, "slope_deg", ...)`` toward steeper and toward shallower slopes
+in steps of ``--step`` degrees (it runs in slope-normal coordinates: the leg angles of eq. (6)
+measured from the slope normal, so that each fixed point is a good guess at the next slope). In each direction the branch is followed until it ends (no gait found,
 reason printed) or loses stability; a failing point is retried with the step halved down to
 ``--min-step``, and the stability boundary is refined by bisection to ``--min-step``.
 
@@ -14,6 +13,8 @@ Prints a table (slope, stable, max |lambda|, period, step length, speed, COT) an
 slope) into ``--out`` (default out/slope_continuation).
 
     python studies/slope_continuation.py [MODEL] [--step 0.1] [--min-step 0.0125] [--out DIR]
+
+Uses only the public API (``import exuwalker as ew``) and runs from any folder.
 """
 from __future__ import annotations
 
@@ -25,21 +26,22 @@ from pathlib import Path
 
 import numpy as np
 
-from exuwalker.analysis.continuation import SlopeFrameMap, continue_branch
-from exuwalker.analysis.shooting import find_fixed_point
-from exuwalker.io import write_json
-from exuwalker.walker.params import load_model
-from exuwalker.hybrid.results import _plain
-from exuwalker.exudyn.bodies import StepMap
-
-ROOT = Path(__file__).resolve().parent.parent
+import exuwalker as ew
 
 
-def slope_map_factory(p):
-    """slope [deg] -> step map in slope-normal coordinates (initial_state dropped: it is only
-    admissible at the model's own slope)."""
-    base = p.replace(x0=None)
-    return lambda deg: SlopeFrameMap(StepMap(base.replace(slope_deg=float(deg))))
+def write_json(path: Path, obj) -> None:
+    """Write ``obj`` as JSON atomically (a temporary file, then renamed)."""
+    import json
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(obj, indent=1))
+    tmp.replace(path)
+
+
+def branch(g, targets, log=None):
+    """The gait branch from the gait ``g`` (its model at its slope) over the slopes ``targets``
+    [deg]: ew.continue_gait's points."""
+    return ew.continue_gait(g.model, "slope_deg", targets, x0=g.fixed_point, on_point=log)
 
 
 def _row(bp):
@@ -53,42 +55,40 @@ def _row(bp):
                 cot=m.get("cot"), cot_energy=m.get("cot_energy"), min_clearance=m.get("min_clearance"),
                 knee_strike_time=m.get("knee_strike_time"), bifurcation=bp.bifurcation,
                 reason=g.reason,
-                fixed_point=None if g.fixed_point is None else
-                [float(v) for v in _to_world(g.fixed_point, bp.value)])
+                fixed_point=None if g.fixed_point is None else [float(v) for v in g.fixed_point])
 
 
 def _plain_dict(**d):
-    return {k: _plain(v) for k, v in d.items()}
+    """Plain JSON values (NaN and inf as None)."""
+    def plain(v):
+        if isinstance(v, (float, np.floating)):
+            return float(v) if math.isfinite(v) else None
+        return v
+    return {k: plain(v) for k, v in d.items()}
 
 
-def _to_world(z, deg):
-    x = np.array(z, float)
-    x[[0, 2]] += math.radians(deg)
-    return x
-
-
-def follow(make_map, z0, start, direction, step, min_step, limit, past, log):
-    """Follow the branch from the fixed point z0 (slope-normal coordinates) at ``start`` deg in
+def follow(g0, start, direction, step, min_step, limit, past, log):
+    """Follow the branch from the gait g0 at ``start`` deg in
     ``direction`` (+1 shallower for a downhill slope, -1 steeper), in chunks of four slopes;
     stops ``past`` points after stability is lost, or where the branch ends (no gait, or a gait
     whose multipliers cannot be computed because a perturbed step fails, e.g. grazing of the
     swing foot) with the step halved down to ``min_step``. Returns (points, why)."""
     pts = []
-    z, v, h = np.asarray(z0, float), float(start), float(step)
+    g, v, h = g0, float(start), float(step)
     unstable = 0
     while True:
         targets = [round(v + direction * h * i, 6) for i in range(1, 5)]
         targets = [t for t in targets if abs(t - start) <= limit + 1e-9 and t < 0]
         if not targets:
             return pts, "slope limit reached"
-        br = continue_branch(make_map, z, targets, on_point=log)
+        br = branch(g, targets, log)
         failed = None
         for bp in br:
             if not bp.gait.converged or bp.gait.multipliers is None:
                 failed = bp
                 break
             pts.append(bp)
-            z, v = bp.gait.fixed_point, bp.value
+            g, v = bp.gait, bp.value
             unstable += not bp.gait.stable
             if unstable >= past:
                 return pts, "stopped after loss of stability"
@@ -98,20 +98,20 @@ def follow(make_map, z0, start, direction, step, min_step, limit, past, log):
             h /= 2
 
 
-def refine(make_map, pts, min_step, log):
+def refine(pts, min_step, log):
     """Bisection on the slope at the first change from stable to unstable along ``pts``."""
     for a, b in zip(pts, pts[1:]):
         if a.gait.stable and not b.gait.stable:
-            return _bisect(make_map, a, b, min_step, log)
+            return _bisect(a, b, min_step, log)
     return []
 
 
-def _bisect(make_map, lo, hi, min_step, log):
+def _bisect(lo, hi, min_step, log):
     """Bisection on the slope between a stable point lo and an unstable point hi."""
     out = []
     while abs(hi.value - lo.value) > min_step + 1e-12:
         mid = round(0.5 * (lo.value + hi.value), 6)
-        bp = continue_branch(make_map, lo.gait.fixed_point, [mid])[0]
+        bp = branch(lo.gait, [mid])[0]
         if log:
             log(bp)
         if not bp.gait.converged:
@@ -155,7 +155,8 @@ def plot(rows, png, title):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("model", nargs="?", default=str(ROOT / "models" / "nominal_stop.yaml"))
+    ap.add_argument("model", nargs="?", default="nominal_stop", help="model file or shipped model "
+                                                                    "(default: nominal_stop)")
     ap.add_argument("--step", type=float, default=0.1, help="continuation step [deg]")
     ap.add_argument("--min-step", type=float, default=0.0125, help="smallest step / bisection resolution [deg]")
     ap.add_argument("--limit", type=float, default=6.0, help="largest distance from the start slope [deg]")
@@ -163,11 +164,9 @@ def main(argv=None):
     ap.add_argument("--out", default="out/slope_continuation")
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
-    p = load_model(a.model)
+    p = ew.load_model(a.model)
     start = math.degrees(p.slope)
-    make_map = slope_map_factory(p)
-    P0 = make_map(start)
-    g0 = find_fixed_point(P0, P0.to_slope(p.x0))
+    g0 = ew.find_gait(p)
     if not (g0.converged and g0.stable):
         print(f"no stable gait at the start slope {start:.3f} deg: {g0.reason}", file=sys.stderr)
         return 1
@@ -178,13 +177,12 @@ def main(argv=None):
                                             + (f" [{bp.bifurcation}]" if bp.bifurcation else "")
                                             if g.converged else f"no gait ({g.reason})"), flush=True)
 
-    from exuwalker.analysis.continuation import BranchPoint
-    pts = [BranchPoint(start, g0)]
+    pts = [ew.BranchPoint(start, g0)]
     ends = {}
     for direction, name in ((-1, "steeper"), (+1, "shallower")):
         print(f"{name}:")
-        more, why = follow(make_map, g0.fixed_point, start, direction, a.step, a.min_step, a.limit, a.past, log)
-        pts += more + refine(make_map, [pts[0]] + more, a.min_step, log)
+        more, why = follow(g0, start, direction, a.step, a.min_step, a.limit, a.past, log)
+        pts += more + refine([pts[0]] + more, a.min_step, log)
         ends[name] = why
     rows = sorted((_row(bp) for bp in pts), key=lambda r: r["slope_deg"])
     print(f"\n{'slope':>8} {'stable':>6} {'max|l|':>7} {'period':>8} {'step':>7} {'speed':>7} {'COT':>8} "

@@ -126,6 +126,18 @@ def test_find_gait_slope_argument_and_no_gait():
     assert not g.converged and g.stability == "no_gait" and g.reason
 
 
+def test_find_gait_with_the_reference_formulation():
+    """formulation="reference": the independent reference formulation's nominal gait is the
+    shipped initial state (the Exudyn fixed point at h = 1e-4 s) to 1e-5 and its period
+    0.496035 s (docs/nominal.md: the two agree to 2.6e-6)."""
+    g = ew.find_gait("nominal", formulation="reference", tol=1e-6, stability=False, error_estimate=False)
+    assert g.converged
+    assert np.abs(g.fixed_point - ew.load_model("nominal").x0).max() < 1e-5
+    assert g.period == pytest.approx(0.496035, abs=2e-6)
+    with pytest.raises(ew.ModelError, match="formulation must be one of model, reference, got 'mujoco'"):
+        ew.step_map("nominal", formulation="mujoco")
+
+
 def test_simulate_walks_the_cycle():
     x = _drake_to_ours(DRAKE_CYCLE)
     w = ew.simulate("compass_gait", steps=3, x0=x)

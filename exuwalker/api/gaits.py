@@ -35,21 +35,47 @@ def _start(p, x0):
     return np.array(p.x0, float)
 
 
-def step_map(model):
-    """The step map of a model (its ``solver.formulation``): ``P(x, record=True)`` returns a
-    :class:`~exuwalker.hybrid.results.StepResult`. The Exudyn system is built once and reused
-    for every call.
+FORMULATIONS = ("model", "reference")
+
+
+class _ReferenceMap:
+    """The reference formulation as a step map ``P(x, record=False)``."""
+
+    def __init__(self, p):
+        from ..reference import ReferenceWalker
+        self.p = p
+        self._walker = ReferenceWalker(p)
+
+    def __call__(self, x, record: bool = False):
+        return self._walker.step(x, record=record)
+
+
+def _make_map(p, formulation):
+    if formulation == "model":
+        from ..exudyn import make_step_map
+        return make_step_map(p)
+    if formulation == "reference":
+        return _ReferenceMap(p)
+    raise ModelError(f"formulation must be one of {', '.join(FORMULATIONS)}, got {formulation!r}")
+
+
+def step_map(model, formulation: str = "model"):
+    """The step map of a model: ``P(x, record=True)`` returns a
+    :class:`~exuwalker.hybrid.results.StepResult` (the state just after the next heel strike).
 
     Parameters
     ----------
     model : WalkerParams, str or pathlib.Path
         As for :func:`~exuwalker.api.models.load_model`.
+    formulation : {"model", "reference"}, default "model"
+        ``model``: the Exudyn formulation the model asks for (``solver.formulation``; its
+        Exudyn system is built once and reused for every call); ``reference``: the
+        independent reference formulation (Lagrangian equations, scipy's DOP853; slower).
     """
-    from ..exudyn import make_step_map
-    return make_step_map(load_model(model))
+    return _make_map(load_model(model), formulation)
 
 
-def simulate(model, steps: int = 10, x0=None, record: bool = True, on_step=None):
+def simulate(model, steps: int = 10, x0=None, record: bool = True, on_step=None, formulation: str = "model"):
     """Walk ``steps`` steps from the model's initial state (or ``x0``).
 
     Parameters
@@ -66,6 +92,8 @@ def simulate(model, steps: int = 10, x0=None, record: bool = True, on_step=None)
         Record the trajectory (``walk.trajectory``); False keeps only the step results.
     on_step : callable, optional
         ``on_step(k, step_result)`` after each step (progress).
+    formulation : {"model", "reference"}, default "model"
+        As for :func:`step_map`.
 
     Returns
     -------
@@ -76,18 +104,17 @@ def simulate(model, steps: int = 10, x0=None, record: bool = True, on_step=None)
         strike of leg 2; ``KS`` knee strike, ``TO`` toe-off), ``outcome`` (dict with ``ok``,
         ``failure``, ``reason``) and ``model``.
     """
-    from ..exudyn import make_step_map
     from ..hybrid.stepmap import walk
     p = load_model(model)
     if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
         raise ModelError(f"steps must be an integer >= 1, got {steps!r}")
-    w = walk(make_step_map(p), _start(p, x0), int(steps), record=record, on_step=on_step)
+    w = walk(_make_map(p, formulation), _start(p, x0), int(steps), record=record, on_step=on_step)
     w.model = p
     return w
 
 
 def find_gait(model, slope_deg: Optional[float] = None, x0=None, *, tol: float = 1e-9,
-              stability: str = "central", error_estimate: bool = True, **options):
+              stability: str = "central", error_estimate: bool = True, formulation: str = "model", **options):
     """Find the periodic gait (the fixed point of the step map, eq. 6) and its stability.
 
     Newton shooting on P(x) - x from the model's initial state (or ``x0``); the
@@ -110,7 +137,9 @@ def find_gait(model, slope_deg: Optional[float] = None, x0=None, *, tol: float =
         map's tangent (five-body maps with error control), or not at all.
     error_estimate : bool, default True
         Estimate the errors of the fixed point and the leading multiplier (the same map at a
-        finer tolerance).
+        finer tolerance; maps without error control have none).
+    formulation : {"model", "reference"}, default "model"
+        As for :func:`step_map`.
     **options
         Further options of :func:`exuwalker.analysis.shooting.find_fixed_point`
         (``max_iter``, ``k`` for a period-k gait, ...).
@@ -126,10 +155,9 @@ def find_gait(model, slope_deg: Optional[float] = None, x0=None, *, tol: float =
         ``error_estimate``, ``reason`` (why no gait) and ``to_dict()``.
     """
     from ..analysis.shooting import find_fixed_point
-    from ..exudyn import make_step_map
     p = _model(model, slope_deg)
     x = _start(p, x0)
-    P = make_step_map(p)
+    P = _make_map(p, formulation)
     g = find_fixed_point(P, x, tol=tol, stability=stability, error_estimate=error_estimate, **options)
     g.model = p
     return g
@@ -143,27 +171,26 @@ def _slope_rad(parameter, v) -> float:
     return math.radians(v) if parameter == "slope_deg" else float(v)
 
 
-def _branch_maps(p, parameter):
+def _branch_maps(p, parameter, formulation="model"):
     """(value -> step map, whether the maps run in slope-normal coordinates) of a
     continuation over ``parameter``."""
     from ..analysis.continuation import SlopeFrameMap
-    from ..exudyn import make_step_map
     if parameter in ("slope_deg", "slope"):
         base = p.replace(x0=None)
         deg = (lambda v: float(v)) if parameter == "slope_deg" else (lambda v: math.degrees(v))
 
         def make(v):
-            return SlopeFrameMap(make_step_map(base.replace(slope_deg=deg(v))))
+            return SlopeFrameMap(_make_map(base.replace(slope_deg=deg(v)), formulation))
         return make, True
     p.get(parameter)                                 # unknown names: one line, before any work
 
     def make(v):
-        return make_step_map(p.replace(**{parameter: float(v)}, x0=None))
+        return _make_map(p.replace(**{parameter: float(v)}, x0=None), formulation)
     return make, False
 
 
 def continue_gait(model, parameter: str, values: Sequence[float], x0=None, *, tol: float = 1e-9,
-                  on_point=None, **options) -> list:
+                  on_point=None, formulation: str = "model", **options) -> list:
     """Follow a gait branch over the values of one parameter.
 
     Each value's gait is solved by Newton from the extrapolation of the last two fixed
@@ -183,11 +210,15 @@ def continue_gait(model, parameter: str, values: Sequence[float], x0=None, *, to
         The values in the order to follow them; the first should be near the model's own
         (``x0``, default its initial state, is the first guess).
     x0 : array_like of 8 floats, optional
-        First guess at ``values[0]``.
+        First guess: a section state of the model as given (default its initial state); in a
+        slope continuation it is carried to ``values[0]`` with the ground (both thigh angles
+        turned), as every fixed point is carried to the next value.
     tol : float, default 1e-9
         Newton tolerance.
     on_point : callable, optional
-        ``on_point(branch_point)`` as the points arrive.
+        ``on_point(branch_point)`` as the points arrive (already in eq. 6's coordinates).
+    formulation : {"model", "reference"}, default "model"
+        As for :func:`step_map`.
     **options
         Further options of :func:`exuwalker.analysis.shooting.find_fixed_point`.
 
@@ -198,25 +229,35 @@ def continue_gait(model, parameter: str, values: Sequence[float], x0=None, *, to
         ``bifurcation`` (``""``, ``"period_doubling"``, ``"fold"``, ``"neimark_sacker"``,
         ``"stability_unknown"``, ``"end"``: no gait at this value).
     """
+    import dataclasses
+
     from ..analysis.continuation import continue_branch
     p = load_model(model)
     vals = [float(v) for v in values]
     if not vals:
         raise ModelError(f"values must name at least one value of {parameter}, got none")
-    make, in_slope_frame = _branch_maps(p, parameter)
+    make, in_slope_frame = _branch_maps(p, parameter, formulation)
     x = _start(p, x0)
     if in_slope_frame:                     # thigh angles from the slope normal (SlopeFrameMap)
-        at = p.slope if x0 is None else _slope_rad(parameter, vals[0])
-        x = x - at * _THIGHS
-    points = continue_branch(make, x, vals, tol=tol, on_point=on_point, **options)
-    for bp in points:
+        x = x - p.slope * _THIGHS
+
+    def plain(bp):
+        """The point in eq. 6's coordinates, with the model at its value (a copy: the
+        continuation goes on from the slope-frame point)."""
         v = bp.value
-        at = (p.replace(slope_deg=math.degrees(_slope_rad(parameter, v)), x0=None) if in_slope_frame
-              else p.replace(**{parameter: v}, x0=None))
-        if in_slope_frame and bp.gait.fixed_point is not None:
-            bp.gait.fixed_point = bp.gait.fixed_point + at.slope * _THIGHS
-        bp.gait.model = at
-    return points
+        if in_slope_frame:
+            at = p.replace(slope_deg=math.degrees(_slope_rad(parameter, v)), x0=None)
+            fp = bp.gait.fixed_point
+            g = dataclasses.replace(bp.gait, fixed_point=None if fp is None else fp + at.slope * _THIGHS)
+        else:
+            at = p.replace(**{parameter: v}, x0=None)
+            g = dataclasses.replace(bp.gait)
+        g.model = at
+        return dataclasses.replace(bp, gait=g)
+
+    points = continue_branch(make, x, vals, tol=tol, on_point=(lambda bp: on_point(plain(bp))) if on_point else None,
+                             **options)
+    return [plain(bp) for bp in points]
 
 
 def validate(model, against: str = "reference", steps: int = 10, *, perturb: float = 0.05, x0=None,

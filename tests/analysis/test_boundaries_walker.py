@@ -170,14 +170,14 @@ def test_the_audit_trend_of_max_lambda_crosses_one_at_garcias_period_doubling(tr
     """The audit's trend check (gaits 0.02 and 0.04 deg either side of an end, a line through
     their reproducible multipliers) puts Garcia's period doubling within 0.0033 deg of the
     published gamma = 0.0150884 rad, and within the slope tolerance of the traced end."""
-    from exuwalker.study import load_study, scan
+    import exuwalker as ew
     folder, doc = traced
-    study = load_study(folder / "boundaries.yaml")
+    study = ew.load_study(folder / "boundaries.yaml")
     end = doc["sweeps"][0]["windows"][0][0]["lo"]
     assert end["type"] == "period_doubling"
     task = next(t for t in study.tasks if t["index"] == doc["sweeps"][0]["index"] and t["pos"] == [0])
-    spec = study.task_spec(task)
-    out = _script("audit_multipliers").trend_crossing(scan._map_at(spec), spec["search"]["tol"],
+    model_at = lambda s: ew.load_model(study.base, {**task["changes"], "slope_deg": s})  # noqa: E731
+    out = _script("audit_multipliers").trend_crossing(model_at, study.spec.search.tol,
                                                       np.asarray(end["x_inside"], float), end["bracket"][0], end)
     assert len(out["trend_samples"]) >= 3, out
     assert abs(out["trend_crossing"] - PD_DEG) <= 0.0033, out
