@@ -13,14 +13,12 @@ overridden) on the cases a design map reaches, one row per case:
 """
 import argparse
 import math
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
 
 from exuwalker.exudyn import make_step_map       # noqa: E402
 from exuwalker.exudyn.bodies import StepMap      # noqa: E402
@@ -55,20 +53,19 @@ CASES = {
 
 
 def _guess(P, p, p0, n_steps=6):
-    """The shipped fixed point, continued in slope to the case's slope (0.2 deg steps, each
-    guess turned with the ground and lifted onto it, as a study does), then walked a few steps
-    on the case's map (towards its gait, which may differ: free caps)."""
-    from exuwalker.study.scan import _admissible, _shift
+    """The shipped fixed point, continued in slope to the case's slope (0.2 deg steps, in
+    slope-normal coordinates: ``ew.continue_gait``), then walked a few steps on the case's
+    map (towards its gait, which may differ: free caps)."""
+    import exuwalker as ew
     x = np.array(X_FREE if p.cap_in_impact == "free" and p0.cap_in_impact != "free" else p0.x0, float)
     s0, s1 = math.degrees(p0.slope), math.degrees(p.slope)
     n = int(math.ceil(abs(s1 - s0) / 0.2 - 1e-9))
-    for k in range(1, n + 1):
-        s = s0 + (s1 - s0) * k / n
-        Pk = make_step_map(p.replace(slope_deg=s, x0=None))
-        x = _admissible(Pk, _shift(x, s - (s0 + (s1 - s0) * (k - 1) / n)))
-        gk = find_fixed_point(Pk, x, stability=False, error_estimate=False, stall_tol=STALL)
-        if gk.converged:
-            x = gk.fixed_point
+    if n:
+        at_s0 = p.replace(slope_deg=s0, x0=None)
+        pts = ew.continue_gait(at_s0, "slope_deg", [s0 + (s1 - s0) * k / n for k in range(1, n + 1)], x0=x,
+                               stability=False, error_estimate=False, stall_tol=STALL)
+        good = [bp.gait.fixed_point for bp in pts if bp.gait.converged]
+        x = good[-1] if good else x + math.radians(s1 - s0) * np.array([1.0, 0, 1, 0, 0, 0, 0, 0])
     for _ in range(n_steps):
         r = P(x, record=False)
         if not r.ok:

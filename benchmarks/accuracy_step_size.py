@@ -11,14 +11,12 @@ with the median time per walking step (interleaved over the settings, 5 repetiti
 """
 import argparse
 import statistics
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
 
 from exuwalker.walker.params import load_model          # noqa: E402
 from exuwalker.exudyn.bodies import StepMap  # noqa: E402

@@ -37,8 +37,7 @@ def run_grid(study, task, slopes, estimate):
         res = worker.run_task(dict(sp, method="grid"))
         rows = res["rows"]
     else:
-        scan = scan._scan(dict(sp, method="boundaries"))
-        rows = scan.rows
+        rows = scan.scan_task(dict(sp, method="boundaries")).rows
     return time.perf_counter() - t0, sum(1 for r in rows if r.get("attempted"))
 
 

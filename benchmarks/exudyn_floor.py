@@ -11,7 +11,6 @@ the floor for any implicit Exudyn formulation at this accuracy.
 
     python benchmarks/exudyn_floor.py
 """
-import sys
 import time
 from pathlib import Path
 
@@ -22,7 +21,6 @@ from exudyn.itemInterface import (NodeGenericODE2, ObjectKinematicTree, MarkerNo
 from exudyn.advancedUtilities import CreateSymbolicUserFunction
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
 from exuwalker.walker.params import load_model          # noqa: E402
 from exuwalker.exudyn.bodies import StepMap  # noqa: E402
 

@@ -31,7 +31,6 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
 
 from exuwalker.engines.mujoco_walker import MujocoWalker, compare_runs, rigid_walk, DEFAULT_DAMPING_RATIO
 from exuwalker.walker.params import load_model  # noqa: E402

@@ -18,14 +18,12 @@ RESULTS: the folder of ``exuwalker study studies/fig7_boundaries.yaml`` (its tas
 import argparse
 import json
 import random
-import sys
 from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
 
 import exuwalker.exudyn.system as model_module                  # noqa: E402
 from exuwalker.exudyn import bodies               # noqa: E402

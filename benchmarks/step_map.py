@@ -22,15 +22,12 @@ Writes a JSON file and prints the medians and ratios.
 import argparse
 import platform
 import statistics
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "studies"))
 
 from exuwalker.walker.params import load_model          # noqa: E402
 from exuwalker.exudyn.bodies import StepMap  # noqa: E402

@@ -19,7 +19,6 @@ Takes as long as the longer study (the default pair: ~1.5-2 h on this 2-core VM)
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import shutil
 import signal

@@ -12,7 +12,6 @@ import argparse
 import os
 import platform
 import shutil
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -20,7 +19,6 @@ from pathlib import Path
 import yaml
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
 
 from exuwalker.io import write_json                         # noqa: E402
 from exuwalker.study import load_study, run_study, task_rows, load_results   # noqa: E402

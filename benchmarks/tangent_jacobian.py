@@ -19,8 +19,7 @@ import numpy as np
 from exuwalker.analysis import shooting as gait
 from exuwalker.io import write_json
 from exuwalker.study import load_study
-from exuwalker.study import worker
-from exuwalker.study import scan
+import exuwalker as ew
 
 
 def _gaits(folder: Path, study):
@@ -49,7 +48,7 @@ def main(argv=None):
     rows = []
     for i in rng.choice(len(pts), size=min(a.n, len(pts)), replace=False):
         tid, slope, x = pts[i]
-        P = scan._map_at(study.task_spec(tasks[tid]))(slope)
+        P = ew.step_map(ew.load_model(study.base, {**tasks[tid]["changes"], "slope_deg": slope}))
         with P.frozen_at(x) as r0:
             t0 = time.perf_counter()
             r, DP, why = P.tangent_jacobian(x)

@@ -131,7 +131,7 @@ def find_gait(model, slope_deg: Optional[float] = None, x0=None, *, tol: float =
     x0 : array_like of 8 floats, optional
         First guess (eq. 6, rad and rad/s); default the model's ``initial_state``.
     tol : float, default 1e-9
-        Newton tolerance on |P(x) - x| (rad, rad/s).
+        Newton tolerance on ``|P(x) - x|`` (rad, rad/s).
     stability : {"central", "forward", "tangent", False}, default "central"
         How the multipliers' Jacobian is computed: central or forward differences, the step
         map's tangent (five-body maps with error control), or not at all.

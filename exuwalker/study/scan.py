@@ -142,7 +142,7 @@ def _map_at(spec, changes=None):
         return step_map(_params(spec["base"], spec["base_dir"], {**changes, "slope_deg": slope_deg}))
     return map_at
 
-def _scan(spec) -> _Scan:
+def scan_task(spec) -> _Scan:
     """The grid algorithm of one task (steps 1-3 of :mod:`.worker`): parameter continuation
     from the base gait to the task's value, the anchor moved to the nearest grid slope,
     continuation along the slope grid both ways, then seeding; one row per slope. One long

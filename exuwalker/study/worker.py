@@ -30,7 +30,7 @@ from pathlib import Path
 
 from .boundary_tasks import _arc, _boundaries, _probe, _seed_pass
 from .process import check_interrupt
-from .scan import _map_at, _scan
+from .scan import _map_at, scan_task
 
 __all__ = ["run_task"]
 
@@ -43,7 +43,7 @@ def _compute(spec) -> dict:
         return _probe(spec)
     if spec.get("seed_hints") is not None:
         return _seed_pass(spec)
-    scan = _scan(spec)
+    scan = scan_task(spec)
     out = dict(rows=scan.rows, log=scan.log, anchor_converged=scan.anchor_ok)
     if spec.get("method") == "boundaries":
         out.update(_boundaries(spec, scan))
