@@ -13,7 +13,7 @@ import pytest
 from exuwalker import __version__
 from exuwalker.cli import build_parser, main
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _commands():
