@@ -61,21 +61,22 @@ def _panel_grid(n, ncols, height):
 
 
 def _legend_and_title(fig, handles, title, fontsize=9):
-    """The figure's legend below the panels in as many rows as its width needs, the title
-    wrapped to the width, and the panels laid out between them: nothing is clipped at any
-    figure size."""
+    """The figure's legend below the panels in as many rows as its width needs and the title
+    wrapped to the width, the figure made taller by both (the panels keep their height):
+    nothing is clipped at any figure size."""
     import textwrap
     w, h = fig.get_figwidth(), fig.get_figheight()
     ncol = max(1, min(len(handles), int(w / 2.3)))
     rows = math.ceil(len(handles) / ncol)
+    legend_h = 0.21 * rows + 0.15
+    lines = textwrap.wrap(title, width=max(30, int(w * 10))) if title else []
+    title_h = 0.24 * len(lines) + 0.1 if lines else 0.0
+    fig.set_figheight(h + legend_h + title_h)
+    H = fig.get_figheight()
     fig.legend(handles=handles, loc="lower center", ncol=ncol, fontsize=fontsize, frameon=False)
-    bottom = min(0.5, (0.2 * rows + 0.12) / h)
-    top = 1.0
-    if title:
-        lines = textwrap.wrap(title, width=max(30, int(w * 10)))
+    if lines:
         fig.suptitle("\n".join(lines), fontsize=11)
-        top = max(0.5, 1.0 - (0.22 * len(lines) + 0.08) / h)
-    fig.tight_layout(rect=(0, bottom, 1, top))
+    fig.tight_layout(rect=(0, legend_h / H, 1, 1.0 - title_h / H))
 
 
 def _label_panel(ax, k, ncols, xlabel, name):
