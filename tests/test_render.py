@@ -178,3 +178,22 @@ def test_map_2d(tmp_path):
     _check_image(out)
     with pytest.raises(ValueError):
         render.map_2d(x, y, z.T, "a", "b", "c", tmp_path / "bad.png")
+
+
+def test_one_slope_per_value_is_drawn_as_points_and_the_legend_stays_inside():
+    """A panel with one slope per value shows one point per value (no band of made-up width
+    in slope), and the legend and title of a one-panel map lie inside the figure."""
+    from matplotlib.collections import PathCollection, QuadMesh
+    from exuwalker.render import design_maps
+    P = dict(name="k", label="k [N m/rad]", values=[500.0, 1000.0, 2000.0], slopes_deg=[-2.6],
+             stable=[[0.0], [1.0], [0.75]], nominal_value=1000.0, nominal_slope_deg=-2.6, log=True)
+    fig = design_maps([P], None, title="a title long enough to need wrapping in a figure of one panel only")
+    ax = fig.axes[0]
+    assert not [c for c in ax.collections if isinstance(c, QuadMesh)]
+    (pts,) = [c for c in ax.collections if isinstance(c, PathCollection)]
+    assert len(pts.get_offsets()) == 3
+    fig.canvas.draw()
+    box = fig.bbox
+    for artist in (fig.legends[0], fig._suptitle):
+        e = artist.get_window_extent()
+        assert e.x0 >= box.x0 - 1 and e.x1 <= box.x1 + 1 and e.y0 >= box.y0 - 1 and e.y1 <= box.y1 + 1

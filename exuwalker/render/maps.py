@@ -133,19 +133,18 @@ def design_maps(panels, out_png, ncols: int = 4, title=None, dpi=150) -> Path:
         log = bool(P.get("log", False))
         ix, iy = np.argsort(x), np.argsort(y)
         x, y, S = x[ix], y[iy], S[np.ix_(ix, iy)]
-        if len(x) > 1 and len(y) > 1:
+        if len(y) > 1:
             ax.pcolormesh(_edges(x, log), _edges(y), np.ma.masked_invalid(S.T), cmap=cmap, norm=norm,
                           shading="flat", rasterized=True)
-        else:                  # one slope per value (or one value): points, not bands of made-up width
-            X, Y = np.meshgrid(x, y, indexing="ij")
-            col = [NOT_COMPUTED_COLOR if not np.isfinite(c) else cmap(norm(c)) for c in S.ravel()]
-            ax.scatter(X.ravel(), Y.ravel(), c=col, marker="o", s=60, edgecolors="#333333", linewidths=0.5,
+        else:                  # one slope per value: points, not a band of made-up width in slope
+            col = [NOT_COMPUTED_COLOR if not np.isfinite(c) else cmap(norm(c)) for c in S[:, 0]]
+            ax.scatter(x, np.full(len(x), y[0]), c=col, marker="o", s=60, edgecolors="#333333", linewidths=0.5,
                        zorder=3)
-            ax.margins(x=0.15 if len(x) > 1 else 0.5, y=0.25)
-            if len(y) == 1:
-                ax.set_ylim(y[0] - 0.5, y[0] + 0.5)
+            ax.set_ylim(y[0] - 0.5, y[0] + 0.5)
             if len(x) == 1:
-                ax.set_xlim(x[0] * 0.9, x[0] * 1.1) if log else ax.set_xlim(x[0] - 0.5 * abs(x[0] or 1), x[0] + 0.5 * abs(x[0] or 1))
+                ax.set_xlim(*(_edges(x, log)))
+            else:
+                ax.margins(x=0.08)
         if log:
             _log_axis(ax.xaxis, x)
         nv, ns = P.get("nominal_value"), P.get("nominal_slope_deg")
