@@ -1,9 +1,11 @@
 """The robustness card of a model's stable gait (issue 33; target for the nominal: <= 60 s on
 2 cores): d_max, u_max, I_max, I_min and the gait sensitivity norm, timed on a process pool of
-``--workers`` (the four edges and the GSN's walks in parallel) and, side by side in the same
+``--workers`` (the four edges and the GSN as five parallel tasks) and, side by side in the same
 run, in this process alone (``--serial``), with the CPU seconds of the driver and its worker
 processes and the load average before and after (the machine is shared: a wall time under a
-load average above the core count says little; the CPU seconds and the ratio say more).
+load average above the core count says little; the CPU seconds and the ratio say more). The
+busiest worker's CPU seconds (``cpu_critical_path_s``) are about the card's wall time on
+otherwise idle cores (the driver only waits).
 
     python benchmarks/robustness_card.py [--model nominal] [--workers 2] [--serial]
                                          [--out benchmarks/results/robustness_card.json]
@@ -39,18 +41,22 @@ def timed_card(p, x_star, workers):
     c0 = cpu_seconds()
     t0 = time.perf_counter()
     ex = PoolExecutor(workers) if workers > 1 else None
-    cpu_workers = 0.0
+    cpu_workers, per_worker = 0.0, []
     try:
         card = robustness_card(MapFactory(make_step_map, (p,)), x_star, CardOptions(),
                                map_=executor_map(ex) if ex else map, slope_deg=math.degrees(p.slope))
         wall = time.perf_counter() - t0
         if ex is not None:          # the pool's processes are the forkserver's children: read them
-            cpu_workers = sum(proc_cpu_seconds(pr.pid) for pr in (ex._ex._processes or {}).values())
+            per_worker = [proc_cpu_seconds(pr.pid) for pr in (ex._ex._processes or {}).values()]
+            cpu_workers = sum(per_worker)
     finally:
         if ex is not None:
             ex.close()
     c1 = cpu_seconds()
+    # the busiest process's CPU seconds: the card's wall time on otherwise idle cores
+    critical = max(per_worker) if per_worker else c1[0] - c0[0]
     return card, dict(workers=workers, wall_s=wall, cpu_driver_s=c1[0] - c0[0], cpu_workers_s=cpu_workers,
+                      cpu_per_worker_s=per_worker, cpu_critical_path_s=critical,
                       load_average_before=load0, load_average_after=os.getloadavg()[0])
 
 
@@ -76,8 +82,9 @@ def main():
     runs = []
     card, t = timed_card(p, g.fixed_point, a.workers)
     runs.append(t)
-    print(f"{a.workers} workers: {t['wall_s']:.1f} s wall, CPU {t['cpu_driver_s'] + t['cpu_workers_s']:.1f} s, "
-          f"load {t['load_average_before']:.1f} -> {t['load_average_after']:.1f}", flush=True)
+    print(f"{a.workers} workers: {t['wall_s']:.1f} s wall, CPU {t['cpu_driver_s'] + t['cpu_workers_s']:.1f} s "
+          f"(busiest worker {t['cpu_critical_path_s']:.1f} s), load {t['load_average_before']:.1f} -> "
+          f"{t['load_average_after']:.1f}", flush=True)
     if a.serial:
         card1, t1 = timed_card(p, g.fixed_point, 1)
         runs.append(t1)
