@@ -30,8 +30,12 @@ def check_record(rec, tid: str, digest: Optional[str], n_slopes: int) -> str:
     ``digest`` None: a legacy folder without digests (not checked)."""
     if not isinstance(rec, dict) or not rec:
         return "empty or not a JSON object"
-    if rec.get("id") != tid or not isinstance(rec.get("task"), dict) or rec["task"].get("id") != tid:
+    if rec.get("id") != tid:
         return f"holds task {rec.get('id')!r}, not {tid!r}"
+    if not isinstance(rec.get("task"), dict):
+        return "has no task definition"
+    if rec["task"].get("id") != tid:
+        return f"holds the definition of task {rec['task'].get('id')!r}, not {tid!r}"
     if rec.get("status") not in ("ok", "failed"):
         return f"status is {rec.get('status')!r}"
     rows = rec.get("rows")
@@ -42,6 +46,21 @@ def check_record(rec, tid: str, digest: Optional[str], n_slopes: int) -> str:
     if digest is not None and rec.get("study_digest") != digest:
         return "was made by a different study than manifest.json"
     return ""
+
+
+def path_lock_file(out, create: bool = True) -> Optional[Path]:
+    """The lock file of results folder ``out`` keyed by its absolute path, outside it (in a
+    per-user folder of the temporary directory); None where that cannot be made."""
+    import hashlib
+    import tempfile
+    key = hashlib.sha256(str(Path(out).resolve()).encode()).hexdigest()[:24]
+    d = Path(tempfile.gettempdir()) / f"exuwalker-locks-{os.getuid() if hasattr(os, 'getuid') else 'user'}"
+    try:
+        if create:
+            d.mkdir(mode=0o700, exist_ok=True)
+    except OSError:
+        return None
+    return d / f"{key}.lock"
 
 
 @dataclass
@@ -96,42 +115,71 @@ class ResultsStore:
     def locked(self):
         """Hold an exclusive lock on the folder for the run; a second run gets one line. The
         file keeps the last run's pid until :meth:`claim` (a run refused by its checks leaves
-        the folder as it was)."""
+        the folder as it was). Two locks: ``.lock`` in the folder (seen by any machine sharing
+        it) and one keyed by the folder's path outside it (:func:`path_lock_file`), so that a
+        folder deleted and created again under a running study does not let a second one in."""
         import fcntl
-        f = open(self.lock_path, "a+")
+        files = []
         try:
-            try:
-                fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                raise ModelError(f"{self.out}: in use by a running study{self._holder(f)}; wait for it to "
-                                 "finish or use another --out") from None
-            self._lock_file = f
+            for path in (self.lock_path, path_lock_file(self.out)):
+                if path is None:
+                    continue
+                f = open(path, "a+")
+                files.append(f)
+                try:
+                    fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                except BlockingIOError:
+                    raise ModelError(f"{self.out}: in use by a running study{self._holder(f)}; wait for it to "
+                                     "finish or use another --out") from None
+            self._lock_file = files
             yield self
         finally:
             self._lock_file = None
-            f.close()                                # releases the lock
+            self._folder_id = None
+            for f in files:
+                f.close()                            # releases the lock
 
     def claim(self) -> None:
-        """Write this process's pid into the held lock file (named to a second run)."""
-        f = self._lock_file
-        if f is None:
+        """Write this process's pid into the held lock files (named to a second run) and note
+        the folder (a study whose folder is removed under it stops, :meth:`check_folder`)."""
+        files = self._lock_file
+        if files is None:
             raise RuntimeError("ResultsStore.claim() outside locked()")
-        f.seek(0)
-        f.truncate()
-        f.write(f"{os.getpid()}\n")
-        f.flush()
+        for f in files:
+            f.seek(0)
+            f.truncate()
+            f.write(f"{os.getpid()}\n")
+            f.flush()
+        st = os.stat(self.out)
+        self._folder_id = (st.st_dev, st.st_ino)
+
+    def check_folder(self) -> None:
+        """Raise one line if the claimed results folder was removed (or replaced) while the
+        study ran: its results would go to a folder without its manifest."""
+        fid = getattr(self, "_folder_id", None)
+        if fid is None:
+            return
+        try:
+            st = os.stat(self.out)
+            same = (st.st_dev, st.st_ino) == fid and self.manifest_path.exists()
+        except OSError:
+            same = False
+        if not same:
+            raise ModelError(f"{self.out}: the results folder was removed while the study ran; stopped "
+                             f"(run the study again)")
 
     def check_unlocked(self) -> None:
         """Raise one line if a study is running in this folder (readers call this)."""
         import fcntl
-        if not self.lock_path.exists():
-            return
-        with open(self.lock_path, "r") as f:
-            try:
-                fcntl.flock(f, fcntl.LOCK_SH | fcntl.LOCK_NB)
-            except BlockingIOError:
-                raise ModelError(f"{self.out}: a study is still running in this folder{self._holder(f)}; "
-                                 "wait for it to finish") from None
+        for path in (self.lock_path, path_lock_file(self.out, create=False)):
+            if path is None or not path.exists():
+                continue
+            with open(path, "r") as f:
+                try:
+                    fcntl.flock(f, fcntl.LOCK_SH | fcntl.LOCK_NB)
+                except BlockingIOError:
+                    raise ModelError(f"{self.out}: a study is still running in this folder{self._holder(f)}; "
+                                     "wait for it to finish") from None
 
     @staticmethod
     def _holder(f) -> str:
@@ -180,6 +228,7 @@ class ResultsStore:
                 f.unlink()
 
     def write_task(self, rec: dict) -> Path:
+        self.check_folder()
         return write_json(self.task_file(rec["id"]), rec)
 
     def write_study(self, study, old: Optional[dict] = None) -> None:
@@ -201,6 +250,7 @@ class ResultsStore:
     def write_points(self, study, records: dict, seeds: Optional[dict] = None, probes: Optional[list] = None) -> Path:
         """points.csv from the task records {id: record} in study task order (and the points
         of ``method: boundaries``: located ends, dips, seeds, closing probes)."""
+        self.check_folder()
         return write_csv(self.out / "points.csv", *point_table(study.tasks, study.slopes, records, seeds, probes))
 
     # ------------------------------------------------------------------ method: boundaries
@@ -220,6 +270,7 @@ class ResultsStore:
         return rec
 
     def write_seed(self, rec: dict) -> Path:
+        self.check_folder()
         self.seeds_dir.mkdir(exist_ok=True)
         return write_json(self.seeds_dir / f"{rec['id']}.json", rec)
 
