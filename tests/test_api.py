@@ -126,14 +126,15 @@ def test_find_gait_slope_argument_and_no_gait():
     assert not g.converged and g.stability == "no_gait" and g.reason
 
 
-def test_find_gait_with_the_reference_formulation():
-    """formulation="reference": the independent reference formulation's nominal gait is the
-    shipped initial state (the Exudyn fixed point at h = 1e-4 s) to 1e-5 and its period
-    0.496035 s (docs/nominal.md: the two agree to 2.6e-6)."""
-    g = ew.find_gait("nominal", formulation="reference", tol=1e-6, stability=False, error_estimate=False)
-    assert g.converged
-    assert np.abs(g.fixed_point - ew.load_model("nominal").x0).max() < 1e-5
-    assert g.period == pytest.approx(0.496035, abs=2e-6)
+def test_the_reference_formulation_walks_the_shipped_gait():
+    """formulation="reference": one step of the independent reference formulation from the
+    shipped initial state (the Exudyn fixed point at h = 1e-4 s) returns to it within 1e-5 in
+    a period of 0.496035 s (docs/nominal.md: the two agree to 2.6e-6)."""
+    x0 = ew.load_model("nominal").x0
+    w = ew.simulate("nominal", steps=1, formulation="reference", record=False)
+    (r,) = w.steps
+    assert r.ok and np.abs(r.x_end - x0).max() < 1e-5
+    assert r.period == pytest.approx(0.496035, abs=2e-6)
     with pytest.raises(ew.ModelError, match="formulation must be one of model, reference, got 'mujoco'"):
         ew.step_map("nominal", formulation="mujoco")
 
@@ -253,7 +254,7 @@ def test_gait_figures_return_figures(tmp_path):
 SCRIPT = """
 import exuwalker as ew
 
-g = ew.find_gait("nominal")
+g = ew.find_gait("nominal", stability="tangent")
 print("gait", g.converged, g.stability, round(g.period, 4), round(g.step_length, 4))
 res = ew.run_study({"name": "two_by_two", "model": "nominal_stop",
                     "model_overrides": {"solver.step_size": 0.0015},
