@@ -203,6 +203,10 @@ class StepMap:
             self.model.set_push(0.0)
 
     def _step(self, x, record: bool) -> StepResult:
+        """The step from x under the running disturbance (``self._dist``, None: undisturbed).
+        One loop over the step's phases with each located event's action in place (~95 lines):
+        the actions change the loop's own state (modes, double stance, the knee strike, the
+        push), which split-out functions would have to pass back and forth."""
         x = np.asarray(x, float).copy()
         m, p = self.model, self.p
         dist = self._dist
