@@ -7,7 +7,7 @@ an executor of :mod:`.executors` (a process pool, Dask), so that the card's inde
 """
 from __future__ import annotations
 
-__all__ = ["executor_map", "card_of_point", "card_row", "add_robustness", "robustness_values", "ROBUSTNESS_COLUMNS"]
+__all__ = ["executor_map", "add_robustness", "robustness_values", "ROBUSTNESS_COLUMNS"]
 
 #: the points.csv columns of a study's robustness measures (numbers; empty where unknown)
 ROBUSTNESS_COLUMNS = ("d_max", "u_max", "I_max", "I_min", "gsn", "gsn_step_length")
@@ -35,23 +35,6 @@ def executor_map(executor):
         executor.run(_call, specs, finish)
         return out
     return map_
-
-
-def card_of_point(params, x_star, measures, map_=map, options=None):
-    """The robustness card (:func:`~exuwalker.analysis.robustness.robustness_card`) of the gait
-    with fixed point ``x_star`` of the model ``params``, measures ``measures``."""
-    from ..analysis.robustness import CardOptions, MapFactory, robustness_card
-    from ..exudyn import make_step_map
-    import math
-    o = options or CardOptions()
-    o = CardOptions(measures=tuple(measures), edge=o.edge, gsn=o.gsn)
-    return robustness_card(MapFactory(make_step_map, (params,)), x_star, o, map_=map_,
-                           slope_deg=math.degrees(params.slope))
-
-
-def card_row(card) -> dict:
-    """The measures of a card as numbers for points.csv (None where unknown)."""
-    return {k: card.value(k) for k in ROBUSTNESS_COLUMNS}
 
 
 def _options(cfg: dict):
