@@ -92,7 +92,8 @@ def phase_planes(params, trajectory, events, out_png, degrees: bool = True, leg:
     theta1, psi1). ``events`` is a list of (time [s], label), e.g. ``(0.54, "HS2")``; each label
     gets its own marker and legend entry, placed at the sample at the event time (the
     pre-impact state for heel strikes). Angles in deg and deg/s if ``degrees`` else rad and
-    rad/s. Read clockwise, as in the paper. ``params`` is accepted for a uniform signature.
+    rad/s. Read clockwise, as in the paper. With locked knees (``params.knee_locked``) only
+    panel (a) is drawn.
 
     With ``orbit`` (a Trajectory of the converged cycle: two steps from the fixed point) the
     ``trajectory`` is the walk from an off-orbit start (``off_orbit``: its relative change of
@@ -104,7 +105,10 @@ def phase_planes(params, trajectory, events, out_png, degrees: bool = True, leg:
     n = leg + 1
     cols = [(2 + 2 * leg, rf"$\theta_{n}$", rf"$\dot\theta_{n}$", "(a) leg angle"),
             (3 + 2 * leg, rf"$\psi_{n}$", rf"$\dot\psi_{n}$", "(b) knee angle")]
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4.2))
+    if getattr(params, "knee_locked", False):       # a locked knee has no phase plane of its own
+        cols = cols[:1]
+    fig, axes = plt.subplots(1, len(cols), figsize=(5.5 * len(cols) - 1.0, 4.2), squeeze=False)
+    axes = list(axes[0])
     labels = []
     for lab in (lab for _, lab in events):
         if lab not in labels:
@@ -136,7 +140,7 @@ def phase_planes(params, trajectory, events, out_png, degrees: bool = True, leg:
         ax.grid(True, lw=0.4, alpha=0.5)
         ax.axhline(0, color="#999999", lw=0.6, zorder=1)
     h, l_ = axes[0].get_legend_handles_labels()
-    ncol = 2 if orbit is not None else min(len(l_), 4)
+    ncol = (2 if len(axes) > 1 else 1) if orbit is not None else min(len(l_), 4 if len(axes) > 1 else 2)
     rows = -(-len(l_) // ncol)
     fig.legend(h, l_, loc="lower center", ncol=ncol, fontsize=9, frameon=False)
     if title:
