@@ -153,3 +153,21 @@ def test_touchdown_behind_the_stance_foot_moving_backward_is_a_fall():
     p = load_model(shipped_model("compass_gait")).replace(slope_deg=1.0)
     r = make_step_map(p)(p.x0, record=False)
     assert not r.ok and r.failure == "fall" and "behind the stance foot" in r.reason
+
+
+def test_double_stance_on_an_offset_floor_is_unknown_not_a_failure():
+    """A trailing foot resting on a floor of another height (after a step down, kept by the
+    impact) would need an offset foot constraint: the map says it cannot model it
+    (DisturbanceUnsupported) and a disturbed walk reports unknown (survived None)."""
+    from exuwalker.analysis.robustness import disturbed_walk
+    p = load_model(shipped_model("nominal"))
+    P = make_step_map(p)
+    r1 = P(p.x0, record=False, disturbance=Disturbance(step_down=0.002))
+    x = np.r_[r1.x_end[:4], np.zeros(4)]            # at rest: both feet stay on their floors
+    q, _ = P.model.coordinates_from_state(x)
+    floor = P.model.foot_point(1, q)[1]            # the trailing foot ~2 mm above the new plane
+    assert 1e-3 < floor < 3e-3
+    with pytest.raises(DisturbanceUnsupported):
+        P(x, record=False, disturbance=Disturbance(trailing_floor=floor))
+    w = disturbed_walk(P, x, [Disturbance(trailing_floor=floor)])
+    assert w.survived is None and w.failure == "unsupported" and "double-stance" in w.reason
