@@ -232,7 +232,11 @@ def _forget_wakeup(manager) -> None:
 # ----------------------------------------------------------------------------- Dask
 class DaskExecutor:
     """Tasks on a Dask cluster: ``scheduler`` an address (connected up front, with a short
-    timeout) or ``"local"`` for a LocalCluster of ``workers`` processes."""
+    timeout) or ``"local"`` for a LocalCluster of ``workers`` processes. A worker that dies
+    costs its running tasks only: the scheduler runs them again on another (or the restarted)
+    worker, and a task is recorded as failed only where Dask gives up on it (KilledWorker,
+    after ``distributed.scheduler.allowed-failures`` deaths); results already fetched are
+    released, so they are not recomputed."""
 
     def __init__(self, scheduler: str, workers=None):
         try:
@@ -282,6 +286,9 @@ class DaskExecutor:
                         res = f.result()
                     except Exception as err:           # the worker died or the task was lost
                         res = failed_result(by_key[f.key], f"worker failed: {type(err).__name__}: {err}")
+                    # the scheduler forgets a fetched result: a worker that dies later holding it
+                    # costs nothing (Dask recomputes a lost result the client still references)
+                    f.release()
                     for s_ in finish(res) or ():
                         futs.add(submit(s_))
         except BaseException:
