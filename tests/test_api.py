@@ -218,6 +218,14 @@ def test_study_mapping_bad_input_is_one_line(tmp_path, monkeypatch):
     assert not (tmp_path / "r").exists()
     with pytest.raises(ew.ModelError, match="workers must be an integer >= 1, got 0"):
         ew.run_study(STUDY, out=tmp_path / "r", workers=0)
+    for change, message in ((dict(model="nominal_stopp"), "study api_2x2: model nominal_stopp: no such file and "
+                                                            "no shipped model of that name (shipped: "),
+                            (dict(sweeps=[{"parameter": "thigh.bogus", "values": [0.01]}]),
+                             "study api_2x2: sweeps.0.parameter unknown model parameter, got 'thigh.bogus'")):
+        with pytest.raises(ew.ModelError) as e:
+            ew.run_study(dict(STUDY, **change), out=tmp_path / "r")
+        assert str(e.value).startswith(message), str(e.value)
+    assert not (tmp_path / "r").exists()
 
 
 def test_shipped_studies_and_their_output_under_the_current_folder(tmp_path, monkeypatch):

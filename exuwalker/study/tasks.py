@@ -283,11 +283,22 @@ def study_from_mapping(d, where: Optional[str] = None) -> Study:
     if isinstance(name, str) and name.strip() and "output" not in d:
         d["output"] = f"results/{name.strip()}"
     spec = parse_study(d, where)
+    model = Path(spec.model)
+    if not model.is_file() and shipped_model(spec.model) is None:
+        from ..walker.params import shipped_models_dir
+        names = ", ".join(sorted(f.stem for f in shipped_models_dir().glob("*.yaml")))
+        raise ModelError(f"{where}: model {spec.model}: no such file and no shipped model of that name "
+                         f"(shipped: {names})")
     try:
         text = yaml.safe_dump(d, sort_keys=False, allow_unicode=True)
     except yaml.YAMLError as err:
         raise ModelError(f"{where}: cannot be written as YAML ({err})") from None
-    return Study(spec, Path.cwd() / f"{spec.name}.yaml", text)
+    path = Path.cwd() / f"{spec.name}.yaml"             # (no such file: a mapping's stand-in)
+    try:
+        return Study(spec, path, text)
+    except ModelError as err:                          # name the mapping, not its stand-in file
+        msg = str(err)
+        raise ModelError(f"{where}: {msg[len(str(path)) + 2:]}" if msg.startswith(f"{path}: ") else msg) from None
 
 
 def study_from_text(text: str, where: Optional[str] = None) -> StudyFile:
