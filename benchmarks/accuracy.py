@@ -1,13 +1,17 @@
-"""The accuracy panel: the default, error-controlled step map (``solver.tolerance``, nothing
-overridden) on the cases a design map reaches, one row per case:
+"""The accuracy panel: the default step map of each case (``make_step_map``: the arc-foot fast
+path ``arc_tree`` for circular feet with free knees, the five-body map ``bodies`` at
+``solver.tolerance`` otherwise, ``tree`` for the compass gait; nothing overridden) on the cases
+a design map reaches, one row per case (``formulation`` says which ran):
 
   - validate: max |difference| of theta1, psi1, theta2, psi2 [deg] over 10 steps from the
     case's own fixed point against the independent reference formulation (scipy DOP853);
-  - fixed point: max |x* - x*_fine| [rad, rad/s] against the same step map at tolerance/64
-    (a much finer solution), and the estimate the default map reports for it
+  - fixed point: max |x* - x*_fine| [rad, rad/s] against the five-body map at tolerance/64
+    (a much finer solution; for the fast path an independent formulation, itself ~2e-6 off
+    through its fixed-step restart windows), and the estimate the default map reports for it
     (``error_estimate.fixed_point``); the same for the leading multiplier;
-  - cost: ms per walking step at the default, and at the fixed step the map used before
-    (h = 1 ms with the 1 ms restart window), timed side by side.
+  - cost: ms per walking step at the default, at the fixed step the five-body map used before
+    (h = 1 ms with the 1 ms restart window), and, for the fast path, of the five-body map at
+    its default, timed side by side.
 
     python benchmarks/accuracy.py [--cases nominal,free,...] [--tolerance TOL] [--out benchmarks/results/accuracy.json]
 """
@@ -21,6 +25,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 
 from exuwalker.exudyn import make_step_map       # noqa: E402
+from exuwalker.exudyn import formulation_of             # noqa: E402
+from exuwalker.exudyn.arc_tree import ArcTreeStepMap    # noqa: E402
 from exuwalker.exudyn.bodies import StepMap      # noqa: E402
 from exuwalker.analysis.shooting import find_fixed_point            # noqa: E402
 from exuwalker.io import write_json                    # noqa: E402
@@ -109,7 +115,10 @@ def run_case(name, tolerance=None):
     x = g.fixed_point
     row.update(stability=g.stability, max_abs_multiplier=g.max_multiplier, error_estimate=g.error_estimate)
     tol = p.solver.tolerance
-    if isinstance(P, StepMap) and tol is not None:
+    row["formulation"] = formulation_of(p)
+    if isinstance(P, (StepMap, ArcTreeStepMap)) and tol is not None:
+        # the fine solution: the five-body map at tolerance/64, for the five-body map and for the
+        # arc-foot fast path alike (for the latter an independent formulation)
         Pf = StepMap(p, tolerance=tol / 64.0)
         gf = find_fixed_point(Pf, x, error_estimate=False, stall_tol=STALL)
         row["fine_converged"] = gf.converged
@@ -119,6 +128,8 @@ def run_case(name, tolerance=None):
             row["fine_max_abs_multiplier"] = gf.max_multiplier
         Pfix = StepMap(p, step_size=1e-3)
         row["ms_per_step_fixed_1ms"] = _ms_per_step(Pfix, x)
+        if isinstance(P, ArcTreeStepMap):     # the five-body map it replaces, side by side
+            row["ms_per_step_bodies"] = _ms_per_step(StepMap(p), x)
     row["ms_per_step"] = _ms_per_step(P, x)
     rep = validate_model(p, n_steps=10, perturb=0.0, x0=x)
     d = rep["max_abs_diff"]

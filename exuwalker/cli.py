@@ -351,6 +351,9 @@ def formulation_line(p) -> str:
     f = formulation_of(p)
     if f == "tree":
         return f"tree (minimal coordinates, explicit DOPRI5 at tolerance {p.solver.tree_tolerance:g})"
+    if f == "arc_tree":
+        return (f"arc_tree (single stance in minimal coordinates, explicit DOPRI5 at tolerance "
+                f"{p.solver.arc_tree_tolerance:g}; impacts on five rigid bodies)")
     tol = p.solver.tolerance
     how = f"error control {tol:g}" if tol is not None else f"fixed steps {p.solver.step_size:g} s"
     return f"bodies (five rigid bodies, generalized-alpha, {how})"

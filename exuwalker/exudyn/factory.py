@@ -2,7 +2,10 @@
 
 - :class:`~.bodies.StepMap`: five rigid bodies in Exudyn, generalized-alpha (every model);
 - :class:`~.tree.TreeStepMap`: point feet and locked knees in minimal coordinates (Exudyn
-  kinematic tree, explicit DOPRI5).
+  kinematic tree, explicit DOPRI5);
+- :class:`~.arc_tree.ArcTreeStepMap`: circular-arc or point feet with free knees, single stance
+  in minimal coordinates (Exudyn kinematic tree rooted at the stance arc's centre, explicit
+  DOPRI5), double stance and impacts on the five bodies.
 
 :func:`make_step_map` creates the rigid step map a model asks for (``solver.formulation``).
 """
@@ -13,19 +16,29 @@ __all__ = ["make_step_map", "formulation_of"]
 
 def formulation_of(params) -> str:
     """The rigid formulation that runs for a model: ``solver.formulation`` as given, or, for
-    ``auto``, the fastest one valid for it (tree for point feet with locked knees, else bodies)."""
+    ``auto``, the fastest one valid for it: tree for point feet with locked knees, arc_tree for
+    circular-arc or point feet with free knees (rolled by Exudyn's C++ items, i.e. not
+    ``solver.foot_constraint: general``), else bodies."""
     f = getattr(params.solver, "formulation", "bodies")
     if f != "auto":
         return f
-    from ..walker.feet import make_foot
+    from ..walker.feet import make_foot, rolling_foot
     arc = make_foot(params).as_arc()
-    return "tree" if (params.knee_locked and arc is not None and arc[1] == 0.0) else "bodies"
+    if params.knee_locked:
+        return "tree" if (arc is not None and arc[1] == 0.0) else "bodies"
+    if params.solver.foot_constraint != "general" and rolling_foot(params).as_arc() is not None:
+        return "arc_tree"
+    return "bodies"
 
 
 def make_step_map(params):
     """The step map of a model's formulation (see :func:`formulation_of`)."""
-    if formulation_of(params) == "tree":
+    f = formulation_of(params)
+    if f == "tree":
         from .tree import TreeStepMap
         return TreeStepMap(params)
+    if f == "arc_tree":
+        from .arc_tree import ArcTreeStepMap
+        return ArcTreeStepMap(params)
     from .bodies import StepMap
     return StepMap(params)

@@ -205,10 +205,13 @@ class Solver(_Strict):
     feet with Exudyn's C++ items, any other sole with the Python rolling constraint), general
     (always the Python constraint) or arcs (a non-circular sole as a chain of foot_arcs
     tangent-continuous arcs fitted to it, C++ items only). formulation: auto (the fastest one
-    valid for the model: tree for point feet with locked knees, else bodies), bodies (five rigid
-    bodies, generalized-alpha) or tree (point feet only: single stance in minimal coordinates
-    on Exudyn's explicit adaptive DOPRI5 with relative and absolute tolerance tree_tolerance;
-    see exuwalker.exudyn.tree)."""
+    valid for the model: tree for point feet with locked knees, arc_tree for circular-arc or
+    point feet with free knees, else bodies), bodies (five rigid bodies, generalized-alpha),
+    tree (point feet and locked knees: single stance in minimal coordinates on Exudyn's
+    explicit adaptive DOPRI5 with relative and absolute tolerance tree_tolerance; see
+    exuwalker.exudyn.tree) or arc_tree (circular-arc or point feet, free knees: single stance
+    in minimal coordinates rooted at the stance arc's centre on DOPRI5 with absolute tolerance
+    arc_tree_tolerance [m, rad, m/s, rad/s]; see exuwalker.exudyn.arc_tree)."""
     step_size: Real = Field(default=1e-3, ge=1e-6, le=0.1)
     tolerance: Optional[Real] = Field(default=3e-5, ge=1e-14, le=1.0)
     rho_inf: Real = Field(default=0.85, gt=0, le=1)
@@ -221,8 +224,9 @@ class Solver(_Strict):
     kneecap_function: Literal["symbolic", "python"] = "symbolic"
     foot_constraint: Literal["auto", "general", "arcs"] = "auto"
     foot_arcs: StrictInt = Field(default=16, ge=1, le=200)
-    formulation: Literal["auto", "bodies", "tree"] = "auto"
+    formulation: Literal["auto", "bodies", "tree", "arc_tree"] = "auto"
     tree_tolerance: Real = Field(default=1e-10, ge=1e-12, le=1e-2)
+    arc_tree_tolerance: Real = Field(default=1e-6, ge=1e-12, le=1e-2)
     restart_step_size: Real = Field(default=2e-5, ge=1e-8, le=0.1)
     restart_window: Real = Field(default=1e-3, ge=0, le=10.0)
     jacobian_update: Literal["every_step", "every_iteration"] = "every_step"
@@ -488,6 +492,17 @@ def model_from_dict(d: dict, source: Optional[str] = None, base_dir: Optional[Pa
                              f"{spec.foot.type}")
         if not p.knee_locked:
             raise ModelError("solver.formulation: tree needs locked knees (knee.locked: true), got knee.locked false")
+    if spec.solver.formulation == "arc_tree":
+        # the arc tree rolls one circular arc (or a point) per foot and has free knees
+        # (exuwalker.exudyn.arc_tree_system)
+        if foot.as_arc() is None:
+            raise ModelError(f"solver.formulation: arc_tree needs a circular-arc or point foot, got a non-circular "
+                             f"foot.type {spec.foot.type}")
+        if p.knee_locked:
+            raise ModelError("solver.formulation: arc_tree needs free knees (knee.locked: false), got knee.locked true")
+        if spec.solver.foot_constraint == "general":
+            raise ModelError("solver.formulation: arc_tree rolls the foot with Exudyn's C++ items, got "
+                             "solver.foot_constraint general")
     check_shank_and_foot(p, foot)            # cross-field rules: exuwalker.walker.checks
     if p.x0 is not None:
         check_initial_state(p, foot, p.x0)

@@ -71,7 +71,7 @@ def test_simulate_prints_and_streams_each_step(tmp_path, capsys):
     out = tmp_path / "run"
     assert main(["simulate", str(NOMINAL), "--steps", "3", "--out", str(out)]) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert lines[0].startswith("nominal_stop: formulation bodies")     # which step map ran
+    assert lines[0].startswith("nominal_stop: formulation arc_tree")   # which step map ran
     assert [ln[:8] for ln in lines[1:4]] == ["step   1", "step   2", "step   3"]
     assert sorted(p.name for p in out.iterdir()) == ["simulation.json", "trajectory.csv", "trajectory.npz"]
     p = load_model(NOMINAL)

@@ -44,12 +44,14 @@ def test_gait_json_names_the_formulation_and_the_errors(capsys):
 
 def test_auto_formulation_picks_the_tree_only_where_it_is_valid():
     """Point feet with locked knees: the minimal-coordinate tree (Drake's compass gait runs 80x
-    faster there); anything else: the five bodies."""
+    faster there); circular feet with free knees: the arc tree (tests/exudyn/test_arc_tree.py);
+    anything else: the five bodies."""
     cg = load_model(ROOT / "models" / "compass_gait.yaml", **{"solver.formulation": "auto"})
     assert formulation_of(cg) == "tree" and isinstance(make_step_map(cg), TreeStepMap)
     nom = load_model(NOMINAL)
-    assert nom.solver.formulation == "auto" and formulation_of(nom) == "bodies"
-    assert isinstance(make_step_map(nom), StepMap)
+    assert nom.solver.formulation == "auto" and formulation_of(nom) == "arc_tree"
+    bodies = load_model(NOMINAL, **{"solver.formulation": "bodies"})
+    assert isinstance(make_step_map(bodies), StepMap)
 
 
 def test_kneecap_mode_variables_do_not_accumulate():

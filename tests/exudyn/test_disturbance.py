@@ -41,6 +41,8 @@ def _hex(r):
 
 def test_undisturbed_map_matches_snapshot(model):
     name, p = model
+    if name == "nominal":        # the snapshot is the five-body map's (auto is now arc_tree there)
+        p = p.replace(**{"solver.formulation": "bodies"})
     r = make_step_map(p)(p.x0, record=False)
     assert _hex(r) == (SNAPSHOT[name][0], SNAPSHOT[name][1], SNAPSHOT[name][2])
 
