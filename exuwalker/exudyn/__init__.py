@@ -4,7 +4,10 @@ items (:mod:`.feet_items`), the kinematic tree (:mod:`.tree_system`), the step m
 
 - :class:`~.bodies.StepMap`: five rigid bodies, generalized-alpha (every model);
 - :class:`~.tree.TreeStepMap`: point feet and locked knees in minimal coordinates (kinematic
-  tree, explicit DOPRI5).
+  tree, explicit DOPRI5);
+- :class:`~.arc_tree.ArcTreeStepMap`: circular-arc or point feet with free knees, single stance
+  in minimal coordinates (kinematic tree rooted at the stance arc's centre, :mod:`.arc_tree_system`,
+  explicit DOPRI5), impacts and double stance on the five bodies.
 
 :func:`make_step_map` creates the rigid step map a model asks for (``solver.formulation``).
 """
