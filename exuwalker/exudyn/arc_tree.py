@@ -34,7 +34,7 @@ from ..hybrid.phase import PhaseBackend, Window, run_phase
 from ..hybrid.results import Event, StepResult, Trajectory
 from ..hybrid.stepmap import StepFailure, finish_step
 from ..walker.disturbance import active, push_direction, push_guard, terrain_gap
-from ..walker.guards import FailureRules, cap_guard, classify_touchdown, touchdown_guard
+from ..walker.guards import FailureRules, arc_guard, cap_guard, classify_touchdown, touchdown_guard
 from ..walker.state import relabel
 from .arc_tree_system import PENALTY_MASS, ExudynArcTree
 from .bodies import PEN_TOL, StepMap
@@ -80,27 +80,43 @@ class ArcTreeStepMap:
             raise ValueError("ArcTreeStepMap needs free knees (knee.locked: false)")
         self.base = base if base is not None else StepMap(params)
         m = self.model = self.base.model
-        if m.feet.kind != "arc":
-            raise ValueError(f"ArcTreeStepMap needs a circular-arc or point foot rolled by Exudyn's C++ items, "
-                             f"got the foot representation {m.feet.kind!r}")
+        if m.feet.kind not in ("arc", "arcs"):
+            raise ValueError(f"ArcTreeStepMap needs a circular-arc, point or arc-chain foot rolled by Exudyn's "
+                             f"C++ items, got the foot representation {m.feet.kind!r}")
         self.tolerance = float(tolerance if tolerance is not None else params.solver.arc_tree_tolerance)
         self.penalty_mass = float(penalty_mass)
         self.tree = ExudynArcTree(params, m, self.tolerance, self.penalty_mass)
         self.rules = FailureRules(params, PEN_TOL)
-        self.R = self.tree.R
-        self._nsf = (float(self.tree.nsf[0]), float(self.tree.nsf[1]))
+        self._chain = self.tree.chain                      # an arc chain (foot_constraint: arcs) or None
+        self._sync()
         self._L_a = float(params.L_a)
         self._psi0 = float(params.psi0)
         self._g = (float(m.g_vec[0]), float(m.g_vec[1]))
         self._foot = m.foot
-        # physical links: (mass, COM in the link frame, inertia about the COM)
-        self._links = [(float(l[2]), (float(l[3][0]), float(l[3][1])), float(l[4])) for l in self.tree.links[1:]]
         self.X0 = 0.0
         self._finer = None
         self._dist = None                   # the Disturbance of the running call (None: none)
         self._push_pending = False          # a push waits for the hip to pass the stance contact
         self.last_schedule = {}             # the accepted steps [s] of the last call, per phase
         self.rolling_residual = 0.0
+
+    def _sync(self):
+        """Plain-float copies of the tree's stance arc (radius, centre) and links (mass, COM in
+        the link frame, inertia about the COM), after it was built or switched its arc."""
+        tree = self.tree
+        self.R = tree.R
+        self._nsf = (float(tree.c[0]), float(tree.c[1]))
+        self._links = [(float(l[2]), (float(l[3][0]), float(l[3][1])), float(l[4])) for l in tree.links[1:]]
+
+    def arc_margin(self, phi):
+        """How far (rad of normal angle) the stance contact at shank angle phi is inside its
+        rolling arc of the chain (negative once it has passed to a neighbour; the heel and toe
+        ends do not count), as the five-body map's arc guard."""
+        f, k = self._chain, self.tree.k
+        a = -math.pi / 2 - phi
+        lo = a - f.bounds[k] if k > 0 else math.inf
+        hi = f.bounds[k + 1] - a if k < len(f.radii) - 1 else math.inf
+        return min(lo, hi)
 
     # ------------------------------------------------------------ kinematics of the chain
     def kinematics(self, qt, vt, at=None):
@@ -129,7 +145,7 @@ class ArcTreeStepMap:
         # swing arc centre and foot's lowest point
         c, sn = cos(phis[3]), sin(phis[3])
         kx, ky = origins[3][0], origins[3][1]
-        if self.R > 0.0 and self._foot.on_sole(phis[3]):
+        if self._chain is None and self.R > 0.0 and self._foot.on_sole(phis[3]):
             cx, cy = kx + c * nx - sn * ny, ky + sn * nx + c * ny
             foot2 = (cx, cy - self.R)
         else:
@@ -156,16 +172,71 @@ class ArcTreeStepMap:
         return out
 
     def witness(self, qt, vt, at):
-        """Guard witness (see :mod:`exuwalker.hybrid.guards`) from the chain's kinematics."""
-        k = self.kinematics(qt, vt, at)
+        """Guard witness (see :mod:`exuwalker.walker.guards`) from the chain's kinematics: the
+        quantities of :meth:`kinematics` it needs, in one pass of plain floats (this runs after
+        every time step and every interpolated state)."""
+        cos, sin = math.cos, math.sin
+        s, ps1, ta, tb, tc = qt.tolist()
+        vs, ws1, va, vb, vc = vt.tolist()
+        als, a1, aa, ab, ac = at.tolist()
+        p1 = ps1 + ta
+        p2 = p1 + tb
+        p3 = p2 + tc
+        w1 = ws1 + va
+        w2 = w1 + vb
+        w3 = w2 + vc
+        b1 = a1 + aa
+        b2 = b1 + ab
+        b3 = b2 + ac
+        c0, s0, c1, s1, c2, s2, c3, s3 = cos(ps1), sin(ps1), cos(p1), sin(p1), cos(p2), sin(p2), cos(p3), sin(p3)
+        nx, ny = self._nsf
+        La = self._L_a
+        (m0, (e0x, e0y), _), (m1, (e1x, e1y), _), (m2, (e2x, e2y), _), (m3, (e3x, e3y), _) = self._links
+        gx, gy = self._g
+        # arc centre 1 (position, velocity, acceleration along x; y fixed at R)
+        x0 = self.X0 + s
+        # link 0 (stance shank) COM and the knee 1 (offset -c)
+        rx, ry = c0 * e0x - s0 * e0y, s0 * e0x + c0 * e0y
+        Fx = m0 * (als - a1 * ry - ws1 * ws1 * rx - gx)
+        Fy = m0 * (a1 * rx - ws1 * ws1 * ry - gy)
+        rx, ry = -c0 * nx + s0 * ny, -s0 * nx - c0 * ny
+        kx, ky = x0 + rx, self.R + ry
+        kvx = vs - ws1 * ry
+        kax, kay = als - a1 * ry - ws1 * ws1 * rx, a1 * rx - ws1 * ws1 * ry
+        # link 1 (stance thigh with the hip mass) COM and the hip (offset (0, La))
+        rx, ry = c1 * e1x - s1 * e1y, s1 * e1x + c1 * e1y
+        Fx += m1 * (kax - b1 * ry - w1 * w1 * rx - gx)
+        Fy += m1 * (kay + b1 * rx - w1 * w1 * ry - gy)
+        rx, ry = -s1 * La, c1 * La
+        hx, hy = kx + rx, ky + ry
+        hvx = kvx - w1 * ry
+        hax, hay = kax - b1 * ry - w1 * w1 * rx, kay + b1 * rx - w1 * w1 * ry
+        # link 2 (swing thigh) COM and the knee 2 (offset (0, -La))
+        rx, ry = c2 * e2x - s2 * e2y, s2 * e2x + c2 * e2y
+        Fx += m2 * (hax - b2 * ry - w2 * w2 * rx - gx)
+        Fy += m2 * (hay + b2 * rx - w2 * w2 * ry - gy)
+        rx, ry = s2 * La, -c2 * La
+        k2x, k2y = hx + rx, hy + ry
+        k2ax, k2ay = hax - b2 * ry - w2 * w2 * rx, hay + b2 * rx - w2 * w2 * ry
+        # link 3 (swing shank) COM
+        rx, ry = c3 * e3x - s3 * e3y, s3 * e3x + c3 * e3y
+        Fx += m3 * (k2ax - b3 * ry - w3 * w3 * rx - gx)
+        Fy += m3 * (k2ay + b3 * rx - w3 * w3 * ry - gy)
+        # the swing foot's lowest point
+        if self._chain is None and self.R > 0.0 and self._foot.on_sole(p3):
+            fx, fy = k2x + c3 * nx - s3 * ny, k2y + s3 * nx + c3 * ny - self.R
+        else:
+            px, py, _ = self._foot.contact(p3)
+            fx, fy = k2x + c3 * px - s3 * py, k2y + s3 * px + c3 * py
         psi0 = self._psi0
-        w = dict(psi1=-float(qt[2]) - psi0, psi2=float(qt[4]) - psi0, gap=k["foot2"][1],
-                 ahead=k["foot2"][0] - k["foot1_x"], hip_y=k["hip"][1], hip_vx=k["hip_v"][0], F1=k["force"],
+        w = dict(psi1=-ta - psi0, psi2=tc - psi0, gap=fy, ahead=fx - x0, hip_y=hy, hip_vx=hvx, F1=(Fx, Fy),
                  F2=(0.0, 0.0), double=False)
+        if self._chain is not None:
+            w["arc1"] = self.arc_margin(float(qt[1]))
         d = self._dist
         if d is not None:                       # a disturbed step: the floor under the swing foot,
             w["gap"] = terrain_gap(w["gap"], w["ahead"], d)
-            w["hip_ahead"] = k["hip"][0] - k["foot1_x"]     # the hip over the stance contact
+            w["hip_ahead"] = hx - x0            # the hip over the stance contact
             F = self.tree.push_force            # the push is not a ground force
             if F != 0.0 and w["F1"] is not None:
                 w["F1"] = (w["F1"][0] - F, w["F1"][1])
@@ -200,6 +271,7 @@ class ArcTreeStepMap:
         push_on = push_off = None                # [s] the push's start and end
         events: list[Event] = []
         qt, vt, self.X0 = tree.from_bodies(q, v)
+        self._sync()
         psi0 = p.psi0
         tree.set_caps(-qt[2] >= psi0, qt[4] >= psi0)
         samples = []
@@ -207,7 +279,8 @@ class ArcTreeStepMap:
         self.rolling_residual = 0.0
         t = 0.0
         try:
-            samples.append((t, qt, vt, tree.accelerations(qt, vt)))
+            samples.append((t, qt, vt, tree.accelerations(qt, vt), self.X0, tree.k))
+            k0 = self.kinematics(qt, vt)
             flexed = qt[4] < psi0                      # swing knee off its cap
             knee_struck = False
             self.last_schedule = {}
@@ -231,18 +304,24 @@ class ArcTreeStepMap:
                     tree.set_caps(*e)
                     # the located state with the accelerations of the new branch
                     s_ = samples[-1]
-                    samples[-1] = (s_[0], s_[1], s_[2], tree.accelerations(s_[1], s_[2]))
+                    samples[-1] = (s_[0], s_[1], s_[2], tree.accelerations(s_[1], s_[2])) + s_[4:]
                     if e[1] and flexed and not knee_struck:
                         events.append(Event("knee_strike", t, 2))
                         knee_struck = True
                     flexed = flexed or not e[1]
+                elif end.action == "switch_arc":
+                    # the stance contact passed to the neighbouring arc of the chain: the tree's
+                    # root moves to that arc's centre, the configuration stays
+                    s_ = samples[-1]
+                    qn, vn, self.X0 = tree.switch_arc(self._chain.arc_of(float(s_[1][1])), s_[1], s_[2], self.X0)
+                    self._sync()
+                    samples[-1] = (s_[0], qn, vn, tree.accelerations(qn, vn), self.X0, tree.k)
                 elif end.action == "heel_strike":
                     break
             else:
                 raise StepFailure("solver_failure", "more than 10000 events in one step (chattering)", t)
             qt, vt = samples[-1][1], samples[-1][2]
-            Qs = np.array([s_[1][:2] for s_ in samples])
-            self.rolling_residual = float(np.max(np.abs(Qs[:, 0] + self.R * Qs[:, 1])))
+            self.rolling_residual = self._residual(samples)
             k_end = self.kinematics(qt, vt)
             x_minus = tree.section_state(qt, vt)
             q, v = m.coordinates_from_state(x_minus)
@@ -254,7 +333,6 @@ class ArcTreeStepMap:
                 raise StepFailure(f.code, f.reason, t) from None
             events.append(Event("heel_strike", t, 2, info))
             x_end = relabel(m.state_from_coordinates(q, vp))
-            k0 = self.kinematics(samples[0][1], samples[0][2])
             res = StepResult(x_start=x, ok=True, x_end=x_end, period=t,
                              step_length=float(k_end["foot2"][0] - k0["foot1_x"]),
                              speed=float(k_end["hip"][0] - k0["hip"][0]) / t,
@@ -265,11 +343,17 @@ class ArcTreeStepMap:
             res.info["push"] = (push_on, min(push_off, res.period) if res.ok else push_off)
         return finish_step(res, events, record, lambda: self._trajectory(samples), self.rules.monitors)
 
+    def _residual(self, samples):
+        """[m] the largest slip |s + R phi_s1| of the rolling coupling over the samples."""
+        radii = self._chain.radii if self._chain is not None else None
+        return max(abs(float(s_[1][0]) + (self.R if radii is None else float(radii[s_[5]])) * float(s_[1][1]))
+                   for s_ in samples)
+
     def _switch_push(self, samples, fx):
         """Set the push force [N] and the last sample's accelerations to match it."""
         self.tree.set_push(fx)
-        t, qt, vt, _ = samples[-1]
-        samples[-1] = (t, qt, vt, self.tree.accelerations(qt, vt))
+        s_ = samples[-1]
+        samples[-1] = (s_[0], s_[1], s_[2], self.tree.accelerations(s_[1], s_[2])) + s_[4:]
 
     def _start_push(self, samples, t):
         """Switch the push of the running disturbance on at time t [s]: (start, end) [s]."""
@@ -288,13 +372,16 @@ class ArcTreeStepMap:
             return tree.integrate(s_[1], s_[2], s_[0], t_end, post_step, record=record)
 
         def current(tt):
-            q, v, a = tree.current()
-            return (tt, np.array(q), np.array(v), np.array(a))
+            q, v, a = tree.current()            # copies of Exudyn's state
+            return (tt, q, v, a, self.X0, tree.k)
 
         def trial(s_, dt):                 # not used: events are located on the interpolant
             raise AssertionError("ArcTreeStepMap locates events on its interpolant")
 
-        guards = [cap_guard(leg, tree.engaged[leg]) for leg in (0, 1)] + [touchdown_guard()]
+        guards = [cap_guard(leg, tree.engaged[leg]) for leg in (0, 1)]
+        if self._chain is not None:
+            guards.append(arc_guard(0))
+        guards.append(touchdown_guard())
         if self._push_pending:
             guards.append(push_guard())
         t_end = s.max_step_time if t_stop is None else min(s.max_step_time, t_stop)
@@ -308,7 +395,7 @@ class ArcTreeStepMap:
     def _interpolate(self, a, b, t):
         """The sample at time t [s] inside the step from sample a to sample b (:func:`hermite5`)."""
         q, v, acc = hermite5(a[0], a[1], a[2], a[3], b[0], b[1], b[2], b[3], t)
-        return (t, q, v, acc)
+        return (t, q, v, acc) + a[4:]
 
     def _classify(self, guard, w, t, located=False):
         if guard.name != "touchdown":
@@ -334,15 +421,24 @@ class ArcTreeStepMap:
         t = np.array([s_[0] for s_ in samples])
         Q, QD = np.empty((n, 6)), np.empty((n, 6))
         F, CX, G, E = np.zeros((n, 4)), np.zeros((n, 2)), np.zeros((n, 2)), np.empty(n)
-        m = self.model
-        for i, (tt, qt, vt, at) in enumerate(samples):
-            k = self.kinematics(qt, vt, at)
-            x = self.tree.section_state(qt, vt)
-            Q[i] = [k["hip"][0], k["hip"][1], *x[:4]]
-            QD[i] = [k["hip_v"][0], k["hip_v"][1], *x[4:]]
-            F[i, :2] = k["force"]
-            CX[i] = (k["foot1_x"], k["foot2"][0])
-            G[i] = (0.0, k["foot2"][1])
-            qb, vb = m.coordinates_from_state(x, k["foot1_x"])
-            E[i] = m.energy(qb, vb)
+        m, tree = self.model, self.tree
+        X0, k_arc = self.X0, tree.k
+        try:
+            for i, (tt, qt, vt, at, x0_i, k_i) in enumerate(samples):
+                self.X0 = x0_i                   # each sample about its own rolling arc
+                tree.set_arc(k_i)
+                self._sync()
+                k = self.kinematics(qt, vt, at)
+                x = tree.section_state(qt, vt)
+                Q[i] = [k["hip"][0], k["hip"][1], *x[:4]]
+                QD[i] = [k["hip_v"][0], k["hip_v"][1], *x[4:]]
+                F[i, :2] = k["force"]
+                CX[i] = (k["foot1_x"], k["foot2"][0])
+                G[i] = (0.0, k["foot2"][1])
+                qb, vb = m.coordinates_from_state(x, k["foot1_x"])
+                E[i] = m.energy(qb, vb)
+        finally:
+            self.X0 = X0
+            tree.set_arc(k_arc)
+            self._sync()
         return Trajectory(t, Q, QD, F, CX, E, G)

@@ -55,8 +55,18 @@ class ExudynArcTree:
 
     def __init__(self, params, walker, tolerance: float, penalty_mass: float = PENALTY_MASS):
         p = self.p = params
-        self.R = float(walker.feet.radius)
-        self.nsf = np.array(walker.node_shank_frame, float)    # arc centre, shank frame (from the knee)
+        feet = walker.feet
+        # the stance foot's rolling arc: its radius R [m] and centre c (shank frame, from the knee);
+        # an arc chain (foot_constraint: arcs) switches them at the arc guards (set_arc)
+        self.chain = feet.chain if feet.kind == "arcs" else None
+        self.k = 0
+        if self.chain is None:
+            self.R = float(feet.radius)
+            self.c = np.array(walker.node_shank_frame, float)
+        else:
+            self.R = float(self.chain.radii[0])
+            self.c = np.array(self.chain.centers[0], float)
+        self.node_shank_frame = np.array(walker.node_shank_frame, float)   # the five-body shank node
         self.g_vec = np.array(walker.g_vec, float)
         self.foot = walker.foot
         self.penalty_mass = float(penalty_mass)
@@ -73,7 +83,7 @@ class ExudynArcTree:
 
     def _links(self):
         """(joint type, parent-frame joint offset, mass, COM, inertia about the COM) per link."""
-        p, nsf = self.p, self.nsf
+        p, nsf = self.p, self.c
         com_s = np.array([p.l_bx, -p.l_b])                   # shank COM from the knee
         mt = p.m_a + p.M                                     # stance thigh with the hip mass at its top
         cy = (p.m_a * (p.L_a - p.l_a) + p.M * p.L_a) / mt
@@ -101,22 +111,48 @@ class ExudynArcTree:
             gravity=[*self.g_vec, 0.0], baseOffset=[0.0, self.R, 0.0],
             jointPControlVector=[0.0] * n, jointDControlVector=[0.0] * n,
             jointPositionOffsetVector=[0.0, 0.0, -p.psi0, 0.0, p.psi0], jointVelocityOffsetVector=[0.0] * n))
-        g = np.zeros(n)
-        g[0], g[1] = 1.0, self.R
-        mbs.AddObject(ei.ObjectGenericODE2(nodeNumbers=[self.node], massMatrix=self.penalty_mass * np.outer(g, g)))
-        # the push of a disturbed step on the hip (the stance thigh's top), ground-frame x: zero
-        # except while a push acts (bit-identical undisturbed steps)
-        mk = mbs.AddMarker(ei.MarkerKinematicTreeRigid(objectNumber=self.tree, linkNumber=2,
-                                                       localPosition=[0.0, p.L_a, 0.0]))
-        self.push_load = mbs.AddLoad(ei.LoadForceVector(markerNumber=mk, loadVector=[0.0, 0.0, 0.0]))
+        self.penalty = mbs.AddObject(ei.ObjectGenericODE2(nodeNumbers=[self.node], massMatrix=self._penalty_matrix()))
+        self.push_load = None                # added with the first push (set_push)
         self.push_force = 0.0
 
     def set_push(self, fx: float):
-        """The push force [N] on the hip along ground-frame x (0: none), switched between phases."""
+        """The push force [N] on the hip along ground-frame x (0: none), switched between phases.
+        The load is added to the system with the first push: a force on a kinematic tree's
+        marker costs its forward kinematics at every evaluation, 37 % of an undisturbed run
+        even at zero (measured), and an undisturbed map needs none; once added it stays, at
+        zero between pushes (steps bit-identical to those without it)."""
         fx = float(fx)
-        if fx != self.push_force:
-            self.mbs.SetLoadParameter(self.push_load, "loadVector", [fx, 0.0, 0.0])
-            self.push_force = fx
+        if fx == self.push_force:
+            return
+        if self.push_load is None:
+            mbs = self.mbs
+            mk = mbs.AddMarker(ei.MarkerKinematicTreeRigid(objectNumber=self.tree, linkNumber=2,
+                                                           localPosition=[0.0, self.p.L_a, 0.0]))
+            self.push_load = mbs.AddLoad(ei.LoadForceVector(markerNumber=mk, loadVector=[0.0, 0.0, 0.0]))
+            mbs.Assemble()
+            self.solver.InitializeSolver(mbs, self.settings)
+        self.mbs.SetLoadParameter(self.push_load, "loadVector", [fx, 0.0, 0.0])
+        self.push_force = fx
+
+    def _penalty_matrix(self):
+        g = np.zeros(len(self.links))
+        g[0], g[1] = 1.0, self.R
+        return self.penalty_mass * np.outer(g, g)
+
+    def set_arc(self, k: int):
+        """Roll the stance foot on arc k of its chain: the tree's root moves to that arc's centre
+        (the stance shank's COM and knee offsets, the root's height R_k, the coupling's g)."""
+        if self.chain is None or k == self.k:
+            return
+        self.k = int(k)
+        self.R = float(self.chain.radii[k])
+        self.c = np.array(self.chain.centers[k], float)
+        self.links = links = self._links()
+        mbs = self.mbs
+        mbs.SetObjectParameter(self.tree, "jointOffsets", exu.Vector3DList([[*map(float, l[1]), 0.0] for l in links]))
+        mbs.SetObjectParameter(self.tree, "linkCOMs", exu.Vector3DList([[*map(float, l[3]), 0.0] for l in links]))
+        mbs.SetObjectParameter(self.tree, "baseOffset", [0.0, self.R, 0.0])
+        mbs.SetObjectParameter(self.penalty, "massMatrix", self._penalty_matrix())
 
     def _solver(self):
         ss = exu.SimulationSettings()
@@ -131,7 +167,9 @@ class ExudynArcTree:
         ti.absoluteTolerance = self.tolerance
         ti.relativeTolerance = 0.0
         ti.minimumStepSize = 1e-9
-        ti.explicit.computeEndOfStepAccelerations = True
+        # the end-of-step accelerations without an eighth evaluation: DOPRI5's last stage is at
+        # the step's end with its solution (first same as last)
+        ti.explicit.computeEndOfStepAccelerations = False
         ti.solverType = exu.DynamicSolverType.DOPRI5
         ss.solution.file.write = False
         ss.show.computationTime = False
@@ -169,10 +207,11 @@ class ExudynArcTree:
         # Exudyn's adaptive explicit solver starts a run with the step its control proposed at
         # the end of the previous run (neither it.currentStepSize nor initialStepSize set it;
         # measured: a 12.7 ms step into a kneecap transient, rejected down to 6e-9 s), which
-        # made a step depend on the calls before it: a fresh InitializeSolver starts every run
-        # at initialStepSize, so that a run is a function of its start state
+        # made a step depend on the calls before it: PreInitializeSolverSpecific (the Runge-Kutta
+        # data, 0.5 us; the whole InitializeSolver does the same) starts every run at
+        # initialStepSize, so that a run is a function of its start state
         ti.initialStepSize = min(FIRST_STEP, t_end - t0)
-        self.solver.InitializeSolver(self.mbs, self.settings)
+        self.solver.PreInitializeSolverSpecific(self.mbs, self.settings)
         if record is not None:
             it = self.solver.it
             inner = post_step
@@ -207,11 +246,34 @@ class ExudynArcTree:
     # ------------------------------------------------------------------ coordinates
     def from_bodies(self, q, v):
         """Tree (qt, vt) and the no-slip reference X0 [m] from the five-body node coordinates
-        (leg 1 in stance; shank nodes at the arc centres)."""
-        X0 = q[6] + self.R * q[8]
-        qt = np.array([q[6] - X0, q[8], q[5] - q[8], q[11] - q[5], q[14] - q[11]])
-        vt = np.array([v[6], v[8], v[5] - v[8], v[11] - v[5], v[14] - v[11]])
+        (leg 1 in stance), rolling on the arc in contact (chains: :meth:`set_arc`)."""
+        if self.chain is not None:
+            self.set_arc(self.chain.arc_of(q[8]))
+        r = self.c - self.node_shank_frame                   # rolling centre from the shank node
+        cs, sn = math.cos(q[8]), math.sin(q[8])
+        rx, ry = cs * r[0] - sn * r[1], sn * r[0] + cs * r[1]
+        x_c, v_c = q[6] + rx, v[6] - v[8] * ry
+        X0 = x_c + self.R * q[8]
+        qt = np.array([x_c - X0, q[8], q[5] - q[8], q[11] - q[5], q[14] - q[11]])
+        vt = np.array([v_c, v[8], v[5] - v[8], v[11] - v[5], v[14] - v[11]])
         return qt, vt, X0
+
+    def switch_arc(self, k, qt, vt, X0):
+        """Roll on arc k from the state (qt, vt) with no-slip reference X0: (qt, vt, X0) of the
+        same configuration about the new arc's centre (its contact point at rest: the chain is
+        tangent-continuous)."""
+        c_old = self.c
+        self.set_arc(k)
+        dc = self.c - c_old
+        phi, w = float(qt[1]), float(vt[1])
+        cs, sn = math.cos(phi), math.sin(phi)
+        rx, ry = cs * dc[0] - sn * dc[1], sn * dc[0] + cs * dc[1]
+        x_c = X0 + float(qt[0]) + rx
+        X0_new = x_c + self.R * phi
+        qt, vt = np.array(qt, float), np.array(vt, float)
+        qt[0] = x_c - X0_new
+        vt[0] = float(vt[0]) - w * ry
+        return qt, vt, X0_new
 
     def section_state(self, qt, vt):
         """Minimal state x of eq. (6) (world angles) from tree coordinates and rates."""

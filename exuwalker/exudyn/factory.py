@@ -17,17 +17,19 @@ __all__ = ["make_step_map", "formulation_of"]
 def formulation_of(params) -> str:
     """The rigid formulation that runs for a model: ``solver.formulation`` as given, or, for
     ``auto``, the fastest one valid for it: tree for point feet with locked knees, arc_tree for
-    circular-arc or point feet with free knees (rolled by Exudyn's C++ items, i.e. not
-    ``solver.foot_constraint: general``), else bodies."""
+    circular-arc, point or arc-chain feet (``solver.foot_constraint: arcs``) with free knees,
+    rolled by Exudyn's C++ items (not ``solver.foot_constraint: general``), else bodies."""
     f = getattr(params.solver, "formulation", "bodies")
     if f != "auto":
         return f
-    from ..walker.feet import make_foot, rolling_foot
+    from ..walker.feet import ArcChainFoot, make_foot, rolling_foot
     arc = make_foot(params).as_arc()
     if params.knee_locked:
         return "tree" if (arc is not None and arc[1] == 0.0) else "bodies"
-    if params.solver.foot_constraint != "general" and rolling_foot(params).as_arc() is not None:
-        return "arc_tree"
+    if params.solver.foot_constraint != "general":
+        foot = rolling_foot(params)
+        if foot.as_arc() is not None or isinstance(foot, ArcChainFoot):
+            return "arc_tree"
     return "bodies"
 
 

@@ -495,9 +495,11 @@ def model_from_dict(d: dict, source: Optional[str] = None, base_dir: Optional[Pa
     if spec.solver.formulation == "arc_tree":
         # the arc tree rolls one circular arc (or a point) per foot and has free knees
         # (exuwalker.exudyn.arc_tree_system)
-        if foot.as_arc() is None:
-            raise ModelError(f"solver.formulation: arc_tree needs a circular-arc or point foot, got a non-circular "
-                             f"foot.type {spec.foot.type}")
+        from .feet import ArcChainFoot
+        if foot.as_arc() is None and not isinstance(foot, ArcChainFoot):
+            raise ModelError(f"solver.formulation: arc_tree needs a circular-arc or point foot, or an arc chain "
+                             f"(solver.foot_constraint: arcs), got a non-circular foot.type {spec.foot.type} with "
+                             f"solver.foot_constraint {spec.solver.foot_constraint}")
         if p.knee_locked:
             raise ModelError("solver.formulation: arc_tree needs free knees (knee.locked: false), got knee.locked true")
         if spec.solver.foot_constraint == "general":

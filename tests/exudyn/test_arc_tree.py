@@ -18,6 +18,7 @@ from exuwalker.walker.params import ModelError, load_model
 from conftest import ROOT
 
 FREE = ROOT / "models" / "nominal.yaml"         # the consistent nominal: free caps, roll-over feet
+SOLE = ROOT / "models" / "noncircular_sole.yaml"   # a non-circular sole as a chain of 16 arcs
 #: the error estimates are first-order extrapolations (error ~ factor |P_finer - P|, factor
 #: 8/7 for an error proportional to the tolerance), not bounds: measured, the five-body map's
 #: error fell 6.4x, not 8x, from its tolerance to tolerance/8 on the first perturbed design
@@ -40,8 +41,10 @@ def test_auto_picks_the_arc_tree_where_it_applies():
     assert formulation_of(load_model(FREE)) == "arc_tree"
     assert isinstance(make_step_map(load_model(FREE)), ArcTreeStepMap)
     assert formulation_of(load_model(ROOT / "models" / "nominal_stop.yaml")) == "arc_tree"
-    # a non-circular sole, the Python rolling constraint and locked knees stay where they were
-    assert formulation_of(load_model(ROOT / "models" / "noncircular_sole.yaml")) == "bodies"
+    # a non-circular sole as a chain of arcs too; the Python rolling constraint and locked
+    # knees stay where they were
+    assert formulation_of(load_model(SOLE)) == "arc_tree"
+    assert formulation_of(load_model(SOLE, **{"solver.foot_constraint": "auto"})) == "bodies"
     assert formulation_of(load_model(FREE, **{"solver.foot_constraint": "general"})) == "bodies"
     assert formulation_of(load_model(ROOT / "models" / "compass_gait.yaml")) == "tree"
     assert formulation_of(load_model(FREE, **{"solver.formulation": "bodies"})) == "bodies"
@@ -111,6 +114,21 @@ def test_step_agrees_on_perturbed_designs(over):
     assert ra.info["rolling_residual"] < 1e-6         # [m] the augmented mass's slip
 
 
+def test_arc_chain_sole_agrees_with_the_five_body_map():
+    """The free-knee arc-chain sole: the stance contact passes from arc to arc (the tree's root
+    moves to each arc's centre), against the five-body map on the same chain."""
+    p = load_model(SOLE)
+    A = ArcTreeStepMap(p)
+    ra, ea = step_error(A, p.x0)
+    rb, eb = step_error(StepMap(p), p.x0)
+    d = float(np.max(np.abs(ra.x_end - rb.x_end)))
+    assert d <= ESTIMATE_SLACK * (ea + eb), (d, ea, eb)
+    assert len(A.last_schedule) > 4                   # arc switches: phases beyond the cap events
+    assert [e.kind for e in ra.events] == [e.kind for e in rb.events]
+    assert abs(ra.period - rb.period) < 1e-5
+    assert ra.info["rolling_residual"] < 1e-6
+
+
 @pytest.mark.parametrize("d", [Disturbance(push_impulse=0.5, push_duration=0.05), Disturbance(step_down=0.005),
                                Disturbance(step_down=-0.003, push_impulse=-0.3)])
 def test_disturbed_step_agrees_with_the_five_body_map(d):
@@ -123,6 +141,33 @@ def test_disturbed_step_agrees_with_the_five_body_map(d):
     if d.push_impulse != 0.0:
         assert ra.info["push"] == pytest.approx(rb.info["push"], abs=1e-4)
     assert abs(ra.period - rb.period) < 1e-4
+
+
+@pytest.mark.parametrize("path", [FREE, SOLE])
+def test_ground_reaction_matches_the_five_body_multipliers(path):
+    """The stance foot's ground reaction of the witness (sum of m (a - g) over the tree's links,
+    from Exudyn's tree accelerations) against the five-body model's rolling-constraint
+    multipliers at the same state and kneecap branches (Exudyn's consistent-acceleration
+    solve): two independent ways to the same force."""
+    p = load_model(path)
+    P = ArcTreeStepMap(p)
+    m = P.model
+    q, v, _ = P.base.initial_coordinates(p.x0)
+    for leg in (0, 1):
+        m.set_cap_engaged(leg, m.knee_angle(leg, q) >= p.psi0)
+    m.set_foot_active(0, True, q)
+    m.set_foot_active(1, False)
+    F_bodies = m.foot_force(0, m.consistent_multipliers(q, v))
+    qt, vt, P.X0 = P.tree.from_bodies(q, v)
+    P._sync()
+    P.tree.set_caps(*m.cap_engaged)
+    w = P.witness(qt, vt, P.tree.accelerations(qt, vt))
+    assert w["F1"] == pytest.approx(F_bodies, abs=1e-3 * abs(F_bodies[1]))
+    assert w["F1"][1] > 10.0                       # [N] the walker's weight, roughly
+    k = P.kinematics(qt, vt, P.tree.accelerations(qt, vt))
+    assert w["F1"] == pytest.approx(k["force"], abs=1e-9)
+    assert w["ahead"] == pytest.approx(k["foot2"][0] - k["foot1_x"], abs=1e-12)
+    assert w["gap"] == pytest.approx(m.foot_point(1, q)[1], abs=1e-9)
 
 
 def test_recorded_trajectory_conserves_energy_in_swing():
