@@ -12,9 +12,13 @@ from exuwalker.study.process import step_map
 from conftest import NOMINAL
 
 
+#: the tangent is the five-body map's (auto runs the arc tree for these models)
+BODIES = {"solver.formulation": "bodies"}
+
+
 @pytest.fixture(scope="module")
 def first_design():
-    m = load_model(NOMINAL)
+    m = load_model(NOMINAL, **BODIES)
     P = step_map(m)
     g = gait.find_fixed_point(P, np.array(m.x0), stability=False, record=False, error_estimate=False)
     assert g.converged
@@ -110,7 +114,7 @@ def test_paths_without_a_tangent_say_so_and_fall_back():
     gait.tangent_jacobian gives the forward-difference Jacobian instead."""
     from conftest import ROOT
     for model, kw in ((ROOT / "models" / "noncircular_sole.yaml", {}), (NOMINAL, {"step_size": 1e-3})):
-        m = load_model(model)
+        m = load_model(model, **BODIES)
         P = step_map(m) if not kw else type(step_map(m))(m, **kw)
         x = np.array(m.x0)
         with (P.frozen_at(x) if P.tolerance is not None else _no_freeze(P, x)) as r0:
