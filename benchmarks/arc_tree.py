@@ -20,14 +20,12 @@ Per model (default: the consistent nominal ``models/nominal.yaml`` and the first
 import argparse
 import platform
 import statistics
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
 
 from exuwalker.analysis.shooting import find_fixed_point   # noqa: E402
 from exuwalker.exudyn.arc_tree import ArcTreeStepMap        # noqa: E402

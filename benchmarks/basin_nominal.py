@@ -21,12 +21,11 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
 
 from exuwalker.analysis.basin import BasinOptions, FactoryStepMap, basin_slice, save_basin_figure  # noqa: E402
 from exuwalker.analysis.robustness import MapFactory  # noqa: E402
 from exuwalker.analysis.rough_terrain import RoughTerrainOptions, mfpt_monte_carlo  # noqa: E402
-from exuwalker.cli import _gait  # noqa: E402
+from exuwalker.analysis.shooting import find_fixed_point  # noqa: E402
 from exuwalker.exudyn import make_step_map  # noqa: E402
 from exuwalker.io import write_json  # noqa: E402
 from exuwalker.walker.params import load_model  # noqa: E402
@@ -64,7 +63,8 @@ def main():
     a = ap.parse_args()
     p = load_model(a.model)
     t0 = time.perf_counter()
-    P, g = _gait(p)
+    P = make_step_map(p)
+    g = find_fixed_point(P, p.x0)
     assert g.converged, g.reason
     res = {"model": Path(a.model).name, "fixed_point": g.fixed_point.tolist(), "stability": g.stability,
            "gait_s": time.perf_counter() - t0, "workers": a.workers, "cpus": os.cpu_count(),

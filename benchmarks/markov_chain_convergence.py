@@ -19,7 +19,6 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
 
 from exuwalker.analysis.rough_terrain import RoughTerrainOptions, mfpt_markov_chain, mfpt_monte_carlo  # noqa: E402
 from exuwalker.io import write_json  # noqa: E402

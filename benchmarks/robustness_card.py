@@ -14,12 +14,10 @@ import argparse
 import math
 import os
 import resource
-import sys
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
 
 from exuwalker.analysis.robustness import CardOptions, MapFactory, robustness_card   # noqa: E402
 from exuwalker.analysis.shooting import find_fixed_point                              # noqa: E402

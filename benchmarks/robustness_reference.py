@@ -31,7 +31,6 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
 
 from exuwalker.io import write_json  # noqa: E402
 from exuwalker.reference.classical import CompassGaitWalker, Disturbance, SimplestWalker  # noqa: E402

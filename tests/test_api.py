@@ -294,3 +294,28 @@ def test_a_script_using_only_the_api_runs_from_an_empty_folder(tmp_path):
     assert lines[1].startswith("rows 4") and lines[-1] == "done"
     for f in ("f3.png", "f4.png", "f7.png", "walk.gif", "study/points.csv"):
         assert (tmp_path / f).stat().st_size > 0, f
+
+
+# --------------------------------------------------------------------------- shipped scripts
+def test_shipped_scripts_use_the_public_api_only():
+    """studies/*.py import exuwalker only as ``import exuwalker as ew``; neither they nor the
+    benchmarks edit sys.path or import a private name of exuwalker."""
+    import ast
+    bad = []
+    for f in sorted((ROOT / "studies").glob("*.py")) + sorted((ROOT / "benchmarks").glob("*.py")):
+        tree = ast.parse(f.read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            where = f"{f.relative_to(ROOT)}:{getattr(node, 'lineno', 0)}"
+            if isinstance(node, ast.Attribute) and node.attr == "path" and getattr(node.value, "id", "") == "sys":
+                bad.append(f"{where}: sys.path")
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("exuwalker"):
+                if f.parent.name == "studies":
+                    bad.append(f"{where}: from {node.module} import (studies use import exuwalker as ew)")
+                bad += [f"{where}: private {a.name}" for a in node.names if a.name.startswith("_")]
+                if any(part.startswith("_") for part in node.module.split(".")):
+                    bad.append(f"{where}: private module {node.module}")
+            if isinstance(node, ast.Import):
+                for a in node.names:
+                    if a.name.startswith("exuwalker") and f.parent.name == "studies" and (a.name, a.asname) != ("exuwalker", "ew"):
+                        bad.append(f"{where}: import {a.name}")
+    assert not bad, "\n".join(bad)
