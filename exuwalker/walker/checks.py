@@ -16,7 +16,9 @@ its value and the bound it breaks, before any computation. The rules, in the sha
 * the sole below an upright shank (the contact point of ``Foot.contact(0)``) lies below the
   knee and within one shank length of the ankle: ``p_y < 0`` and ``|p - ankle| <= L_b`` (a
   foot that is part of the shank, not a second leg).
-* ``initial_state``: the hip and both knees above the ground, the hip above
+* an arc sole contains the point below an upright shank: ``heel_deg <= 0 <= toe_deg``.
+* ``initial_state``: a free knee at most max(5 deg, weight torque / knee.stiffness) beyond its
+  cap psi0 (:func:`check_knees_behind_caps`); the hip and both knees above the ground, the hip above
   ``solver.fall_height * leg length`` (below it the step map's first check is a fall at
   t = 0), and the swing foot not below the ground by more than ``PENETRATION_TOL``.
 
@@ -59,6 +61,7 @@ def _sole_points(foot) -> np.ndarray:
 def check_shank_and_foot(p, foot) -> None:
     """The foot below the knee and within one shank length of the ankle, the shank's COM
     within the shank-and-foot body (module docstring)."""
+    check_arc_sole(p)
     L_b = p.L_b
     px, py, _ = (round(v, 12) + 0.0 for v in foot.contact(0.0))
     where = _foot_field(p)
@@ -75,6 +78,15 @@ def check_shank_and_foot(p, foot) -> None:
     if not lo <= p.l_bx <= hi:
         raise _error(f"shank.com_offset must lie within the shank and foot, {lo:.4g} .. {hi:.4g} m "
                      f"(half the shank length or the sole's reach), got {p.l_bx:g}")
+
+
+def check_arc_sole(p) -> None:
+    """An arc sole contains the point below an upright shank (as a point set must):
+    ``heel_deg <= 0 <= toe_deg``."""
+    f = p.foot
+    if f.type == "arc" and not f.heel_deg <= 0.0 <= f.toe_deg:
+        raise _error(f"foot.heel_deg must be <= 0 <= foot.toe_deg (the sole contains the point below an upright "
+                     f"shank), got heel_deg {f.heel_deg:g}, toe_deg {f.toe_deg:g}")
 
 
 def _foot_field(p) -> str:
@@ -110,3 +122,27 @@ def check_initial_state(p, foot, x0) -> None:
     if gap < -PENETRATION_TOL:
         raise _error(f"initial_state: swing foot (leg 2) is {-gap * 1e3:.3f} mm below the ground "
                      f"(tolerance {PENETRATION_TOL * 1e3:g} mm)")
+    check_knees_behind_caps(p, x0)
+
+
+#: a start may put a free knee this far beyond its cap at least [deg] (the nominal's x* has
+#: the swing knee 0.11 deg into its cap)
+CAP_MARGIN_DEG = 5.0
+
+
+def check_knees_behind_caps(p, x0) -> None:
+    """A free knee starts at most max(CAP_MARGIN_DEG, W / k) beyond its cap psi0, W = (M +
+    2 m_a + 2 m_b) g L the walker's weight torque over its leg length [N m], k the cap
+    stiffness: further in, the cap would have to hold more than the walker's weight can press
+    into it (a knee through its kneecap)."""
+    if p.knee_locked or p.k <= 0:
+        return
+    W = (p.M + 2 * p.m_a + 2 * p.m_b) * p.g * p.leg_length
+    limit = max(math.radians(CAP_MARGIN_DEG), W / p.k)
+    for i, name in ((1, "psi1_deg"), (3, "psi2_deg")):
+        beyond = x0[i] - p.psi0
+        if beyond > limit:
+            raise _error(f"initial_state.{name} {math.degrees(x0[i]):.4g} is {math.degrees(beyond):.3g} deg beyond "
+                         f"the kneecap (knee.psi0_deg {math.degrees(p.psi0):.4g}): at most "
+                         f"{math.degrees(limit):.3g} deg (max({CAP_MARGIN_DEG:g} deg, the weight's torque / "
+                         f"knee.stiffness))")

@@ -379,7 +379,7 @@ _MSG = {"greater_than": "must be > {gt}", "greater_than_equal": "must be >= {ge}
         "bool_parsing": "must be true or false", "bool_type": "must be true or false",
         "string_type": "must be a string", "list_type": "must be a list",
         "literal_error": "must be one of {expected}", "model_type": "must be a mapping",
-        "dict_type": "must be a mapping", "union_tag_invalid": "must be one of {expected_tags}",
+        "dict_type": "must be a mapping", "model_attributes_type": "must be a mapping", "union_tag_invalid": "must be one of {expected_tags}",
         "union_tag_not_found": "needs a 'type' key", "finite_number": "must be a finite number",
         "int_type": "must be an integer", "int_parsing": "must be an integer",
         "int_from_float": "must be an integer", "too_short": "must have {min_length} items",

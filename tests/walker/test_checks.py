@@ -109,7 +109,8 @@ def _point_foot_pose(La, Lb, th1, ps1, th2, ps2):
 
 def test_random_initial_states_refused_iff_the_walker_cannot_start():
     """The hip and both knees above the ground, the hip above fall_height x L, the swing foot
-    not in the ground (0.1 mm tolerance): else one line starting with initial_state."""
+    not in the ground (0.1 mm tolerance), the knees not through their caps: else one line
+    starting with initial_state."""
     rng = np.random.default_rng(37)
     d0 = copy.deepcopy(BASE)
     La = Lb = 0.3
@@ -120,7 +121,10 @@ def test_random_initial_states_refused_iff_the_walker_cannot_start():
         st.update(theta1_dot=0.0, psi1_dot=0.0, theta2_dot=0.0, psi2_dot=0.0)
         d = dict(d0, initial_state=st)
         hip, k1, k2, f2 = _point_foot_pose(La, Lb, *np.radians(a))
-        margins = (hip, k1, k2, hip - 0.5 * (La + Lb), f2 + 1e-4)
+        # a free knee at most max(5 deg, W / k) beyond its cap (psi0 = 0): W = 5 kg g L, k = 500
+        cap = max(math.radians(5.0), 5.0 * 9.81 * (La + Lb) / 500.0)
+        psi = np.radians(a[[1, 3]])
+        margins = (hip, k1, k2, hip - 0.5 * (La + Lb), f2 + 1e-4, cap - psi[0], cap - psi[1])
         if min(abs(m) for m in margins) < 1e-9:
             continue
         ok = min(margins) > 0
@@ -168,3 +172,23 @@ def test_too_fine_solver_settings_are_refused_with_their_range(nominal_dict, key
     with pytest.raises(ModelError) as e:
         model_from_dict(nominal_dict)
     assert str(e.value).startswith(f"solver.{key} must be >=") and "valid" in str(e.value)
+
+
+def test_an_arc_sole_must_hold_the_point_below_the_shank(nominal_dict):
+    nominal_dict["foot"] = {"type": "arc", "radius": 0.1, "center": [0.0, -0.2], "heel_deg": 10, "toe_deg": 60}
+    with pytest.raises(ModelError, match=r"^foot.heel_deg must be <= 0 <= foot.toe_deg"):
+        model_from_dict(nominal_dict)
+
+
+@pytest.mark.parametrize("stiffness, psi0, ok", [(750.0, -90.0, False), (750.0, -4.0, True), (750.0, -6.0, False),
+                                                 (5.0, -40.0, True)])
+def test_a_knee_through_its_cap_is_refused(nominal_dict, stiffness, psi0, ok):
+    """psi0 = -90 deg under a straight knee (the issue's kind): the cap would hold 90 deg of
+    compression; a soft cap (5 N m/rad: the weight's torque W / k = 64 deg) may be pressed in."""
+    nominal_dict["knee"].update(stiffness=stiffness, psi0_deg=psi0)
+    nominal_dict["initial_state"].update(psi1_deg=0.0, psi2_deg=0.0)
+    if ok:
+        model_from_dict(nominal_dict)
+    else:
+        with pytest.raises(ModelError, match=r"^initial_state.psi1_deg 0 is .* deg beyond the kneecap"):
+            model_from_dict(nominal_dict)
