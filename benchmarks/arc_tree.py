@@ -14,6 +14,9 @@ Per model (default: the consistent nominal ``models/nominal.yaml`` and the first
   - the gait solve (``find_fixed_point``: Newton shooting from the shipped state, central-
     difference multipliers, error estimates; what ``exuwalker gait`` runs) of each map.
 
+Wall-clock medians and, beside them, this process's CPU time (``*_cpu_*``), which other
+processes on the machine disturb less.
+
     python benchmarks/arc_tree.py [--reps 7] [--solves 3] [--models nominal,nominal_stop]
                                   [--out benchmarks/results/arc_tree.json]
 """
@@ -77,15 +80,17 @@ def tree_floor(A, x, duration):
 
 
 def interleaved(fns, reps):
-    times = {k: [] for k in fns}
+    """Wall and CPU (this process) times of each callable, interleaved."""
+    times, cpu = {k: [] for k in fns}, {k: [] for k in fns}
     for f in fns.values():
         f()                                  # warm-up
     for _ in range(reps):
         for k, f in fns.items():
-            t0 = time.perf_counter()
+            c0, t0 = time.process_time(), time.perf_counter()
             f()
             times[k].append(time.perf_counter() - t0)
-    return times
+            cpu[k].append(time.process_time() - c0)
+    return times, cpu
 
 
 def one_model(name, reps, solves):
@@ -104,30 +109,33 @@ def one_model(name, reps, solves):
         row[f"{key}_time_steps"] = count_steps(P, x)
     floor = tree_floor(A, x, ra.period)
     row["floor_time_steps"] = floor()
-    times = interleaved({"arc_tree": lambda: A(x, record=False), "bodies": lambda: B(x, record=False),
-                         "floor": floor}, reps)
+    times, cpu = interleaved({"arc_tree": lambda: A(x, record=False), "bodies": lambda: B(x, record=False),
+                              "floor": floor}, reps)
     for k, ts in times.items():
         row[f"{k}_ms"] = 1e3 * statistics.median(ts)
         row[f"{k}_all_ms"] = [1e3 * t for t in ts]
+        row[f"{k}_cpu_ms"] = 1e3 * statistics.median(cpu[k])   # CPU time: less disturbed by other processes
     row["ratio_bodies_over_arc_tree"] = row["bodies_ms"] / row["arc_tree_ms"]
     row["floor_share_of_arc_tree"] = row["floor_ms"] / row["arc_tree_ms"]
     row["arc_tree_us_per_time_step"] = 1e3 * row["arc_tree_ms"] / row["arc_tree_time_steps"]
     row["bodies_us_per_time_step"] = 1e3 * row["bodies_ms"] / row["bodies_time_steps"]
     row["floor_us_per_time_step"] = 1e3 * row["floor_ms"] / row["floor_time_steps"]
     # gait solves, interleaved (fresh maps each time: a solve builds its finer maps once)
-    gs = {"arc_tree": [], "bodies": []}
+    gs, gc = {"arc_tree": [], "bodies": []}, {"arc_tree": [], "bodies": []}
     for _ in range(solves):
         for key, make in (("arc_tree", ArcTreeStepMap), ("bodies", StepMap)):
             P = make(p)
-            t0 = time.perf_counter()
+            c0, t0 = time.process_time(), time.perf_counter()
             g = find_fixed_point(P, x)
             gs[key].append(time.perf_counter() - t0)
+            gc[key].append(time.process_time() - c0)
             assert g.converged, g.reason
             row[f"{key}_gait"] = {"max_abs_multiplier": g.max_multiplier, "error_estimate": g.error_estimate,
                                   "fixed_point": [float(v) for v in g.fixed_point]}
     for key, ts in gs.items():
         row[f"{key}_gait_s"] = statistics.median(ts)
         row[f"{key}_gait_all_s"] = ts
+        row[f"{key}_gait_cpu_s"] = statistics.median(gc[key])
     row["gait_ratio_bodies_over_arc_tree"] = row["bodies_gait_s"] / row["arc_tree_gait_s"]
     row["gait_fixed_point_difference"] = float(np.max(np.abs(np.subtract(row["arc_tree_gait"]["fixed_point"],
                                                                           row["bodies_gait"]["fixed_point"]))))
@@ -150,10 +158,12 @@ def main():
               f"{row['arc_tree_us_per_time_step']:.0f} us each) against {row['bodies_ms']:.1f} ms (bodies, "
               f"{row['bodies_time_steps']} steps): {row['ratio_bodies_over_arc_tree']:.2f}x; Exudyn's floor for "
               f"the tree {row['floor_ms']:.1f} ms ({row['floor_time_steps']} steps, "
-              f"{100 * row['floor_share_of_arc_tree']:.0f} %)")
+              f"{100 * row['floor_share_of_arc_tree']:.0f} %); CPU {row['arc_tree_cpu_ms']:.1f} / "
+              f"{row['bodies_cpu_ms']:.1f} ms")
         print(f"  error vs fine five-body: arc_tree {row['arc_tree_error']:.1e} (estimate {row['arc_tree_estimate']:.1e}), "
               f"bodies {row['bodies_error']:.1e} (estimate {row['bodies_estimate']:.1e})")
-        print(f"  gait solve: arc_tree {row['arc_tree_gait_s']:.2f} s, bodies {row['bodies_gait_s']:.2f} s "
+        print(f"  gait solve: arc_tree {row['arc_tree_gait_s']:.2f} s (CPU {row['arc_tree_gait_cpu_s']:.2f}), bodies "
+              f"{row['bodies_gait_s']:.2f} s (CPU {row['bodies_gait_cpu_s']:.2f}) "
               f"({row['gait_ratio_bodies_over_arc_tree']:.2f}x); fixed points {row['gait_fixed_point_difference']:.1e} "
               f"apart; estimates {row['arc_tree_gait']['error_estimate']} / {row['bodies_gait']['error_estimate']}",
               flush=True)
