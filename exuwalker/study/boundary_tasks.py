@@ -10,6 +10,7 @@ from typing import Optional
 import numpy as np
 
 from ..analysis.shooting import find_fixed_point
+from ..hybrid.stepmap import capability
 from .process import _params, check_interrupt, step_map
 from .scan import _admissible, _map_at, _row, _shift, _solve, _substep_guess, predict_fixed_point
 
@@ -71,7 +72,11 @@ def _estimator(map_at, spec):
         P, x, J = map_at(pt.slope), pt.gait.fixed_point, pt.gait.jacobian
         if J is None or getattr(P, "finer", None) is None:
             return None
-        with P.frozen_at(x) as r:
+        freeze = capability(P, "frozen_at")
+        if freeze is None:                  # a map without step schedules (the arc tree)
+            r = P(x, record=False)
+            return estimate_errors(P, x, r, J) if r.ok else None
+        with freeze(x) as r:
             if not r.ok:
                 return None
             return estimate_errors(P, x, r, J)
