@@ -79,8 +79,6 @@ def test_sigterm_ends_a_pool_study_like_sigint(tmp_path, group):
     assert "exuwalker: terminated" in out and "Traceback" not in out
     assert "resource_tracker" not in out and "leaked" not in out
     assert _leftovers(tmp_path) == []
-    # the study resumes: the folder lock was released
-    assert not list((tmp_path / "res" / "tasks").glob("*.json")) or True
 
 
 @pytest.mark.parametrize("argv, limit, name", [
@@ -96,7 +94,7 @@ def test_file_size_limit_is_one_line_and_nothing_partial(tmp_path, argv, limit, 
     assert "Traceback" not in r.stderr
     assert _leftovers(tmp_path) == []
     if argv[0] == "simulate":          # all of trajectory.csv, .npz and simulation.json, or none
-        assert not any((tmp_path / "walk").glob("*")) if (tmp_path / "walk").exists() else True
+        assert not (tmp_path / "walk").exists() or not any((tmp_path / "walk").iterdir())
     if argv[0] == "validate":
         assert not (tmp_path / "val" / "validation.json").exists()
 
@@ -145,3 +143,17 @@ def test_scheduler_without_the_cluster_extra_names_the_extra(tmp_path):
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "pip install 'exuwalker[cluster]'" in lines[0], r.stderr
     assert not (tmp_path / "res").exists()
+
+
+@pytest.mark.parametrize("sig, status, word", [(signal.SIGTERM, 143, "terminated"), (signal.SIGINT, 130, "interrupted")])
+def test_json_stdout_is_one_object_when_stopped(tmp_path, sig, status, word):
+    proc = subprocess.Popen(CLI + ["validate", str(NOMINAL), "--steps", "200", "--json"], cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env(),
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    time.sleep(4.0)
+    assert proc.poll() is None
+    proc.send_signal(sig)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == status
+    assert json.loads(out) == {"error": word, "exit_status": status}
+    assert err.strip() == f"exuwalker: {word}"
