@@ -73,8 +73,8 @@ def test_sigterm_ends_simulate_like_sigint_and_leaves_no_temporary_files(tmp_pat
 
 @pytest.mark.parametrize("group", [False, True], ids=["driver", "process_group"])
 def test_sigterm_ends_a_pool_study_like_sigint(tmp_path, group):
-    rc, out = _terminate(["study", "ci_small", "--workers", "2", "--out", "res", "--no-progress"], tmp_path,
-                         "study ci_small:", group=group)
+    rc, out = _terminate(["study", "design_2d", "--workers", "2", "--out", "res", "--no-progress"], tmp_path,
+                         "study design_2d:", group=group)
     assert rc == 143, out
     assert "exuwalker: terminated" in out and "Traceback" not in out
     assert "resource_tracker" not in out and "leaked" not in out

@@ -25,7 +25,7 @@ model: {model}
 model_overrides: {{solver.step_size: 0.0015}}
 sweeps:
   - {{parameter: thigh.inertia, values: [0.011816, 0.0125, 0.013]}}
-slopes: {{start_deg: -2.5, stop_deg: -2.5, step_deg: 0.25}}
+slopes: {{start_deg: -2.3, stop_deg: -2.7, step_deg: 0.2}}
 search: {{substeps: 1}}
 output: res
 """

@@ -30,12 +30,12 @@ def test_task_file_messages_say_what_is_wrong(rec, why):
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="flock and POSIX processes")
 def test_a_folder_deleted_under_a_running_study_lets_no_second_study_in(tmp_path):
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    cli = [sys.executable, "-m", "exuwalker.cli", "study", "ci_small", "--workers", "1", "--out", "res",
+    cli = [sys.executable, "-m", "exuwalker.cli", "study", "design_2d", "--workers", "1", "--out", "res",
            "--no-progress"]
     first = subprocess.Popen(cli, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     try:
         for line in first.stderr:
-            if line.startswith("study ci_small:"):
+            if line.startswith("study design_2d:"):
                 break
         time.sleep(1.0)
         assert first.poll() is None
