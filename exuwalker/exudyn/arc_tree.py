@@ -97,7 +97,7 @@ class ArcTreeStepMap:
         self._finer = None
         self._dist = None                   # the Disturbance of the running call (None: none)
         self._push_pending = False          # a push waits for the hip to pass the stance contact
-        self.last_schedule = {}             # the accepted steps [s] of the last call, per phase
+        self.last_schedule = {}             # the time steps [s] of the last call, per phase
         self.rolling_residual = 0.0
 
     def _sync(self):
@@ -366,10 +366,10 @@ class ArcTreeStepMap:
         """Integrate phase number ``k_phase`` from the last sample to its located event (or
         a pending push's start, or ``t_stop`` [s], a push's end: guard None)."""
         tree, s = self.tree, self.p.solver
-        record = self.last_schedule.setdefault(k_phase, [])
+        n0 = len(samples)
 
         def integrate(s_, t_end, h, post_step, controlled=True):     # DOPRI5 has its own control
-            return tree.integrate(s_[1], s_[2], s_[0], t_end, post_step, record=record)
+            return tree.integrate(s_[1], s_[2], s_[0], t_end, post_step)
 
         def current(tt):
             q, v, a = tree.current()            # copies of Exudyn's state
@@ -388,9 +388,13 @@ class ArcTreeStepMap:
         backend = PhaseBackend(integrate=integrate, current=current, trial=trial,
                                witness=lambda s_: self.witness(s_[1], s_[2], s_[3]), error=tree.last_error,
                                interpolate=self._interpolate)
-        return run_phase(samples, backend, guards, self.rules, [Window(t_end, None)],
-                         s.event_tolerance, DT_MIN, classify=self._classify, bracket_from_previous=False,
-                         max_steps=MAX_STEPS, skip_start_report=True, end_ok=t_stop is not None)
+        end = run_phase(samples, backend, guards, self.rules, [Window(t_end, None)],
+                        s.event_tolerance, DT_MIN, classify=self._classify, bracket_from_previous=False,
+                        max_steps=MAX_STEPS, skip_start_report=True, end_ok=t_stop is not None)
+        # the phase's time steps: its samples' intervals (the last one ends at the located event)
+        t = [s_[0] for s_ in samples[n0 - 1:]]
+        self.last_schedule[k_phase] = [b - a for a, b in zip(t, t[1:])]
+        return end
 
     def _interpolate(self, a, b, t):
         """The sample at time t [s] inside the step from sample a to sample b (:func:`hermite5`)."""

@@ -192,11 +192,11 @@ class ExudynArcTree:
         self.mbs.SetObjectParameter(self.tree, "jointDControlVector", [0.0, 0.0, c * e[0], 0.0, c * e[1]])
 
     # ------------------------------------------------------------------ integration
-    def integrate(self, qt, vt, t0, t_end, post_step=None, record=None, max_step=MAX_STEP):
+    def integrate(self, qt, vt, t0, t_end, post_step=None, max_step=MAX_STEP):
         """Integrate from (qt, vt) at t0 towards t_end with adaptive DOPRI5 (error control at
         ``tolerance``, steps at most ``max_step`` [s]); ``post_step(t)`` after every accepted
-        step, False stops; the accepted steps [s] are appended to the list ``record`` if given.
-        Returns False if Exudyn's solver failed (message: :meth:`last_error`)."""
+        step (and once for the start state), False stops. Returns False if Exudyn's solver
+        failed (message: :meth:`last_error`)."""
         sd = self.mbs.systemData
         I = exu.ConfigurationType.Initial
         sd.SetODE2Coordinates(qt, I)
@@ -212,16 +212,6 @@ class ExudynArcTree:
         # initialStepSize, so that a run is a function of its start state
         ti.initialStepSize = min(FIRST_STEP, t_end - t0)
         self.solver.PreInitializeSolverSpecific(self.mbs, self.settings)
-        if record is not None:
-            it = self.solver.it
-            inner = post_step
-            t_prev = [t0]
-
-            def post_step(t):
-                if t > t_prev[0]:                     # not the report of the start state
-                    record.append(t - t_prev[0])
-                    t_prev[0] = t
-                return True if inner is None else inner(t)
         ok, self._error = solve_steps(self.mbs, self.solver, self.settings, self.callbacks, post_step)
         return ok
 
