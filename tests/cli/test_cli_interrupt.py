@@ -75,9 +75,11 @@ def _assert_interrupted(rc, err):
 
 
 def _slow_model(tmp_path) -> Path:
-    """The nominal model at a 10x finer step: the same commands run ~10x longer."""
+    """The nominal model on the five-body map at a 10x finer step: the same commands run ~10x
+    longer (the default arc tree's adaptive steps would not slow down)."""
     f = tmp_path / "slow.yaml"
-    f.write_text(NOMINAL.read_text().replace("solver: {step_size: 0.001}", "solver: {step_size: 0.0001}"))
+    f.write_text(NOMINAL.read_text().replace("solver: {step_size: 0.001}",
+                                             "solver: {step_size: 0.0001, formulation: bodies}"))
     return f
 
 
