@@ -16,10 +16,9 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+from exuwalker.io import write_json
 
-from exuwalker.io import write_json          # noqa: E402
+ROOT = Path(__file__).resolve().parent.parent
 
 STUDY = """name: subset_{f}
 model: {model}
