@@ -123,10 +123,17 @@ _n_mode_names = [0]
 
 
 def _take_mode_names():
+    """A pair of kneecap mode variable names, reused from a collected walker or new; a new pair
+    is created in Exudyn's symbolic variables at once (a walker that never sets its modes, e.g.
+    with Python kneecaps, would otherwise leave the variables to be created by the next walker
+    that reuses the names)."""
     if _free_mode_names:
         return _free_mode_names.pop()
     _n_mode_names[0] += 1
-    return tuple(f"exuwalker_cap{leg}_{_n_mode_names[0]}" for leg in (0, 1))
+    names = tuple(f"exuwalker_cap{leg}_{_n_mode_names[0]}" for leg in (0, 1))
+    for name in names:
+        _esym.variables.Set(name, 0.0)
+    return names
 
 
 def _kneecap_symbolic(mode_name):
