@@ -99,7 +99,15 @@ class Search(_Strict):
     3.2e-7 for l_bx = 0.03 m), and calling those gaits "no gait" split windows in two."""
     substeps: int = Field(default=4, ge=1, le=50)
     tol: float = Field(default=1e-7, gt=0)
-    stall_tol: float = Field(default=ACCEPT_TOL, gt=0)      # the CLI's and the API's rule too
+    # the CLI's and the API's rule too; below ACCEPT_TOL the verdict would depend on the map's
+    # floor (measured: stall_tol 1e-13 made the first design at -2.25 deg "no gait")
+    stall_tol: float = Field(default=ACCEPT_TOL, ge=ACCEPT_TOL, le=1e-4)
+
+    @model_validator(mode="after")
+    def _tol_below_stall(self):
+        if self.tol > self.stall_tol:
+            raise ValueError(f"must have tol <= stall_tol ({self.stall_tol:g}), got tol {self.tol:g}")
+        return self
     max_iter: int = Field(default=25, ge=1, le=1000)
     seed_max_iter: int = Field(default=12, ge=1, le=1000)
     stability: Literal["central", "forward", "tangent"] = "forward"   # multipliers' Jacobian (gait.shoot)

@@ -395,6 +395,8 @@ _RANGE_NOTES = {
                                 "restart, at 1e-9 s the restart windows take minutes per walking step",
     "solver.tolerance": "valid 1e-14 .. 1, or null for fixed steps: measured down to 1e-14, where a walking "
                         "step takes two minutes",
+    "search.stall_tol": "valid 1e-06 .. 0.0001: Newton stalls on the step map's noise floor, measured up to "
+                        "3.2e-7; below 1e-6 the verdict would depend on where a machine's floor lies",
     "solver.tree_tolerance": "valid 1e-12 .. 0.01: at 1e-14 DOPRI5 reaches its minimum step and goes on with a "
                              "larger error than asked for",
 }

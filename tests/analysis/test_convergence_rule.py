@@ -83,3 +83,27 @@ def test_cli_gait_reports_residual_and_floor_and_hides_a_failed_iterate(monkeypa
     assert main(["gait", "nominal", "--json"]) == 1
     d = json.loads(capsys.readouterr().out)
     assert d["fixed_point"] is None and d["converged"] is False and len(d["last_iterate"]) == 8
+
+
+@pytest.mark.parametrize("search, message", [
+    ({"stall_tol": 1e-13}, "search.stall_tol must be >= 1e-06"),
+    ({"stall_tol": 1.0}, "search.stall_tol must be <= 0.0001"),
+    ({"tol": 1e-5}, "search must have tol <= stall_tol (1e-06), got tol 1e-05"),
+])
+def test_a_study_cannot_ask_for_a_rule_below_the_noise_floor(tmp_path, search, message):
+    """A study's stall_tol below ACCEPT_TOL made the first design at -2.25 deg 'no gait' where
+    the default finds a stable gait (measured): refused with the valid range, as is a tol
+    above the stall rule (it would accept looser gaits than the CLI)."""
+    from pathlib import Path
+    from exuwalker.study import load_study
+    from exuwalker.walker.params import ModelError
+    model = Path(__file__).resolve().parents[2] / "models" / "nominal_stop.yaml"
+    f = tmp_path / "s.yaml"
+    body = (f"name: s\nmodel: {model}\nsweeps:\n  - {{parameter: thigh.inertia, values: [0.0118]}}\n"
+            "slopes: {start_deg: -2.5, stop_deg: -2.5, step_deg: 0.25}\nsearch: ")
+    f.write_text(body + "{" + ", ".join(f"{k}: {v}" for k, v in search.items()) + "}\n")
+    with pytest.raises(ModelError) as e:
+        load_study(f)
+    assert f"{f}: {message}" in str(e.value)
+    f.write_text(body + "{tol: 1.0e-12}\n")         # a finer aim is fine: the rule decides
+    load_study(f)
