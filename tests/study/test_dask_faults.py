@@ -156,3 +156,30 @@ def test_a_killed_worker_of_a_user_started_cluster_costs_its_task_only(study):
                 p.wait(20)
             except subprocess.TimeoutExpired:
                 os.killpg(p.pid, signal.SIGKILL)
+
+
+@pytest.mark.parametrize("delay", [0.0, 3.0], ids=["cluster_starting", "running"])
+def test_sigterm_ends_a_local_cluster_study_like_sigint(tmp_path, delay):
+    """SIGTERM while the LocalCluster starts (its nannies' tracebacks were printed at exit) and
+    while it runs: one line, exit 143."""
+    proc = subprocess.Popen([sys.executable, "-m", "exuwalker.cli", "study", "design_2d", "--scheduler", "local",
+                             "--workers", "2", "--out", "res", "--no-progress"], cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env())
+    try:
+        if delay:
+            for line in proc.stderr:
+                if line.startswith("study design_2d:"):
+                    break
+        else:                                   # the first worker process is being started
+            t_end = time.time() + 60
+            while not any("spawn_main" in _cmdline(c) for c in _children(proc.pid)) and time.time() < t_end:
+                time.sleep(0.05)
+        time.sleep(delay)
+        assert proc.poll() is None
+        proc.send_signal(signal.SIGTERM)
+        out, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 143, err
+    assert err.strip().splitlines()[-1] == "exuwalker: terminated" and "Traceback" not in err, err
