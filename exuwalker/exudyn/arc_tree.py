@@ -259,6 +259,9 @@ class ArcTreeStepMap:
             self.tree.set_push(0.0)
 
     def _step(self, x, record: bool) -> StepResult:
+        """One walking step from x (eq. 6), as :meth:`StepMap._step`: one loop over the phases
+        because they share the samples, the events, the kneecap branches and the formulation in
+        use (the tree in single stance, the five bodies in double stance and at the impact)."""
         x = np.asarray(x, float).copy()
         base, tree, m, p = self.base, self.tree, self.model, self.p
         dist = self._dist

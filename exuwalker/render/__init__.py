@@ -23,7 +23,6 @@ from .common import (  # noqa: F401 (the colours and helpers are re-exported)
     save_figure, stance_leg, walker_points)
 from .gait import animation, event_name, gait_frames, phase_planes, validation_overlay
 from .maps import BOUNDARY_STYLES, boundary_maps, design_maps, map_2d, render_study
-from .maps import _edges, _label_panel, _log_axis, _panel_grid  # noqa: F401 (for exuwalker.render_robustness)
 
 __all__ = ["save_figure", "event_name", "leg_points", "walker_points", "stance_leg", "gait_frames", "phase_planes",
            "animation", "validation_overlay", "design_maps", "map_2d", "STANCE_COLOR", "SWING_COLOR",

@@ -132,7 +132,7 @@ def robustness_arrays(recs, n_slopes: int, measures) -> dict:
 def _best_over_slopes(a, measure):
     """Per row of a (cells, slopes) array of a robustness measure: its most robust value over
     the slopes (the smallest for the GSN and I_min, else the largest; NaN where none)."""
-    from ..render_robustness import SMALLER_IS_BETTER
+    from ..analysis.robustness.card import SMALLER_IS_BETTER
     a = np.asarray(a, float)
     out = np.full(a.shape[0], np.nan)
     have = ~np.all(np.isnan(a), axis=1)

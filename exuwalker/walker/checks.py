@@ -34,7 +34,7 @@ __all__ = ["check_segments", "check_shank_and_foot", "check_initial_state"]
 
 
 def _error(msg: str):
-    from .params import ModelError
+    from .errors import ModelError
     return ModelError(msg)
 
 

@@ -58,8 +58,7 @@ __all__ = ["ModelError", "WalkerParams", "load_model", "model_from_dict", "forma
 STATE_NAMES = ("theta1", "psi1", "theta2", "psi2", "theta1_dot", "psi1_dot", "theta2_dot", "psi2_dot")
 
 
-class ModelError(ValueError):
-    """Invalid model or study input; ``str()`` is one line naming the field and the value."""
+from .errors import ModelError  # noqa: E402 (the error type of every input check, re-exported)
 
 
 # ----------------------------------------------------------------------------- YAML input

@@ -67,7 +67,7 @@ def test_cli_gait_reports_residual_and_floor_and_hides_a_failed_iterate(monkeypa
     d = json.loads(capsys.readouterr().out)
     assert d["converged"] and 1e-9 <= d["residual"] < ACCEPT_TOL and "Newton stalled" in d["reason"]
     assert 1e-9 < d["noise_floor"] < 1e-7
-    from exuwalker.cli import _residual_line
+    from exuwalker.cli.commands import _residual_line
     g = find_fixed_point(_noisy_contraction(2.3e-9), np.full(8, 0.31), stability=False, record=False,
                          jacobian0=0.5 * np.eye(8))
     g.noise_floor = 3e-9

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import yaml
 
-from exuwalker import cli
+from exuwalker.cli import args as cli_args, commands as cli_commands
 from exuwalker.cli import main
 from exuwalker.exudyn import make_step_map
 from exuwalker.hybrid.stepmap import walk
@@ -30,7 +30,7 @@ def _shipped_files(folder: Path) -> dict:
 def test_checkout_and_package_models_are_the_same_files():
     top = _shipped_files(ROOT / "models")
     assert {"nominal.yaml", "nominal_stop.yaml", "compass_gait.yaml", "noncircular_sole.yaml", "feet/noncircular_example.csv"} <= set(top)
-    assert _shipped_files(cli.SHIPPED_MODELS) == top
+    assert _shipped_files(cli_args.SHIPPED_MODELS) == top
 
 
 @pytest.mark.slow
@@ -53,16 +53,16 @@ def test_models_command_lists_name_description_path(capsys):
     assert main(["models"]) == 0
     out = capsys.readouterr().out
     for name in ("nominal", "compass_gait", "noncircular_sole"):
-        assert f"{name} " in out and str(cli.SHIPPED_MODELS / f"{name}.yaml") in out
+        assert f"{name} " in out and str(cli_args.SHIPPED_MODELS / f"{name}.yaml") in out
     assert "Nominal walker: robot scale" in out and "First nominal design" in out
 
 
 def test_model_argument_takes_a_shipped_name(tmp_path, monkeypatch, capsys):
-    assert cli.resolve_model("nominal") == cli.SHIPPED_MODELS / "nominal.yaml"
-    assert cli.resolve_model("compass_gait.yaml") == cli.SHIPPED_MODELS / "compass_gait.yaml"
+    assert cli_args.resolve_model("nominal") == cli_args.SHIPPED_MODELS / "nominal.yaml"
+    assert cli_args.resolve_model("compass_gait.yaml") == cli_args.SHIPPED_MODELS / "compass_gait.yaml"
     monkeypatch.chdir(tmp_path)
     (tmp_path / "nominal").write_text("x")            # an existing file wins over the shipped name
-    assert cli.resolve_model("nominal") == Path("nominal")
+    assert cli_args.resolve_model("nominal") == Path("nominal")
     assert main(["gait", "compass_gait", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["stable"] is True
 
@@ -104,8 +104,8 @@ def test_validate_tolerance_sets_the_exit_status(capsys):
 def test_tolerance_counts_a_different_number_of_steps():
     rep = {"max_abs_diff": {"theta1": 1e-4}, "max_abs_diff_units": {"theta1": "deg"},
            "exudyn": {"steps": 3}, "reference": {"steps": 10}}
-    assert cli.tolerance_excess(rep, 1e-3) == {"steps": "exudyn 3 vs reference 10"}
-    assert cli.tolerance_excess({"error": "no trajectory", "exudyn": {"steps": 0}, "reference": {"steps": 0}},
+    assert cli_commands.tolerance_excess(rep, 1e-3) == {"steps": "exudyn 3 vs reference 10"}
+    assert cli_commands.tolerance_excess({"error": "no trajectory", "exudyn": {"steps": 0}, "reference": {"steps": 0}},
                                 1.0) == {"comparison": "no trajectory"}
 
 
@@ -114,10 +114,10 @@ def test_tolerance_counts_a_different_number_of_steps():
 def test_positive_int(text, ok):
     import argparse
     if ok:
-        assert cli.positive_int(text) == int(text)
+        assert cli_args.positive_int(text) == int(text)
     else:
         with pytest.raises(argparse.ArgumentTypeError, match=f"must be an integer >= 1, got '{text}'"):
-            cli.positive_int(text)
+            cli_args.positive_int(text)
 
 
 @pytest.mark.parametrize("flag, value", [("--friction", "0.5"), ("--contact-stiffness", "1e7")])
@@ -130,7 +130,7 @@ def test_compliant_contact_options_need_mujoco(capsys, flag, value):
 
 
 def test_demo_without_initial_state_fails_before_it_starts(tmp_path, capsys):
-    d = yaml.safe_load((cli.SHIPPED_MODELS / "nominal.yaml").read_text())
+    d = yaml.safe_load((cli_args.SHIPPED_MODELS / "nominal.yaml").read_text())
     d.pop("initial_state")
     f = tmp_path / "m.yaml"
     f.write_text(yaml.safe_dump(d))

@@ -13,9 +13,9 @@ Analyses never import :mod:`exuwalker.study`; parallel evaluation takes an execu
 from .walks import CONVERGED_TOL, DisturbedWalk, disturbed_walk
 from .edges import Edge, EdgeOptions, NotAStableGait, locate_edge, push_tolerance, step_down_tolerance, step_up_tolerance
 from .gsn import GSN, GSNOptions, gait_sensitivity_norm
-from .card import CardOptions, MapFactory, MEASURES, RobustnessCard, robustness_card
+from .card import CardOptions, MapFactory, MEASURES, SMALLER_IS_BETTER, RobustnessCard, robustness_card
 
 __all__ = ["CONVERGED_TOL", "DisturbedWalk", "disturbed_walk", "Edge", "EdgeOptions", "NotAStableGait", "locate_edge",
            "push_tolerance", "step_down_tolerance", "step_up_tolerance", "GSN", "GSNOptions",
-           "gait_sensitivity_norm", "CardOptions", "MapFactory", "MEASURES", "RobustnessCard",
+           "gait_sensitivity_norm", "CardOptions", "MapFactory", "MEASURES", "SMALLER_IS_BETTER", "RobustnessCard",
            "robustness_card"]

@@ -25,6 +25,10 @@ EDGE_MEASURES = {"d_max": ("step_down", +1), "u_max": ("step_down", -1),
                  "I_max": ("push", +1), "I_min": ("push", -1)}
 MEASURES = tuple(EDGE_MEASURES) + ("gsn", "gsn_step_length")
 
+#: the measures of which a smaller value is the more robust gait (a smaller sensitivity, a
+#: more negative backward push); of the others the larger is
+SMALLER_IS_BETTER = frozenset({"gsn", "gsn_step_length", "I_min"})
+
 
 @dataclass(frozen=True)
 class CardOptions:

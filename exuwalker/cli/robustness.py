@@ -16,8 +16,9 @@ import math
 import os
 import sys
 
-from .cli import _gait, _load, _need_x0, formulation_line, positive_int, slope_deg
-from .walker.params import ModelError
+from .args import _load, _need_x0, positive_int, slope_deg
+from .commands import _gait, formulation_line
+from ..walker.params import ModelError
 
 __all__ = ["add_robustness_parser", "cmd_robustness", "print_card"]
 
@@ -25,7 +26,7 @@ __all__ = ["add_robustness_parser", "cmd_robustness", "print_card"]
 def measures_list(text: str) -> tuple:
     """argparse type: a comma-separated list of robustness measures (d_max, u_max, I_max,
     I_min, gsn, gsn_step_length)."""
-    from .analysis.robustness import MEASURES
+    from ..analysis.robustness import MEASURES
     names = tuple(n.strip() for n in text.split(",") if n.strip())
     bad = [n for n in names if n not in MEASURES]
     if bad or not names:
@@ -85,8 +86,8 @@ def print_card(card, p, g, workers):
 def _extra_options(args):
     """The rough-terrain and basin options of the command line (None where not asked), checked
     before any work: bad values end with one line naming the flag."""
-    from .analysis.basin import BasinOptions
-    from .analysis.rough_terrain import RoughTerrainOptions
+    from ..analysis.basin import BasinOptions
+    from ..analysis.rough_terrain import RoughTerrainOptions
     rough = basin = None
     if args.rough_terrain is not None:
         try:
@@ -106,7 +107,7 @@ def _extra_options(args):
             raise ModelError(f"--basin: {err}") from None
         for flag, v in (("--png", args.png), ("--basin-out", args.basin_out)):
             if v is not None:
-                from .cli import out_file
+                from .args import out_file
                 out_file(v, flag, (".png", ".pdf", ".svg") if flag == "--png" else (".json",))
     elif args.png or args.basin_out or args.basin_range != DEFAULT_RANGE or args.basin_resolution != [21]:
         raise ModelError("--png/--basin-out/--basin-range/--basin-resolution: only with --basin COORD COORD")
@@ -119,9 +120,9 @@ DEFAULT_RANGE = [-0.3, 0.3, -0.3, 0.3]
 
 def _run_extras(args, factory, g, map_, card, log):
     """The rough-terrain MFPT and the basin slice on the card's map (card.mfpt, card.basin)."""
-    from .analysis.basin import FactoryStepMap, basin_slice, save_basin_figure
-    from .analysis.rough_terrain import mfpt_monte_carlo
-    from .io import write_json
+    from ..analysis.basin import FactoryStepMap, basin_slice, save_basin_figure
+    from ..analysis.rough_terrain import mfpt_monte_carlo
+    from ..io import write_json
     rough, basin = args._extras
     P = FactoryStepMap(factory)
     if rough is not None:
@@ -151,8 +152,8 @@ def cmd_robustness(args):
 
 
 def _robustness(args):
-    from .analysis.robustness import CardOptions, MapFactory, robustness_card
-    from .exudyn import make_step_map
+    from ..analysis.robustness import CardOptions, MapFactory, robustness_card
+    from ..exudyn import make_step_map
     p = _load(args)
     _need_x0(p)
     args._extras = _extra_options(args)
@@ -168,8 +169,8 @@ def _robustness(args):
     factory = MapFactory(make_step_map, (p,))
     executor = None
     if workers > 1:
-        from .study.executors import PoolExecutor
-        from .study.robustness import executor_map
+        from ..study.executors import PoolExecutor
+        from ..study.robustness import executor_map
         executor = PoolExecutor(workers)
         map_ = executor_map(executor)
     else:

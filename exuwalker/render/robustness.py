@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..analysis.robustness.card import SMALLER_IS_BETTER
+
 __all__ = ["robustness_maps", "best_designs", "MEASURE_LABELS"]
 
 #: colour-bar labels (units) of the measures; scale factors to the plotted unit
@@ -16,7 +18,6 @@ MEASURE_LABELS = {"d_max": ("step down d_max [mm]", 1e3), "u_max": ("step up u_m
                   "gsn": ("GSN, step time [s/m]", 1.0), "gsn_step_length": ("GSN, step length [m/m]", 1.0)}
 
 #: measures for which smaller is more robust (the GSN: less sensitivity); I_min: more negative
-SMALLER_IS_BETTER = {"gsn", "gsn_step_length", "I_min"}
 
 
 def best_designs(panel: dict, measure: str) -> list:
@@ -38,7 +39,8 @@ def robustness_maps(panels, measure: str, out_png, ncols: int = 4, title=None, d
     """One figure: the panels coloured by ``measure`` (grey: no stable gait or not computed),
     a white star at the most robust value of each slope, the nominal design a blue square."""
     import matplotlib.pyplot as plt
-    from .render import NOMINAL_COLOR, _edges, _label_panel, _log_axis, _panel_grid, _save
+    from .common import NOMINAL_COLOR, _save
+    from .panels import _edges, _label_panel, _log_axis, _panel_grid
     label, scale = MEASURE_LABELS[measure]
     panels = [P for P in panels if "robustness" in P]
     fig, axes, ncols, nrows = _panel_grid(len(panels), ncols, 3.2)

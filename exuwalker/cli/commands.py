@@ -1,28 +1,7 @@
-"""The ``exuwalker`` command, thin over the library.
-
-    exuwalker simulate MODEL --steps N [--slope DEG] [--json] [--out DIR]
-    exuwalker gait MODEL [--slope DEG] [--json]
-    exuwalker render MODEL (--frames FILE | --phase FILE | --gif GIF) [--steps N]
-    exuwalker validate MODEL [--steps N] [--perturb REL] [--tolerance DEG] [--json] [--out DIR]
-                       [--against reference|mujoco] [--contact-stiffness K] [--friction MU]
-    exuwalker demo [--model MODEL] [--out DIR]
-    exuwalker models
-    exuwalker robustness MODEL [--slope DEG] [--json] [--workers N] [--measures LIST]
-    exuwalker studies
-    exuwalker study STUDY [--workers N] [--scheduler ADDRESS] [--out DIR] [--resume] [--retry-failed]
-                          [--no-progress]
-    exuwalker render-study OUT_DIR [--png FILE]
-    exuwalker --version
-
-MODEL is a model file or the name of a shipped model (``exuwalker models`` lists them);
-STUDY a study file or the name of a shipped study (``exuwalker studies``).
-Bad input (model file, arguments, output paths) ends with one line naming the field and the
-value and exit status 2, before any computation: ``exuwalker: <file>: <field> <problem>, got
-<value>``. Ctrl-C ends any command with ``exuwalker: interrupted`` and exit status 130.
-"""
+"""The commands (``cmd_simulate``, ``cmd_gait``, ``cmd_render``, ``cmd_validate``, ``cmd_demo``,
+``cmd_models``, ``cmd_studies``, ``cmd_study``, ``cmd_render_study``), thin over the library."""
 from __future__ import annotations
 
-import argparse
 import contextlib
 import json
 import math
@@ -32,168 +11,20 @@ import tempfile
 import time
 from pathlib import Path
 
-try:                                     # Ctrl-C while the command starts: no traceback either
-    import numpy as np
+import numpy as np
 
-    from .walker.params import ModelError, load_model, STATE_NAMES, shipped_models_dir
-except KeyboardInterrupt:
-    sys.stderr.write("exuwalker: interrupted\n")
-    sys.exit(130)
-
-
-SHIPPED_MODELS = shipped_models_dir()
-
-#: file types the renderers write (matplotlib savefig for figures, Pillow for the animation)
-FIGURE_TYPES = (".png", ".pdf", ".svg")
-ANIMATION_TYPES = (".gif",)
-
-
-# ----------------------------------------------------------------------------- argument types
-def positive_int(text: str) -> int:
-    """argparse type: an integer >= 1 (``--steps``, ``--workers``)."""
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
-    return v
-
-
-def _finite(text: str, lo: float, hi: float, what: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        v = float("nan")
-    if not (math.isfinite(v) and lo < v < hi):
-        raise argparse.ArgumentTypeError(f"must be {what}, got {text!r}")
-    return v
-
-
-def slope_deg(text: str) -> float:
-    """argparse type: a slope [deg], finite, -45 < slope < 45 (as in the model file)."""
-    return _finite(text, -45.0, 45.0, "a number of degrees between -45 and 45")
-
-
-def perturbation(text: str) -> float:
-    """argparse type: a relative change, finite, -1 < value < 1."""
-    return _finite(text, -1.0, 1.0, "a finite number between -1 and 1")
-
-
-def tolerance_deg(text: str) -> float:
-    """argparse type: an angle tolerance [deg], finite and > 0."""
-    return _finite(text, 0.0, math.inf, "a finite number of degrees > 0")
-
-
-def positive_number(text: str) -> float:
-    """argparse type: a finite number > 0 (``--contact-stiffness``, ``--friction``)."""
-    return _finite(text, 0.0, math.inf, "a finite number > 0")
-
-
-class _Parser(argparse.ArgumentParser):
-    """argparse with errors in one line (no usage block): ``exuwalker simulate: argument
-    --steps: must be an integer >= 1, got '0'``."""
-
-    #: the last error's line (for --json's error object)
-    last_error = ""
-
-    def error(self, message):
-        _Parser.last_error = f"{self.prog}: {message}"
-        self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
-
-
-# ----------------------------------------------------------------------------- models and paths
-def shipped_models() -> dict:
-    """Shipped model name -> path, sorted by name."""
-    from .api.models import shipped_models as _shipped
-    return _shipped()
-
-
-def model_description(path: Path) -> str:
-    """The first comment line of a model or study file (its one-line description), with the
-    lines it runs on into (ending in a comma or a colon)."""
-    text = []
-    for line in path.read_text(encoding="utf-8").splitlines():
-        if not line.startswith("#") or (text and not text[-1].endswith((",", ":"))):
-            break
-        text.append(line.lstrip("#").strip())
-    return " ".join(text)
-
-
-def resolve_model(arg: str) -> Path:
-    """A MODEL argument: an existing file, else the name of a shipped model (``nominal`` or
-    ``nominal.yaml``); else a one-line ModelError."""
-    from .api.models import resolve_model as _resolve
-    if not str(arg).strip():
-        raise ModelError(f"MODEL must name a model file or a shipped model (exuwalker models), got {str(arg)!r}")
-    return _resolve(arg)
-
-
-def _writable_ancestor(folder: Path, flag: str, arg) -> None:
-    """Check that ``folder`` (existing or not) can be created and written into: its nearest
-    existing ancestor is a folder in which a file can be created; errors name ``flag arg``."""
-    a = folder
-    while not a.exists() and a != a.parent:
-        a = a.parent
-    if not a.is_dir():
-        raise ModelError(f"{flag} {arg}: {a} is a file, not a folder")
-    try:
-        with tempfile.TemporaryFile(dir=a, prefix=".exuwalker-probe-"):
-            pass
-    except OSError as err:
-        raise ModelError(f"{flag} {arg}: cannot write in {a} ({err.strerror})") from None
-
-
-def out_dir(arg, flag: str = "--out") -> Path:
-    """An output folder argument, checked before any work: not empty, not an existing file,
-    writable."""
-    if not str(arg).strip():
-        raise ModelError(f"{flag} must name a folder, got {str(arg)!r}")
-    path = Path(arg)
-    if path.exists() and not path.is_dir():
-        raise ModelError(f"{flag} {arg}: exists and is not a folder")
-    _writable_ancestor(path, flag, arg)
-    return path
-
-
-def out_file(arg, flag: str, types) -> Path:
-    """An output file argument, checked before any work: a known file type (``types``, suffixes
-    with the dot), not a folder, in a writable folder."""
-    if not str(arg).strip():
-        raise ModelError(f"{flag} must name a file ({', '.join(types)}), got {str(arg)!r}")
-    path = Path(arg)
-    if path.suffix.lower() not in types:
-        raise ModelError(f"{flag} {arg}: unknown file type {path.suffix or '(no extension)'}; "
-                         f"use {', '.join(types)}")
-    if path.is_dir():
-        raise ModelError(f"{flag} {arg}: is a folder")
-    _writable_ancestor(path.parent, flag, arg)
-    return path
-
-
-def _load(args):
-    over = {}
-    if getattr(args, "slope", None) is not None:
-        over["slope_deg"] = args.slope
-    return load_model(resolve_model(args.model), **over)
-
-
-def _need_x0(p):
-    if p.x0 is None:
-        raise ModelError(f"{p.source}: initial_state is required for this command")
-    return p.x0
+from ..walker.params import ModelError, load_model, STATE_NAMES
+from .args import ANIMATION_TYPES, FIGURE_TYPES, SHIPPED_MODELS, _load, _need_x0, model_description, out_dir, out_file, resolve_model, shipped_models
 
 
 def _fmt_events(events):
     return ", ".join(f"{ {'heel_strike': 'HS', 'knee_strike': 'KS', 'toe_off': 'TO'}[e.kind]} {e.time:.4f} s"
                      for e in events)
 
-
 # ----------------------------------------------------------------------------- simulate
 TRAJECTORY_COLUMNS = (["t"] + [n for n in ("h_x", "h_y", "theta1", "psi1", "theta2", "psi2")]
                       + [n + "_dot" for n in ("h_x", "h_y", "theta1", "psi1", "theta2", "psi2")]
                       + ["Ft1", "Fn1", "Ft2", "Fn2", "contact_x1", "contact_x2", "energy"])
-
 
 def walk_steps(P, x0, n_steps: int, record: bool):
     """Apply the step map ``P`` up to n_steps times from x0, yielding ``(k, result, part)`` as
@@ -214,7 +45,6 @@ def walk_steps(P, x0, n_steps: int, record: bool):
         t0 += r.period
         x_off += r.step_length
         x = r.x_end
-
 
 class TrajectoryWriter:
     """Streams a walk's trajectory into ``folder``: trajectory.csv appended step by step (a
@@ -247,7 +77,7 @@ class TrajectoryWriter:
 
     def finish(self) -> list:
         """Publish trajectory.csv and trajectory.npz; returns their paths."""
-        from .io import save_npz
+        from ..io import save_npz
         try:
             for f in (self._csv, self._bin):
                 f.flush()
@@ -274,11 +104,10 @@ class TrajectoryWriter:
             if os.path.exists(tmp):
                 os.unlink(tmp)
 
-
 def cmd_simulate(args):
-    from .exudyn import make_step_map
-    from .hybrid.stepmap import Walk
-    from .io import write_json
+    from ..exudyn import make_step_map
+    from ..hybrid.stepmap import Walk
+    from ..io import write_json
     p = _load(args)
     x0 = _need_x0(p)
     folder = out_dir(args.out) if args.out is not None else None
@@ -331,23 +160,21 @@ def cmd_simulate(args):
             print("wrote " + ", ".join(out["files"]))
     return 0 if outcome["ok"] else 1
 
-
 # ----------------------------------------------------------------------------- gait
 def _gait(p):
-    from .exudyn import make_step_map
-    from .analysis.shooting import find_fixed_point
+    from ..exudyn import make_step_map
+    from ..analysis.shooting import find_fixed_point
     x0 = _need_x0(p)
     P = make_step_map(p)
     g = find_fixed_point(P, x0)
     if g.converged and g.jacobian is not None:
-        from .analysis.shooting import noise_floor
+        from ..analysis.shooting import noise_floor
         g.noise_floor = noise_floor(P, g.fixed_point, g.jacobian, g.period_k)
     return P, g
 
-
 def formulation_line(p) -> str:
     """Which step map runs for model p, e.g. 'bodies (five rigid bodies, error control 3e-05)'."""
-    from .exudyn import formulation_of
+    from ..exudyn import formulation_of
     f = formulation_of(p)
     if f == "tree":
         return f"tree (minimal coordinates, explicit DOPRI5 at tolerance {p.solver.tree_tolerance:g})"
@@ -357,7 +184,6 @@ def formulation_line(p) -> str:
     tol = p.solver.tolerance
     how = f"error control {tol:g}" if tol is not None else f"fixed steps {p.solver.step_size:g} s"
     return f"bodies (five rigid bodies, generalized-alpha, {how})"
-
 
 def print_gait(g, p):
     print(f"model {p.name} on slope {math.degrees(p.slope):.3f} deg; formulation {formulation_line(p)}")
@@ -384,16 +210,14 @@ def print_gait(g, p):
     if g.step is not None:
         print("events: " + _fmt_events(g.step.events))
 
-
 def _residual_line(g) -> str:
     """|P(x) - x| against the rule (exuwalker.analysis.shooting.ACCEPT_TOL) and the noise floor."""
-    from .analysis.shooting import ACCEPT_TOL, ShootingOptions
+    from ..analysis.shooting import ACCEPT_TOL, ShootingOptions
     floor = ("" if g.noise_floor is None else f"; the step map's noise floor there {g.noise_floor:.1e}")
     if g.residual != g.residual:
         return f"residual |P(x)-x|: none (no Newton iteration: {g.reason or 'no gait'})"
     return (f"residual |P(x)-x| = {g.residual:.2e} after {g.iterations} iterations (converged below tol "
             f"{ShootingOptions().tol:g}, or where Newton stalls below {ACCEPT_TOL:g}){floor}")
-
 
 def _gait_json(g, p) -> dict:
     """The gait as JSON; without a gait ``fixed_point`` is null and Newton's last iterate is
@@ -402,7 +226,6 @@ def _gait_json(g, p) -> dict:
     if not g.converged:
         d["last_iterate"], d["fixed_point"] = d.get("fixed_point"), None
     return d
-
 
 def cmd_gait(args):
     p = _load(args)
@@ -419,11 +242,9 @@ def cmd_gait(args):
         print(f"({wall:.1f} s wall)")
     return 0 if g.converged else 1
 
-
 # ----------------------------------------------------------------------------- render
 #: the Fig. 4 start: theta1_dot this much (relative) off the fixed point
 OFF_ORBIT = 0.05
-
 
 def _off_orbit(x_star):
     """Initial conditions off the periodic orbit, for Fig. 4-style convergence plots."""
@@ -431,13 +252,12 @@ def _off_orbit(x_star):
     x[4] *= 1.0 + OFF_ORBIT          # 5 % faster stance leg
     return x
 
-
 def render_outputs(p, x_star, frames=None, phase=None, gif=None, steps=10):
     """Fig. 3 frames and animation of one step of the gait at x_star; Fig. 4 phase planes over
     `steps` steps from off-orbit initial conditions. Returns the written paths."""
-    from . import render
-    from .exudyn import make_step_map
-    from .hybrid.stepmap import walk
+    from .. import render
+    from ..exudyn import make_step_map
+    from ..hybrid.stepmap import walk
     P = make_step_map(p)
     out = []
     if frames or gif:
@@ -453,7 +273,6 @@ def render_outputs(p, x_star, frames=None, phase=None, gif=None, steps=10):
         out.append(render.phase_planes(p, w.trajectory, cycle.events, phase, orbit=cycle.trajectory,
                                        off_orbit=OFF_ORBIT))
     return out
-
 
 def cmd_render(args):
     if args.frames is None and args.phase is None and args.gif is None:
@@ -472,7 +291,6 @@ def cmd_render(args):
     for f in render_outputs(p, x0, frames, phase, gif, args.steps):
         print(f"wrote {f}")
     return 0
-
 
 # ----------------------------------------------------------------------------- validate
 def tolerance_excess(rep: dict, tol_deg: float) -> dict:
@@ -493,9 +311,8 @@ def tolerance_excess(rep: dict, tol_deg: float) -> dict:
         bad["steps"] = f"{other} {ne} vs reference {nr}"
     return bad
 
-
 def cmd_validate(args):
-    from .validation import validate_model
+    from ..validation import validate_model
     if args.against == "reference":
         for flag, v in (("--contact-stiffness", args.contact_stiffness), ("--friction", args.friction)):
             if v is not None:
@@ -505,12 +322,12 @@ def cmd_validate(args):
     _need_x0(p)
     folder = out_dir(args.out) if args.out is not None else None
     if args.against != "reference":
-        from .engines.mujoco_walker import mujoco_available
+        from ..engines.mujoco_walker import mujoco_available
         if not mujoco_available():
             print("exuwalker: --against mujoco needs the optional extra: pip install -e '.[validation]'",
                   file=sys.stderr)
             return 2
-        from .validation import validate_against_engine
+        from ..validation import validate_against_engine
         kw = {k: v for k, v in (("stiffness", args.contact_stiffness), ("friction", args.friction)) if v is not None}
         rep = validate_against_engine(p, args.against, n_steps=args.steps, out_dir=folder,
                                       perturb=args.perturb, **kw)
@@ -524,14 +341,13 @@ def cmd_validate(args):
     if args.json:
         print(json.dumps(rep, indent=2))
     else:
-        from .validation import print_engine_report, print_report
+        from ..validation import print_engine_report, print_report
         (print_report if args.against == "reference" else print_engine_report)(rep)
     if args.tolerance is not None:
         verdict = "within tolerance" if not bad else "FAILED: " + ", ".join(f"{n} {v}" for n, v in bad.items())
         print(f"max angle difference vs tolerance {args.tolerance:g} deg: {verdict}",
               file=sys.stderr if args.json else sys.stdout)
     return 1 if bad else 0
-
 
 # ----------------------------------------------------------------------------- demo, models
 def cmd_demo(args):
@@ -548,11 +364,10 @@ def cmd_demo(args):
         return 1
     files = render_outputs(p, g.fixed_point, frames=out / "fig3_gait_frames.png",
                            phase=out / "fig4_phase_planes.png", gif=out / "walk.gif", steps=10)
-    from .io import write_json
+    from ..io import write_json
     files.append(write_json(out / "gait.json", g.to_dict(slope_deg=math.degrees(p.slope))))
     print(f"wrote into {out}/: " + ", ".join(Path(f).name for f in files))
     return 0
-
 
 def cmd_models(args):
     models = shipped_models()
@@ -561,19 +376,17 @@ def cmd_models(args):
         print(f"{name:{w}s}  {model_description(path)}\n{'':{w}s}  {path}")
     return 0
 
-
 def cmd_studies(args):
-    from .study.tasks import shipped_studies as _shipped
+    from ..study.tasks import shipped_studies as _shipped
     studies = _shipped()
     w = max(len(n) for n in studies)
     for name, path in studies.items():
         print(f"{name:{w}s}  {model_description(path)}\n{'':{w}s}  {path}")
     return 0
 
-
 # ----------------------------------------------------------------------------- study
 def cmd_study(args):
-    from .study import load_study, run_study
+    from ..study import load_study, run_study
     if args.workers is not None and args.workers < 1:
         raise ModelError(f"--workers must be >= 1, got {args.workers}")
     if args.out is not None and not args.out.strip():
@@ -608,137 +421,11 @@ def cmd_study(args):
         return 1
     return 0
 
-
 def cmd_render_study(args):
-    from .render import render_study
+    from ..render import render_study
     if not str(args.out_dir).strip():
         raise ModelError(f"OUT_DIR must name a study results folder, got {args.out_dir!r}")
     png = out_file(args.png, "--png", FIGURE_TYPES) if args.png is not None else None
     for f in render_study(args.out_dir, png=png):
         print(f"wrote {f}")
     return 0
-
-
-# ----------------------------------------------------------------------------- main
-def build_parser():
-    from . import __version__
-    ap = _Parser(prog="exuwalker", description="A passive dynamic biped walker with knees, kneecaps and "
-                 "roll-over feet in Exudyn: gaits, stability, validation and design studies (paper Fig. 3-7).",
-                 epilog="exuwalker COMMAND --help describes a command's arguments and options.")
-    ap.add_argument("--version", action="version", version=f"exuwalker {__version__}")
-    sub = ap.add_subparsers(dest="cmd", title="commands", metavar="COMMAND")
-    model_help = "model file, or the name of a shipped model (exuwalker models lists them)"
-    slope_help = "slope [deg], negative downhill (default: the model's slope_deg)"
-
-    s = sub.add_parser("simulate", help="walk N steps from the model's initial state")
-    s.add_argument("model", help=model_help)
-    s.add_argument("--steps", type=positive_int, default=10, help="walking steps (default: 10)")
-    s.add_argument("--slope", type=slope_deg, help=slope_help)
-    s.add_argument("--json", action="store_true",
-                   help="JSON on stdout; the per-step lines go to stderr (default: text)")
-    s.add_argument("--out", help="folder for trajectory.npz, trajectory.csv and simulation.json "
-                                 "(default: write no files)")
-    s.set_defaults(func=cmd_simulate)
-
-    s = sub.add_parser("gait", help="find the periodic gait and its stability")
-    s.add_argument("model", help=model_help)
-    s.add_argument("--slope", type=slope_deg, help=slope_help)
-    s.add_argument("--json", action="store_true", help="the gait as JSON on stdout (default: text)")
-    s.set_defaults(func=cmd_gait)
-
-    s = sub.add_parser("render", help="Fig. 3 frames, Fig. 4 phase planes, animation")
-    s.add_argument("model", help=model_help)
-    s.add_argument("--frames", metavar="FILE", help="Fig. 3 gait frames, .png, .pdf or .svg (default: not drawn)")
-    s.add_argument("--phase", metavar="FILE", help="Fig. 4 phase planes, .png, .pdf or .svg (default: not drawn)")
-    s.add_argument("--gif", metavar="FILE", help="animation of two steps, .gif (default: not drawn)")
-    s.add_argument("--steps", type=positive_int, default=10,
-                   help="steps from the off-orbit start in the phase planes (default: 10)")
-    s.add_argument("--slope", type=slope_deg, help=slope_help)
-    s.add_argument("--no-solve", action="store_true",
-                   help="draw from initial_state, do not solve for the gait (default: solve)")
-    s.set_defaults(func=cmd_render)
-
-    s = sub.add_parser("validate", help="compare the Exudyn model with the reference formulation (or MuJoCo)")
-    s.add_argument("model", help=model_help)
-    s.add_argument("--steps", type=positive_int, default=10, help="walking steps compared (default: 10)")
-    s.add_argument("--slope", type=slope_deg, help=slope_help)
-    s.add_argument("--json", action="store_true", help="the report as JSON on stdout (default: text)")
-    s.add_argument("--out", metavar="DIR", help="folder for fig6_validation.png and validation.json "
-                                                "(default: write no files)")
-    s.add_argument("--perturb", type=perturbation, default=0.05, metavar="REL",
-                   help="relative change of theta1_dot from initial_state: the off-orbit start; 0 = as given "
-                        "(default: 0.05)")
-    s.add_argument("--tolerance", type=tolerance_deg, metavar="DEG",
-                   help="exit status 1 if an angle differs by more than DEG degrees (or the two walk a "
-                        "different number of steps) (default: no check)")
-    s.add_argument("--against", choices=("reference", "mujoco"), default="reference",
-                   help="reference: Exudyn vs the reference formulation; mujoco: the reference formulation "
-                        "vs the independent MuJoCo model with compliant contact (extra 'validation') "
-                        "(default: reference)")
-    s.add_argument("--contact-stiffness", type=positive_number, metavar="K",
-                   help="with --against mujoco: contact stiffness [N/m] (default: 1e7)")
-    s.add_argument("--friction", type=positive_number, metavar="MU",
-                   help="with --against mujoco: Coulomb friction coefficient (default: the model's "
-                        "contact.friction, else 0.8)")
-    s.set_defaults(func=cmd_validate)
-
-    s = sub.add_parser("demo", help="the nominal gait, its summary and figures")
-    s.add_argument("--model", help="model file or shipped model name (default: the shipped nominal)")
-    s.add_argument("--out", metavar="DIR", default="exuwalker-demo",
-                   help="folder for the figures, the animation and gait.json (default: exuwalker-demo)")
-    s.set_defaults(func=cmd_demo)
-
-    s = sub.add_parser("models", help="list the shipped models (name, description, path)")
-    s.set_defaults(func=cmd_models)
-
-    from .cli_robustness import add_robustness_parser
-    add_robustness_parser(sub, model_help)
-
-    s = sub.add_parser("studies", help="list the shipped example studies (name, description, path)")
-    s.set_defaults(func=cmd_studies)
-
-    s = sub.add_parser("study", help="run a YAML design study (Fig. 7 maps) on all cores or a Dask cluster")
-    s.add_argument("study", help="study file, or the name of a shipped study (exuwalker studies lists them)")
-    s.add_argument("--workers", type=int, metavar="N",
-                   help="worker processes; 1 = in this process (default: all cores)")
-    s.add_argument("--scheduler", metavar="ADDRESS",
-                   help="Dask scheduler address (host:port), or 'local' for a local cluster (extra 'cluster') "
-                        "(default: no Dask)")
-    s.add_argument("--out", metavar="DIR", help="results folder (default: the study's output; for a shipped "
-                                                "study results/NAME under the current folder)")
-    s.add_argument("--resume", action="store_true",
-                   help="continue a study: skip the tasks already done (default: a fresh folder)")
-    s.add_argument("--retry-failed", action="store_true",
-                   help="resume and run the failed tasks again (default: leave them)")
-    s.add_argument("--no-progress", action="store_true", help="no progress bar (default: a bar on stderr)")
-    s.set_defaults(func=cmd_study)
-
-    s = sub.add_parser("render-study", help="design maps (Fig. 7) of a study results folder")
-    s.add_argument("out_dir", metavar="OUT_DIR", help="a study's results folder")
-    s.add_argument("--png", metavar="FILE",
-                   help="file for the Fig. 7 grid, .png, .pdf or .svg (default: OUT_DIR/design_maps.png)")
-    s.set_defaults(func=cmd_render_study)
-    return ap
-
-
-def main(argv=None):
-    ap = build_parser()
-    try:
-        args = ap.parse_args(argv)
-    except SystemExit as e:                  # argparse: --help, or a one-line error (exit 2)
-        from .cli_exit import json_requested
-        if e.code and json_requested(sys.argv[1:] if argv is None else argv):
-            print(json.dumps({"error": _Parser.last_error or "invalid arguments", "exit_status": e.code}))
-        return e.code
-    if args.cmd is None:                     # no command: what there is to run
-        sys.stderr.write(ap.format_help())
-        return 2
-    # a Ctrl-C is a KeyboardInterrupt everywhere (SIGTERM takes the same path, exit 143); inside
-    # Exudyn's solver, which can swallow it, exuwalker.exudyn.system.solve_steps records the
-    # signal and raises it after Exudyn returns. Exit statuses: exuwalker.cli_exit
-    from .cli_exit import run_guarded
-    return run_guarded(args.func, args, bool(getattr(args, "json", False)), ModelError)
-
-
-if __name__ == "__main__":
-    sys.exit(main())
