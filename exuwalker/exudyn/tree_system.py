@@ -115,20 +115,29 @@ class ExudynTreeWalker:
             linkMasses=[m for _, m, _, _ in links],
             gravity=[self.g[0], self.g[1], 0.0]))
         self.links = links
-        # the push of a disturbed step on the hip (the stance link's joint to the swing leg),
-        # in the ground frame: zero except while a push acts (bit-identical steps)
-        hip = links[1][0]
-        mk = self.mbs.AddMarker(ei.MarkerKinematicTreeRigid(objectNumber=self.tree, linkNumber=0,
-                                                            localPosition=[hip[0], hip[1], 0.0]))
-        self.push_load = self.mbs.AddLoad(ei.LoadForceVector(markerNumber=mk, loadVector=[0.0, 0.0, 0.0]))
+        self.push_load = None                # the push of a disturbed step: added with the first push
         self.push_force = 0.0
 
     def set_push(self, fx: float):
-        """The push force on the hip [N] along ground-frame x (0: none), switched between phases."""
+        """The push force on the hip [N] along ground-frame x (0: none), switched between phases.
+        The load (on the stance link's joint to the swing leg, in the ground frame) is added to
+        the system with the first push: a force on a kinematic tree's marker costs its forward
+        kinematics at every evaluation (the compass gait's undisturbed step took 1.6x as long
+        with a zero load, measured side by side), and an undisturbed map needs none; once added
+        it stays, at zero between pushes."""
         fx = float(fx)
-        if fx != self.push_force:
-            self.mbs.SetLoadParameter(self.push_load, "loadVector", [fx, 0.0, 0.0])
-            self.push_force = fx
+        if fx == self.push_force:
+            return
+        if self.push_load is None:
+            hip = self.links[1][0]
+            mk = self.mbs.AddMarker(ei.MarkerKinematicTreeRigid(objectNumber=self.tree, linkNumber=0,
+                                                                localPosition=[hip[0], hip[1], 0.0]))
+            self.push_load = self.mbs.AddLoad(ei.LoadForceVector(markerNumber=mk, loadVector=[0.0, 0.0, 0.0]))
+            self.mbs.Assemble()
+            self.solver.InitializeSolver(self.mbs, self.settings)
+            self.solver_fixed.InitializeSolver(self.mbs, self.settings_fixed)
+        self.mbs.SetLoadParameter(self.push_load, "loadVector", [fx, 0.0, 0.0])
+        self.push_force = fx
 
     # ------------------------------------------------------------------ state
     def tree_state(self, x):
