@@ -33,11 +33,12 @@ import numpy as np
 from ..hybrid.phase import PhaseBackend, Window, run_phase
 from ..hybrid.results import Event, StepResult, Trajectory
 from ..hybrid.stepmap import StepFailure, finish_step
-from ..walker.disturbance import active, push_direction, push_guard, terrain_gap
+from ..walker.disturbance import push_direction, push_guard, terrain_gap
 from ..walker.guards import FailureRules, arc_guard, cap_guard, classify_touchdown, touchdown_guard
 from ..walker.state import relabel
 from .arc_tree_system import PENALTY_MASS, ExudynArcTree
 from .bodies import PEN_TOL, StepMap
+from .tree import DisturbedTreeCall
 
 __all__ = ["ArcTreeStepMap", "hermite5"]
 
@@ -66,7 +67,7 @@ def hermite5(t0, q0, v0, a0, t1, q1, v1, a1, t):
     return out
 
 
-class ArcTreeStepMap:
+class ArcTreeStepMap(DisturbedTreeCall):
     """Step map P (section state x of eq. 6 -> StepResult) of an arc-foot walker with free
     knees, single stance in minimal coordinates; ``base`` is the five-body StepMap it
     delegates to (start state, impact, double stance). ``tolerance``: DOPRI5's absolute
@@ -243,21 +244,6 @@ class ArcTreeStepMap:
         return w
 
     # ------------------------------------------------------------ the step map
-    def __call__(self, x, record: bool = True, disturbance=None) -> StepResult:
-        """The step from x (eq. 6); ``disturbance``: a
-        :class:`~exuwalker.walker.disturbance.Disturbance` of this step (None or a zero one:
-        the undisturbed step, bit for bit). A step that starts in double stance runs on the
-        five-body map."""
-        d = active(disturbance)
-        if d is None:
-            return self._step(x, record)
-        self._dist, self._push_pending = d, d.push_impulse != 0.0
-        try:
-            return self._step(x, record)
-        finally:
-            self._dist, self._push_pending = None, False
-            self.tree.set_push(0.0)
-
     def _step(self, x, record: bool) -> StepResult:
         """One walking step from x (eq. 6), as :meth:`StepMap._step`: one loop over the phases
         because they share the samples, the events, the kneecap branches and the formulation in

@@ -37,6 +37,7 @@ import exudyn as exu
 from exudyn import itemInterface as ei
 
 from .system import CallbackGuard, solve_steps
+from .tree_system import TreeQueries
 
 __all__ = ["ExudynArcTree", "PENALTY_MASS"]
 
@@ -48,7 +49,7 @@ FIRST_STEP = 1e-5
 MAX_STEP = 0.02
 
 
-class ExudynArcTree:
+class ExudynArcTree(TreeQueries):
     """Exudyn system of single stance (leg 1 in stance) for circular-arc or point feet (radius
     0) and free knees; built once per step map. ``walker`` is the five-body
     :class:`~exuwalker.exudyn.system.ExudynWalker` of the same parameters (its arc geometry)."""
@@ -215,23 +216,6 @@ class ExudynArcTree:
         ok, self._error = solve_steps(self.mbs, self.solver, self.settings, self.callbacks, post_step)
         return ok
 
-    def last_error(self) -> str:
-        return self._error
-
-    def current(self):
-        """(qt, vt, at) at the current time."""
-        sd = self.mbs.systemData
-        return sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t(), sd.GetODE2Coordinates_tt()
-
-    def accelerations(self, qt, vt):
-        """Tree accelerations at a state (current modes), from Exudyn's mass matrix and right-hand side."""
-        sd = self.mbs.systemData
-        C = exu.ConfigurationType.Current
-        sd.SetODE2Coordinates(qt, C)
-        sd.SetODE2Coordinates_t(vt, C)
-        self.solver.ComputeMassMatrix(self.mbs)
-        self.solver.ComputeODE2RHS(self.mbs)
-        return np.linalg.solve(np.array(self.solver.GetSystemMassMatrix()), np.array(self.solver.GetSystemResidual()))
 
     # ------------------------------------------------------------------ coordinates
     def from_bodies(self, q, v):

@@ -35,7 +35,28 @@ DT_MIN = 1e-9      # [s] shortest trial step: Exudyn's step loop ends steps with
                    # of the end time, so shorter steps never finish (measured: 8e-11 hangs)
 
 
-class TreeStepMap:
+class DisturbedTreeCall:
+    """The call of a tree step map with a disturbance (:class:`TreeStepMap`,
+    :class:`~.arc_tree.ArcTreeStepMap`): the map's ``_step`` runs with ``_dist`` and
+    ``_push_pending`` set, and the tree's push is switched off after it."""
+
+    def __call__(self, x, record: bool = True, disturbance=None) -> StepResult:
+        """The step from x (eq. 6); ``disturbance``: a
+        :class:`~exuwalker.walker.disturbance.Disturbance` of this step (None or a zero one:
+        the undisturbed step, bit for bit). A tree map's step that starts in double stance
+        runs on the five-body map."""
+        d = active(disturbance)
+        if d is None:
+            return self._step(x, record)
+        self._dist, self._push_pending = d, d.push_impulse != 0.0
+        try:
+            return self._step(x, record)
+        finally:
+            self._dist, self._push_pending = None, False
+            self.tree.set_push(0.0)
+
+
+class TreeStepMap(DisturbedTreeCall):
     """Step map P (section state x of eq. 6 -> StepResult) of a point-foot, locked-knee
     walker, single stance in minimal coordinates. ``base`` is the five-body StepMap it
     delegates to."""
@@ -149,20 +170,6 @@ class TreeStepMap:
         return w
 
     # ------------------------------------------------------------ the step map
-    def __call__(self, x, record: bool = True, disturbance=None) -> StepResult:
-        """The step from x (eq. 6); ``disturbance``: a
-        :class:`~exuwalker.walker.disturbance.Disturbance` of this step (None or a zero one:
-        the undisturbed step, bit for bit)."""
-        d = active(disturbance)
-        if d is None:
-            return self._step(x, record)
-        self._dist, self._push_pending = d, d.push_impulse != 0.0
-        try:
-            return self._step(x, record)
-        finally:
-            self._dist, self._push_pending = None, False
-            self.tree.set_push(0.0)
-
     def _step(self, x, record: bool) -> StepResult:
         x = np.asarray(x, float).copy()
         base, tree = self.base, self.tree

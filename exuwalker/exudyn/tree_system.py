@@ -14,7 +14,34 @@ from .system import CallbackGuard, solve_steps
 __all__ = ["ExudynTreeWalker"]
 
 
-class ExudynTreeWalker:
+class TreeQueries:
+    """What both kinematic-tree systems (:class:`ExudynTreeWalker`, and
+    :class:`~.arc_tree_system.ExudynArcTree`) answer about their state; they hold ``mbs``,
+    ``solver`` and the last run's error ``_error``."""
+
+    def last_error(self) -> str:
+        """Exudyn's message of the last failed :meth:`integrate` ('' after a success)."""
+        return self._error
+
+    def current(self):
+        """(qt, vt, at) at the current time."""
+        sd = self.mbs.systemData
+        return sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t(), sd.GetODE2Coordinates_tt()
+
+    def accelerations(self, qt, vt):
+        """Tree accelerations M(q)^-1 f(q, q_t) at a state, from Exudyn's mass matrix and
+        right-hand side (current kneecap modes)."""
+        sd = self.mbs.systemData
+        C = exu.ConfigurationType.Current
+        sd.SetODE2Coordinates(qt, C)
+        sd.SetODE2Coordinates_t(vt, C)
+        self.solver.ComputeMassMatrix(self.mbs)
+        self.solver.ComputeODE2RHS(self.mbs)
+        return np.linalg.solve(np.array(self.solver.GetSystemMassMatrix()),
+                               np.array(self.solver.GetSystemResidual()))
+
+
+class ExudynTreeWalker(TreeQueries):
     """Single stance of a point-foot, locked-knee walker (the compass-gait and simplest-walker
     limits) as an Exudyn ObjectKinematicTree in minimal coordinates, integrated by Exudyn's
     explicit adaptive Runge-Kutta (DOPRI5): ``solver.formulation: tree``.
@@ -172,25 +199,5 @@ class ExudynTreeWalker:
         ok, self._error = solve_steps(self.mbs, solver, ss, self.callbacks, post_step)
         return ok
 
-    def last_error(self) -> str:
-        """Exudyn's message of the last failed :meth:`integrate` ('' after a success)."""
-        return self._error
-
-    def current(self):
-        """(qt, vt, at) at the current time."""
-        sd = self.mbs.systemData
-        return sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t(), sd.GetODE2Coordinates_tt()
-
-    def accelerations(self, qt, vt):
-        """Tree accelerations M(q)^-1 f(q, q_t) at a state, from Exudyn's mass matrix and
-        right-hand side (current kneecap modes)."""
-        sd = self.mbs.systemData
-        C = exu.ConfigurationType.Current
-        sd.SetODE2Coordinates(qt, C)
-        sd.SetODE2Coordinates_t(vt, C)
-        self.solver.ComputeMassMatrix(self.mbs)
-        self.solver.ComputeODE2RHS(self.mbs)
-        return np.linalg.solve(np.array(self.solver.GetSystemMassMatrix()),
-                               np.array(self.solver.GetSystemResidual()))
 
 
