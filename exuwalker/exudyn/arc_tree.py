@@ -79,6 +79,11 @@ class ArcTreeStepMap(DisturbedTreeCall):
         self.p = params
         if params.knee_locked:
             raise ValueError("ArcTreeStepMap needs free knees (knee.locked: false)")
+        if params.contact.scuffing == "ignore":
+            from ..walker.errors import ModelError
+            raise ModelError("solver.formulation: arc_tree does not model contact.scuffing: ignore (its "
+                             "witness has no swing-foot rate for a touch-down behind the stance foot); "
+                             "use solver.formulation: bodies or auto")
         self.base = base if base is not None else StepMap(params)
         m = self.model = self.base.model
         if m.feet.kind not in ("arc", "arcs"):

@@ -30,7 +30,7 @@ import math
 
 import numpy as np
 
-from ..walker.guards import FailureRules, arc_guard, cap_guard, classify_touchdown, toe_off_guard, touchdown_guard
+from ..walker.guards import FailureRules, touchdown_action, arc_guard, cap_guard, toe_off_guard, touchdown_guard
 from contextlib import contextmanager
 
 from ..hybrid.error_control import RecordingControl, ScheduledControl
@@ -359,16 +359,7 @@ class StepMap:
         """A fired guard's action; a touch-down is a heel strike, a scuffing failure or a graze."""
         if guard.name != "touchdown":
             return guard.action
-        kind = classify_touchdown(w, self.p.solver.hs_min_distance, self.rules.scuff_fails)
-        if kind == "scuffing":
-            raise StepFailure("scuffing", f"swing foot touched the ground {1e3 * w['ahead']:.1f} mm "
-                                          "from the stance foot", t)
-        if kind is None and w["swing_vx"] < 0.0 and w["ahead"] <= 0.0:
-            # scuffing ignored, but the foot comes down behind the stance foot moving backward
-            # (issue 33): the walker falls back onto it
-            raise StepFailure("fall", f"heel strike {1e3 * -w['ahead']:.1f} mm behind the stance foot "
-                                      f"with the swing foot moving backward ({w['swing_vx']:.3f} m/s)", t)
-        return kind
+        return touchdown_action(w, self.p.solver.hs_min_distance, self.rules.scuff_fails, t)
 
     def _project(self, q, v):
         """Project velocities onto the active constraints (M-orthogonally); a singular

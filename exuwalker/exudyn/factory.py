@@ -18,7 +18,8 @@ def formulation_of(params) -> str:
     """The rigid formulation that runs for a model: ``solver.formulation`` as given, or, for
     ``auto``, the fastest one valid for it: tree for point feet with locked knees, arc_tree for
     circular-arc, point or arc-chain feet (``solver.foot_constraint: arcs``) with free knees,
-    rolled by Exudyn's C++ items (not ``solver.foot_constraint: general``), else bodies."""
+    rolled by Exudyn's C++ items (not ``solver.foot_constraint: general``) and scuffing not
+    ignored, else bodies."""
     f = getattr(params.solver, "formulation", "bodies")
     if f != "auto":
         return f
@@ -26,7 +27,7 @@ def formulation_of(params) -> str:
     arc = make_foot(params).as_arc()
     if params.knee_locked:
         return "tree" if (arc is not None and arc[1] == 0.0) else "bodies"
-    if params.solver.foot_constraint != "general":
+    if params.solver.foot_constraint != "general" and params.contact.scuffing != "ignore":
         foot = rolling_foot(params)
         if foot.as_arc() is not None or isinstance(foot, ArcChainFoot):
             return "arc_tree"

@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from .tree_system import ExudynTreeWalker
-from ..walker.guards import FailureRules, classify_touchdown, touchdown_guard
+from ..walker.guards import FailureRules, touchdown_action, touchdown_guard
 from ..hybrid.phase import PhaseBackend, Window, run_phase
 from ..hybrid.stepmap import StepFailure, finish_step
 from ..walker.state import relabel
@@ -268,16 +268,7 @@ class TreeStepMap(DisturbedTreeCall):
     def _classify(self, guard, w, t, located=False):
         if guard.name != "touchdown":
             return guard.action
-        kind = classify_touchdown(w, self.p.solver.hs_min_distance, self.rules.scuff_fails)
-        if kind == "scuffing":
-            raise StepFailure("scuffing", f"swing foot touched the ground {1e3 * w['ahead']:.1f} mm "
-                                          "from the stance foot", t)
-        if kind is None and w["swing_vx"] < 0.0 and w["ahead"] <= 0.0:
-            # scuffing ignored, but the foot comes down behind the stance foot moving backward
-            # (issue 33): the walker falls back onto it
-            raise StepFailure("fall", f"heel strike {1e3 * -w['ahead']:.1f} mm behind the stance foot "
-                                      f"with the swing foot moving backward ({w['swing_vx']:.3f} m/s)", t)
-        return kind
+        return touchdown_action(w, self.p.solver.hs_min_distance, self.rules.scuff_fails, t)
 
     def _trajectory(self, samples) -> Trajectory:
         n = len(samples)

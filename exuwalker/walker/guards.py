@@ -25,9 +25,10 @@ from dataclasses import dataclass
 from typing import Callable, Optional
 
 from ..hybrid.guards import DOWN, UP, Guard
+from ..hybrid.stepmap import StepFailure
 
 __all__ = ["cap_guard", "arc_guard", "toe_off_guard", "touchdown_guard", "FailureRules",
-           "LIFT_TOL", "DIP", "classify_touchdown", "MONITORS", "PASSING", "clearance_watched"]
+           "LIFT_TOL", "DIP", "classify_touchdown", "touchdown_action", "MONITORS", "PASSING", "clearance_watched"]
 
 LIFT_TOL = 1e-7      # [m] a foot counts as touching down only after it was this far up
                      # (a foot released at toe off grazes the ground at ~1e-12 m)
@@ -99,6 +100,22 @@ def classify_touchdown(w: dict, hs_min_distance: float, scuff_fails: bool) -> Op
     if w["ahead"] > hs_min_distance:
         return "heel_strike"
     return "scuffing" if scuff_fails else None
+
+
+def touchdown_action(w: dict, hs_min_distance: float, scuff_fails: bool, t: float) -> Optional[str]:
+    """The action of a located touch-down at witness w (time ``t`` [s]): "heel_strike" or None
+    (a graze, see :func:`classify_touchdown`); raises StepFailure for scuffing, and for a
+    touch-down behind the stance foot (``ahead`` <= 0) with the swing foot moving backward
+    (witness ``swing_vx`` [m/s] < 0) where scuffing is ignored: the walker falls back onto it
+    (issue 33)."""
+    kind = classify_touchdown(w, hs_min_distance, scuff_fails)
+    if kind == "scuffing":
+        raise StepFailure("scuffing", f"swing foot touched the ground {1e3 * w['ahead']:.1f} mm "
+                                      "from the stance foot", t)
+    if kind is None and w["swing_vx"] < 0.0 and w["ahead"] <= 0.0:
+        raise StepFailure("fall", f"heel strike {1e3 * -w['ahead']:.1f} mm behind the stance foot "
+                                  f"with the swing foot moving backward ({w['swing_vx']:.3f} m/s)", t)
+    return kind
 
 
 class FailureRules:

@@ -179,3 +179,16 @@ def test_recorded_trajectory_conserves_energy_in_swing():
     assert r.ok
     E = r.trajectory.energy
     assert np.all(np.diff(E) < 1e-6), float(np.max(np.diff(E)))
+
+
+def test_scuffing_ignored_runs_on_the_five_body_map():
+    """The arc tree's witness has no swing-foot rate, so it cannot apply the rule for a
+    touch-down behind the stance foot where scuffing is ignored: auto takes the five-body map
+    for such a model, and asking for the arc tree is one line of bad input."""
+    import pytest
+    from exuwalker.exudyn import formulation_of, make_step_map
+    from exuwalker.walker.params import ModelError, load_model, shipped_model
+    m = load_model(shipped_model("nominal"), **{"contact.scuffing": "ignore"})
+    assert formulation_of(m) == "bodies"
+    with pytest.raises(ModelError, match="contact.scuffing: ignore"):
+        make_step_map(m.replace(**{"solver.formulation": "arc_tree"}))
